@@ -1,0 +1,65 @@
+"""Time one controller step (``compute``) against one bare ``pin.rnea`` call.
+
+Run: ``python benchmarks/controller_step.py`` (needs the test extra for the UR5).
+Prints, per robot and controller, the median time of ``compute`` and of ``pin.rnea`` on
+the same model, measured in this process, and their ratio. The issue's target is
+compute <= 5x rnea.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import pinocchio as pin
+
+import nftsmc_pin as nf
+from nftsmc_pin.paper import NFTSMC_GAINS, SMC_GAINS, TSMC_GAINS
+
+
+def median_time(call, repeats: int, number: int) -> float:
+    """Median over ``repeats`` batches of the mean time of one call [s]."""
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(number):
+            call()
+        samples.append((time.perf_counter() - start) / number)
+    return statistics.median(samples)
+
+
+def time_robot(robot: str, model: pin.Model, repeats: int, number: int) -> None:
+    """Print one row per controller for ``model``."""
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    q, q_ref = pin.randomConfiguration(model), pin.randomConfiguration(model)
+    v, v_ref, a_ref = (rng.standard_normal(model.nv) for _ in range(3))
+    controllers = [
+        nf.NFTSMC(model, **NFTSMC_GAINS),
+        nf.SMC(model, **SMC_GAINS),
+        nf.TSMC(model, **TSMC_GAINS),
+        nf.ComputedTorque(model),
+    ]
+    for controller in controllers:
+        compute = controller.compute
+        compute(q, v, q_ref, v_ref, a_ref)  # warm up (loads the compiled kernel)
+        rnea = median_time(lambda: pin.rnea(model, data, q, v, a_ref), repeats, number)
+        step = median_time(lambda c=compute: c(q, v, q_ref, v_ref, a_ref), repeats, number)
+        print(f"{robot:<10} {controller.name:<15} {step * 1e6:12.2f} {rnea * 1e6:10.2f} "
+              f"{step / rnea:6.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--number", type=int, default=20000)
+    args = parser.parse_args()
+    print(f"{'robot':<10} {'controller':<15} {'compute [us]':>12} {'rnea [us]':>10} {'ratio':>6}")
+    for robot, path in {"two_link": nf.paper_urdf(), "ur5": nf.example_robot_urdf("ur5")}.items():
+        time_robot(robot, nf.load_model(path), args.repeats, args.number)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,67 @@
+"""Argument checks shared by the library (sizes, finiteness, gains).
+
+These run on the slow paths only: constructors, and the diagnosis after a fast path
+found something wrong.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exceptions import InvalidGainError, InvalidInputError, NonFiniteInputError
+
+
+def as_vector(name: str, value, size: int) -> np.ndarray:
+    """Return ``value`` as a contiguous float64 vector of length ``size``.
+
+    Raises:
+        InvalidInputError: the value is not numeric or has another shape.
+        NonFiniteInputError: the value contains NaN or infinity.
+    """
+    try:
+        array = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(
+            f"{name} must be a numeric vector of size {size}; got {value!r}"
+        ) from exc
+    if array.shape != (size,):
+        raise InvalidInputError(f"{name} must have shape ({size},); got shape {array.shape}")
+    if not array.flags.writeable:  # the compiled kernels take writable arrays only
+        array = array.copy()
+    if not np.isfinite(array).all():
+        bad = np.flatnonzero(~np.isfinite(array)).tolist()
+        raise NonFiniteInputError(f"{name} is not finite at index {bad}: {array.tolist()}")
+    return array
+
+
+def gain_vector(owner: str, name: str, value, nv: int) -> np.ndarray:
+    """Normalise a gain given as a scalar or a length-``nv`` array to a length-``nv`` vector.
+
+    Raises:
+        InvalidGainError: the gain is not numeric, not finite, or of another length.
+    """
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidGainError(
+            f"{owner}: {name} must be a number or an array of length nv = {nv}; got {value!r}"
+        ) from exc
+    if array.ndim == 0:
+        array = np.full(nv, float(array))
+    elif array.shape != (nv,):
+        raise InvalidGainError(
+            f"{owner}: {name} must be a scalar or an array of length nv = {nv}; "
+            f"got shape {array.shape}"
+        )
+    if not np.isfinite(array).all():
+        raise InvalidGainError(f"{owner}: {name} must be finite; got {array.tolist()}")
+    return np.ascontiguousarray(array)
+
+
+def require(owner: str, name: str, values: np.ndarray, ok: np.ndarray, constraint: str) -> None:
+    """Raise :class:`InvalidGainError` naming the first entry of ``values`` where ``ok`` fails."""
+    if ok.all():
+        return
+    index = int(np.flatnonzero(~ok)[0])
+    shown = name if values.size == 1 or np.all(values == values[0]) else f"{name}[{index}]"
+    raise InvalidGainError(f"{owner}: {shown} must satisfy {constraint}; got {values[index]:g}")

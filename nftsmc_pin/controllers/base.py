@@ -1,0 +1,218 @@
+r"""The contract every controller shares.
+
+Validation, shapes, the tangent-space error and the single RNEA call that turns a
+commanded acceleration into torques.
+
+All the library's laws have the computed-torque form
+
+.. math::
+
+    \tau = M(q)\, a_{cmd} + C(q, v)\, v + G(q) = \mathrm{RNEA}(q, v, a_{cmd}),
+
+where only the commanded acceleration ``a_cmd`` differs between laws. Writing the paper's
+B = M⁻¹ and F = −M⁻¹(C v + G), its τ = B⁻¹[q̈_d − F − ...] is exactly this: one RNEA call,
+no matrix inverse. The tracking error lives in the tangent space,
+e = q ⊖ q_ref = ``pin.difference(model, q_ref, q)`` and ė = v − v_ref, so continuous
+joints (two configuration coordinates, one velocity) work like any other.
+
+Sizes: ``q`` and ``q_ref`` have ``model.nq`` entries; ``v``, ``v_ref``, ``a_ref`` and the
+returned torque ``model.nv``. Units: [rad] or [m], [rad/s] or [m/s], [rad/s^2] or
+[m/s^2], and [N m] or [N].
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import as_vector, gain_vector, require
+from ..exceptions import (
+    InvalidGainError,
+    InvalidInputError,
+    NumericalError,
+    UnsupportedModelError,
+)
+
+_STATE_NAMES = ("q", "v", "q_ref", "v_ref", "a_ref")
+
+
+@cache
+def _kernels():
+    """The compiled kernels module, imported on first use (numba start-up is not free)."""
+    from . import _kernels as kernels
+
+    return kernels
+
+
+class Controller:
+    """Base class: a torque controller on a Pinocchio model (the *nominal* model).
+
+    Subclasses set ``_LAW`` and fill ``self._gains`` (one row per parameter, one column
+    per joint) in their constructor.
+
+    Args:
+        model: the controller's nominal model (the plant may differ).
+        torque_limit: ``None`` (no saturation, the default), ``"urdf"`` for the model's
+            ``effortLimit`` (0 meaning unlimited), or a scalar or length-nv array of
+            positive limits [N m] or [N]; the torque is clipped to ±limit.
+    """
+
+    _LAW: int
+    name = "controller"
+
+    def __init__(self, model: pin.Model, *, torque_limit=None):
+        if not isinstance(model, pin.Model):
+            raise InvalidInputError(
+                f"{type(self).__name__}: model must be a pinocchio.Model (see load_model); "
+                f"got {type(model).__name__}"
+            )
+        if model.nv == 0:
+            raise UnsupportedModelError(f"{type(self).__name__}: the model has no joint to control")
+        self.model = model
+        self.data = model.createData()
+        self.nq, self.nv = model.nq, model.nv
+        kernels = _kernels()
+        self._step = kernels.control_step
+        # Every joint whose nq equals its nv is a vector space in Pinocchio (revolute,
+        # prismatic, ...), where q ⊖ q_ref = q - q_ref: the kernel subtracts itself.
+        self._vector_space = model.nq == model.nv
+        self._out = np.zeros((kernels.N_ROWS, self.nv))
+        self._a_cmd = self._out[kernels.A_CMD]
+        self._last_q = np.zeros(self.nq)
+        self._torque_limit = self._normalise_torque_limit(torque_limit)
+        self.guard_hits = 0
+        self.calls = 0
+
+    # -- the hot path -------------------------------------------------------------------
+    def compute(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        """Torque command τ for the measured state (q, v) and the reference (q_ref, v_ref, a_ref).
+
+        Raises:
+            InvalidInputError: an argument has the wrong size (the message gives both).
+            NonFiniteInputError: an argument contains NaN or infinity (it is named).
+            NumericalError: the law overflowed float64 at this (finite) state.
+        """
+        if not self._vector_space:
+            return self._compute_checked(q, v, q_ref, v_ref, a_ref)
+        try:
+            code = self._step(self._LAW, q, q_ref, v, v_ref, a_ref, self._gains, self._out, True)
+        except TypeError:  # not float64 vectors (lists, ints, read-only): convert, retry
+            return self._compute_checked(q, v, q_ref, v_ref, a_ref)
+        if code < 0:
+            self._diagnose(code, q, v, q_ref, v_ref, a_ref)
+        self.guard_hits += code
+        self.calls += 1
+        return self._torque(q, v)
+
+    def _torque(self, q, v) -> np.ndarray:
+        tau = pin.rnea(self.model, self.data, q, v, self._a_cmd)
+        if not math.isfinite(tau.dot(tau)):  # one cheap check; the diagnosis is below
+            bad = ~np.isfinite(tau)
+            if bad.any():
+                raise NumericalError(
+                    f"{self.name}: RNEA overflowed at q = {np.asarray(q).tolist()}, "
+                    f"v = {np.asarray(v).tolist()}: tau = {tau.tolist()}"
+                )
+        if self._torque_limit is not None:
+            np.clip(tau, -self._torque_limit, self._torque_limit, out=tau)
+        return tau
+
+    def _compute_checked(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        """The slow path: convert and check every argument, then run the law."""
+        q = as_vector("q", q, self.nq)
+        v = as_vector("v", v, self.nv)
+        q_ref = as_vector("q_ref", q_ref, self.nq)
+        v_ref = as_vector("v_ref", v_ref, self.nv)
+        a_ref = as_vector("a_ref", a_ref, self.nv)
+        if self._vector_space:
+            code = self._step(self._LAW, q, q_ref, v, v_ref, a_ref, self._gains, self._out, True)
+        else:
+            error = pin.difference(self.model, q_ref, q)
+            code = self._step(self._LAW, error, q_ref, v, v_ref, a_ref, self._gains, self._out,
+                              False)
+            self._last_q[:] = q
+        if code < 0:
+            self._diagnose(code, q, v, q_ref, v_ref, a_ref)
+        self.guard_hits += code
+        self.calls += 1
+        return self._torque(q, v)
+
+    def _diagnose(self, code, *state):
+        kernels = _kernels()
+        if code in (kernels.BAD_SIZE, kernels.NONFINITE_INPUT):
+            sizes = (self.nq, self.nv, self.nq, self.nv, self.nv)
+            for name, value, size in zip(_STATE_NAMES, state, sizes, strict=True):
+                as_vector(name, value, size)  # raises, naming the argument
+        e, ed = self.error, self.error_rate
+        raise NumericalError(
+            f"{self.name}: the control law overflowed float64 at the state q = "
+            f"{np.asarray(state[0]).tolist()}, v = {np.asarray(state[1]).tolist()} "
+            f"(last finite e = {e.tolist()}, ė = {ed.tolist()}); are the references in the "
+            "model's units?"
+        )
+
+    # -- diagnostics ----------------------------------------------------------------------
+    @property
+    def sliding_variable(self) -> np.ndarray:
+        """The sliding variable s of the last :meth:`compute` call (a copy), size nv."""
+        return self._out[_kernels().S].copy()
+
+    @property
+    def error(self) -> np.ndarray:
+        """The tracking error e = q ⊖ q_ref of the last call (a copy), size nv."""
+        return self._out[_kernels().E].copy()
+
+    @property
+    def error_rate(self) -> np.ndarray:
+        """The velocity error ė = v − v_ref of the last call (a copy), size nv."""
+        return self._out[_kernels().ED].copy()
+
+    @property
+    def commanded_acceleration(self) -> np.ndarray:
+        """a_cmd of the last call, whose RNEA torque :meth:`compute` returned (a copy)."""
+        return self._a_cmd.copy()
+
+    def reset(self) -> None:
+        """Clear the counters (``calls``, ``guard_hits``) and the last-call diagnostics."""
+        self._out[:] = 0.0
+        self.guard_hits = 0
+        self.calls = 0
+
+    def _last_state(self) -> tuple[np.ndarray, np.ndarray]:
+        kernels = _kernels()
+        q = self._out[kernels.Q].copy() if self._vector_space else self._last_q.copy()
+        return q, self._out[kernels.V].copy()
+
+    # -- construction helpers ---------------------------------------------------------------
+    def _gain(self, name: str, value) -> np.ndarray:
+        return gain_vector(type(self).__name__, name, value, self.nv)
+
+    def _require(self, name: str, values: np.ndarray, ok: np.ndarray, constraint: str) -> None:
+        require(type(self).__name__, name, values, ok, constraint)
+
+    def _normalise_torque_limit(self, torque_limit):
+        if torque_limit is None:
+            return None
+        if isinstance(torque_limit, str):
+            if torque_limit != "urdf":
+                raise InvalidGainError(
+                    f"{type(self).__name__}: torque_limit must be None, 'urdf' or positive "
+                    f"numbers; got {torque_limit!r}"
+                )
+            effort = np.array(self.model.effortLimit, dtype=np.float64)
+            limit = np.where(effort > 0.0, effort, np.inf)
+        else:
+            limit = self._gain("torque_limit", torque_limit)
+            self._require("torque_limit", limit, limit > 0.0, "torque_limit > 0")
+        return None if np.isinf(limit).all() else limit
+
+    @property
+    def torque_limit(self) -> np.ndarray | None:
+        """The saturation applied to every torque (inf where unlimited), or None."""
+        return None if self._torque_limit is None else self._torque_limit.copy()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(nq={self.nq}, nv={self.nv})"

@@ -1,0 +1,104 @@
+"""Non-singular fast terminal sliding mode control with the smooth sign (the paper's law)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..dynamics import mass_matrix
+from ..signs import check_order
+from . import base
+
+
+@dataclass(frozen=True)
+class NFTSMCTerms:
+    """The three parts of the last NFTSMC torque, τ = τ_eq + τ_sw + τ_c (eq. 9) [N m]."""
+
+    tau_eq: np.ndarray  # equivalent control, eq. 13
+    tau_sw: np.ndarray  # switching (robustness) term, eq. 16
+    tau_c: np.ndarray  # stabilisation term, eq. 17
+
+
+class NFTSMC(base.Controller):
+    r"""The paper's NFTSMC (eqs. 8, 13, 16, 17), per joint, on any model.
+
+    Reference: L. Chaouech, M. Soltani, A. J. Telmoudi, A. Chaari, "Scalar Sign
+    Function-Based NFTSMC for 2-DOF Robotic Arms".
+
+    With e = q ⊖ q_ref, ė = v − v_ref and sign_j the smooth sign of eq. 7, each joint has
+    the sliding variable of eq. 8
+
+    .. math::
+
+        s = e + k_1 |e|^{\gamma} \operatorname{sign}_j(e)
+              + k_2 |\dot e|^{\beta} \operatorname{sign}_j(\dot e)
+
+    and the commanded acceleration (eq. 13's bracket plus eqs. 16 and 17, which are all
+    premultiplied by B⁻¹ = M)
+
+    .. math::
+
+        a_{cmd} = \ddot q_{ref}
+          - \frac{1}{k_2 \beta} |\dot e|^{2-\beta}
+            \left(1 + k_1 \gamma |e|^{\gamma-1}\right) \operatorname{sign}_j(\dot e)
+          - (\rho + \delta) \operatorname{sign}_j(s) - K s,
+
+    so τ = M a_cmd + C v + G, one RNEA call.
+
+    The law is the paper's as written, including where its derivation is not
+    self-consistent:
+
+    * eq. 10 differentiates the surface as if sign_j were the exact sign (for which
+      d/dx(|x|^α sign x) = α|x|^(α−1)); sign_j's own derivative is ignored.
+    * eq. 12 replaces ė by |ė| sign_j(ė), an identity only for the exact sign; with j = 2,
+      sign_2(x) = 2x/(1+x²) equals sign(x) only at |x| = 1 and tends to 0 for large |x|,
+      so for large |s| the switching term (ρ+δ) sign_j(s) fades instead of saturating.
+    * eqs. 15-16 multiply the switching term by k_2 β |ė|^(β−1), which vanishes at ė = 0.
+
+    Args:
+        model: nominal model.
+        k1, k2: surface gains, > 0 (scalar or length nv) [dimensionless, s^β].
+        gamma, beta: exponents with 1 < beta < 2 and gamma > beta.
+        rho, delta: switching gains, >= 0; only ρ + δ enters the law [rad/s^2].
+        K: stabilisation gain, >= 0 [1/s^2 per unit of s].
+        j: order of sign_j, a positive even integer, or None for the exact sign.
+        torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
+    """
+
+
+    name = "NFTSMC"
+
+    def __init__(self, model: pin.Model, k1=5.0, k2=0.8, gamma=1.5, beta=1.2, rho=0.7,
+                 delta=0.1, K=0.2, j: int | None = 2, *, torque_limit=None):
+        super().__init__(model, torque_limit=torque_limit)
+        self._LAW = base._kernels().NFTSMC
+        k1, k2 = self._gain("k1", k1), self._gain("k2", k2)
+        gamma, beta = self._gain("gamma", gamma), self._gain("beta", beta)
+        rho, delta, K = self._gain("rho", rho), self._gain("delta", delta), self._gain("K", K)
+        self._require("k1", k1, k1 > 0, "k1 > 0")
+        self._require("k2", k2, k2 > 0, "k2 > 0")
+        self._require("beta", beta, (beta > 1) & (beta < 2), "1 < beta < 2")
+        self._require("gamma", gamma, gamma > beta, "gamma > beta")
+        self._require("rho", rho, rho >= 0, "rho >= 0")
+        self._require("delta", delta, delta >= 0, "delta >= 0")
+        self._require("K", K, K >= 0, "K >= 0")
+        self.j = check_order(j, "NFTSMC")
+        order = np.full(self.nv, 0.0 if self.j is None else float(self.j))
+        self.gains = {"k1": k1, "k2": k2, "gamma": gamma, "beta": beta, "rho": rho,
+                      "delta": delta, "K": K, "j": self.j}
+        self._gains = np.ascontiguousarray(np.vstack([k1, k2, gamma, beta, rho + delta, K, order]))
+
+    def terms(self) -> NFTSMCTerms:
+        """τ_eq, τ_sw and τ_c of the last :meth:`compute` call, before any saturation.
+
+        Computed on demand (one CRBA and one RNEA call), so the hot path pays nothing:
+        τ_sw = M a_sw, τ_c = M a_c and τ_eq = RNEA(q, v, a_eq) at the last state.
+        """
+        kernels = base._kernels()
+        q, v = self._last_state()
+        mass = mass_matrix(self.model, self.data, q)
+        tau_eq = pin.rnea(self.model, self.data, q, v, self._out[kernels.A_EQ].copy())
+        return NFTSMCTerms(tau_eq=tau_eq, tau_sw=mass @ self._out[kernels.A_SW],
+                           tau_c=mass @ self._out[kernels.A_C])

@@ -1,0 +1,59 @@
+"""Terminal sliding mode control with a boundary layer (the paper's second baseline)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from . import base
+
+
+class TSMC(base.Controller):
+    r"""Textbook terminal sliding mode control, with an explicit guard at its singularity.
+
+    The paper gives this baseline's gains (Section IV-B) but not its law; this is the
+    standard form. Per joint, with e = q ⊖ q_ref, ė = v − v_ref and 0 < β < 1:
+
+    .. math::
+
+        s = \dot e + \alpha |e|^{\beta} \operatorname{sign}(e), \qquad
+        a_{cmd} = \ddot q_{ref} - \alpha \beta |e|^{\beta - 1} \dot e
+                  - K \operatorname{sat}(s / \phi),
+
+    τ = M a_cmd + C v + G. The factor |e|^(β−1) is infinite at e = 0 (the singularity
+    that NFTSMC's surface avoids). Guard: where |e| < ``eps``, the factor is evaluated at
+    |e| = eps, which keeps torques finite; the surface itself is left unchanged. Each
+    joint-step where the guard acted is counted in :attr:`guard_hits` (with
+    :attr:`calls`, the number of compute calls, their ratio / nv is the share of steps),
+    and :attr:`guard_active` tells which joints it acted on at the last call.
+
+    Args:
+        model: nominal model.
+        alpha: surface gain α > 0.
+        beta: surface power, 0 < β < 1.
+        K: switching gain >= 0 [rad/s^2].
+        phi: boundary-layer thickness φ > 0.
+        eps: the guard's floor on |e| [rad or m], > 0.
+        torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
+    """
+
+    name = "TSMC"
+
+    def __init__(self, model: pin.Model, alpha=1.45, beta=0.7, K=180.0, phi=0.004,
+                 eps=1e-6, *, torque_limit=None):
+        super().__init__(model, torque_limit=torque_limit)
+        self._LAW = base._kernels().TSMC
+        alpha, beta = self._gain("alpha", alpha), self._gain("beta", beta)
+        K, phi, eps = self._gain("K", K), self._gain("phi", phi), self._gain("eps", eps)
+        self._require("alpha", alpha, alpha > 0, "alpha > 0")
+        self._require("beta", beta, (beta > 0) & (beta < 1), "0 < beta < 1")
+        self._require("K", K, K >= 0, "K >= 0")
+        self._require("phi", phi, phi > 0, "phi > 0")
+        self._require("eps", eps, eps > 0, "eps > 0")
+        self.gains = {"alpha": alpha, "beta": beta, "K": K, "phi": phi, "eps": eps}
+        self._gains = np.ascontiguousarray(np.vstack([alpha, beta, K, phi, eps]))
+
+    @property
+    def guard_active(self) -> np.ndarray:
+        """Boolean mask of the joints where the singularity guard acted at the last call."""
+        return self._out[base._kernels().GUARD] > 0.5

@@ -1,0 +1,49 @@
+"""The library's exception hierarchy.
+
+Every error raised on purpose by nftsmc-pin derives from :class:`NftsmcError`, so a
+caller can catch the library's failures in one clause. Each class also derives from the
+built-in exception a Python user would expect (``FileNotFoundError``, ``ValueError``),
+so generic handlers keep working.
+"""
+
+from __future__ import annotations
+
+
+class NftsmcError(Exception):
+    """Base class of every error raised by nftsmc-pin."""
+
+
+class ModelError(NftsmcError):
+    """A robot model could not be loaded or is not one the library can control."""
+
+
+class URDFNotFoundError(ModelError, FileNotFoundError):
+    """The URDF file does not exist or is not a file."""
+
+
+class URDFParseError(ModelError, ValueError):
+    """The URDF file is not well-formed XML, or uses forbidden XML features."""
+
+
+class URDFModelError(ModelError, ValueError):
+    """The XML is well formed but Pinocchio (urdfdom) cannot build a model from it."""
+
+
+class UnsupportedModelError(ModelError, ValueError):
+    """The model is valid but outside what the library supports (floating base, no joint)."""
+
+
+class InvalidGainError(NftsmcError, ValueError):
+    """A controller gain or parameter violates its constraint."""
+
+
+class InvalidInputError(NftsmcError, ValueError):
+    """An argument has the wrong size, type or value (states, references, options)."""
+
+
+class NonFiniteInputError(InvalidInputError):
+    """An argument contains NaN or infinity."""
+
+
+class NumericalError(NftsmcError, ArithmeticError):
+    """A computation left the range of float64 (overflow to infinity or NaN) on finite input."""
