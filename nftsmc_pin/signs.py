@@ -59,7 +59,7 @@ def sign_j(z, j: int | None = 2):
     if j is None:
         result = np.sign(z)
     else:
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", over="ignore"):  # 1/z of discarded entries
             w = np.where(np.abs(z) > 1.0, 1.0 / z, z)
             result = np.tanh(j * np.arctanh(w))
     return float(result) if result.ndim == 0 else result

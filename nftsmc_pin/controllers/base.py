@@ -82,6 +82,7 @@ class Controller:
         self._out = np.zeros((kernels.N_ROWS, self.nv))
         self._a_cmd = self._out[kernels.A_CMD]
         self._last_q = np.zeros(self.nq)
+        self._ones = np.ones(self.nv)
         self._torque_limit = self._normalise_torque_limit(torque_limit)
         self.guard_hits = 0
         self.calls = 0
@@ -109,7 +110,9 @@ class Controller:
 
     def _torque(self, q, v) -> np.ndarray:
         tau = pin.rnea(self.model, self.data, q, v, self._a_cmd)
-        if not math.isfinite(tau.dot(tau)):  # one cheap check; the diagnosis is below
+        # One cheap check: the sum of τ is finite unless an entry is not (or all add up to
+        # beyond 1.8e308, where the diagnosis below lets it pass). No overflow warning either.
+        if not math.isfinite(tau.dot(self._ones)):
             bad = ~np.isfinite(tau)
             if bad.any():
                 raise NumericalError(
