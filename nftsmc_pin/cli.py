@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import pinocchio as pin
 
 from . import __version__
-from .exceptions import NftsmcError
+from .exceptions import InvalidInputError, NftsmcError
 from .model import load_model
 
 #: Pinocchio joint types by the URDF type they come from.
@@ -75,6 +77,134 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Progress:
+    """Progress of long runs on stderr: a rewritten line on a terminal, a few lines otherwise."""
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self._last: dict[str, int] = {}
+
+    def __call__(self, name: str, k: int, n: int) -> None:
+        if not self.enabled:
+            return
+        percent = 100 * k // n
+        step = 1 if self.tty else 25
+        if percent // step == self._last.get(name, -1) // step and k < n:
+            return
+        self._last[name] = percent
+        end = "\r" if self.tty and k < n else "\n"
+        print(f"  {name}: {percent:3d} % of {n} steps", end=end, file=sys.stderr, flush=True)
+
+
+def _write_json(path: Path, value) -> Path:
+    path.write_text(json.dumps(value, indent=2, allow_nan=False) + "\n")
+    return path
+
+
+def _paper(args: argparse.Namespace) -> int:
+    from .plots import paper_figures
+    from .reproduction import format_table, run_paper, summarise
+
+    progress = _Progress(enabled=not args.quiet)
+    if not args.quiet:
+        print(f"nftsmc-pin paper: NFTSMC, TSMC, SMC on the paper's arm, {args.duration:g} s at "
+              f"dt = {args.dt:g} s ({args.substeps} RK4 step(s) per period)", file=sys.stderr)
+    gains: dict[str, dict] = {}
+    for item in args.gain:
+        name, sep, pair = item.partition(":")
+        if not sep or name not in ("NFTSMC", "TSMC", "SMC"):
+            raise InvalidInputError(f"--gain takes CONTROLLER:NAME=VALUE with CONTROLLER one of "
+                                    f"NFTSMC, TSMC, SMC; got {item!r}")
+        gains.setdefault(name, {}).update(_key_values([pair], "--gain"))
+    results = run_paper(dt=args.dt, substeps=args.substeps, duration=args.duration,
+                        arm=args.arm, gains=gains, controllers=tuple(args.controllers),
+                        progress=progress)
+    summary = summarise(results)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [_write_json(out / "summary.json", summary)]
+    for name, result in results.items():
+        written.append(result.save(out / f"{name.lower()}.npz"))
+    if not args.no_figures:
+        written += paper_figures(results, out)
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        print("Table II of the paper beside this run (IAE per joint, effort per joint):")
+        print(format_table(summary))
+        guard = summary["controllers"].get("TSMC", {}).get("guard_share")
+        if guard is not None:
+            print(f"TSMC singularity guard acted on {100 * guard:.3f} % of joint-steps")
+        print(f"written to {out}/: " + ", ".join(p.name for p in written))
+    return 0
+
+
+def _parse_values(text: str):
+    """'1.5' -> 1.5; '1,2' -> [1.0, 2.0]; 'none' -> None; other words stay strings."""
+    if text.lower() == "none":
+        return None
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        return text
+    return values[0] if len(values) == 1 else values
+
+
+def _key_values(pairs: list[str], option: str) -> dict:
+    values = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or not key:
+            raise InvalidInputError(f"{option} takes NAME=VALUE (VALUE a number or a comma "
+                                    f"list); got {pair!r}")
+        value = _parse_values(text)
+        values[key] = int(value) if key in {"j", "seed", "random_seed"} and value else value
+    return values
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from .metrics import metrics
+    from .plots import paper_figures
+    from .scenario import Scenario
+
+    values = {}
+    if args.scenario:
+        scenario = Scenario.from_toml(args.scenario)
+        values = {k: v for k, v in vars(scenario).items()}
+    cli = {"urdf": args.urdf, "controller": args.controller, "duration": args.duration,
+           "dt": args.dt, "substeps": args.substeps, "lock_joints": args.lock or None,
+           "initial_error": args.initial_error, "actuator_limit": args.actuator_limit}
+    values.update({k: v for k, v in cli.items() if v is not None})
+    for section, pairs in (("gains", args.gain), ("reference", args.reference),
+                           ("plant", args.plant), ("disturbance", args.disturbance),
+                           ("friction", args.friction), ("noise", args.noise)):
+        if pairs:
+            values[section] = {**values.get(section, {}), **_key_values(pairs, f"--{section}")}
+    if "urdf" not in values:
+        raise InvalidInputError("simulate needs --urdf or a --scenario file naming one")
+    scenario = Scenario.from_dict(values)
+    progress = _Progress(enabled=not args.quiet)
+    result = scenario.run(progress=lambda k, n: progress(scenario.controller, k, n))
+    summary = {"settings": result.settings, "metrics": metrics(result).to_dict()}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [_write_json(out / "summary.json", summary), result.save(out / "result.npz"),
+               result.to_csv(out / "result.csv")]
+    if not args.no_figures:
+        written += paper_figures({scenario.controller: result}, out)
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        m = summary["metrics"]
+        print(f"{scenario.controller} on {Path(scenario.urdf).name}, {scenario.duration:g} s at "
+              f"dt = {scenario.dt:g} s")
+        for key in ("iae", "effort", "peak_torque", "convergence_time"):
+            print(f"  {key:<17} {m[key]}")
+        print(f"written to {out}/: " + ", ".join(p.name for p in written))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``nftsmc-pin`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -88,7 +218,89 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--lock", action="append", default=[], metavar="JOINT",
                       help="lock this joint at its neutral position (repeatable)")
     info.set_defaults(handler=_info)
+
+    paper = commands.add_parser(
+        "paper", help="rerun the paper's Section IV and set its Table II beside ours",
+        description="Simulate NFTSMC, TSMC and SMC with the gains of Section IV-B on "
+                    "urdf/two_link.urdf (q0 = [pi/3, pi/3], v0 = 0, eq. 25, 20 s), print our "
+                    "IAE and effort beside Table II, and write figures and data.")
+    paper.add_argument("--dt", type=_positive, default=1e-4,
+                       help="control period and RK4 step [s] (default 1e-4: 10 kHz)")
+    paper.add_argument("--substeps", type=_positive_int, default=1,
+                       help="RK4 steps per control period (default 1)")
+    paper.add_argument("--duration", type=_positive, default=20.0,
+                       help="simulated time [s] (default 20, the paper's)")
+    paper.add_argument("--arm", choices=["tip", "mid", "rod"], default="tip",
+                       help="reading of Table I: tip masses (eq. 3, default), mid-link masses, "
+                            "or uniform rods")
+    paper.add_argument("--gain", action="append", default=[], metavar="CTRL:NAME=VALUE",
+                       help="override one of the paper's gains, e.g. NFTSMC:K=0.4 (repeatable; "
+                            "for sensitivity studies)")
+    paper.add_argument("--controllers", nargs="+", default=["NFTSMC", "TSMC", "SMC"],
+                       choices=["NFTSMC", "TSMC", "SMC"], help="which controllers to run")
+    paper.add_argument("--out", default="results/paper",
+                       help="folder for figures and data (default results/paper)")
+    paper.add_argument("--json", action="store_true",
+                       help="print only a JSON object on stdout")
+    paper.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    paper.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    paper.set_defaults(handler=_paper)
+
+    sim = commands.add_parser(
+        "simulate", help="simulate one controller on any URDF",
+        description="Closed-loop run of one controller on any URDF, from options and/or a "
+                    "TOML scenario (options win). Sections take NAME=VALUE pairs, VALUE a "
+                    "number or a comma list (one per joint).")
+    sim.add_argument("--scenario", help="TOML file (see nftsmc_pin.scenario)")
+    sim.add_argument("--urdf", help="robot URDF")
+    sim.add_argument("--lock", action="append", metavar="JOINT", help="lock a joint (repeatable)")
+    sim.add_argument("--controller", choices=["nftsmc", "smc", "tsmc", "computed_torque"])
+    sim.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
+                     help="controller gain, e.g. --gain K=0.5 --gain k1=5,4")
+    sim.add_argument("--reference", action="append", default=[], metavar="KEY=VALUE",
+                     help="kind=sinusoid|quintic|hold, amplitude=, frequency=, offset=, phase=, "
+                          "start=, goal=, move_time=")
+    sim.add_argument("--plant", action="append", default=[], metavar="KEY=VALUE",
+                     help="payload= [kg], payload_frame=, mass_scale=")
+    sim.add_argument("--disturbance", action="append", default=[], metavar="KEY=VALUE",
+                     help="constant=, step=, step_time=, sine=, sine_frequency=, random=, "
+                          "random_seed= [N m, s, Hz]")
+    sim.add_argument("--friction", action="append", default=[], metavar="KEY=VALUE",
+                     help="viscous= [N m s/rad], coulomb= [N m]")
+    sim.add_argument("--noise", action="append", default=[], metavar="KEY=VALUE",
+                     help="q_std= [rad], v_std= [rad/s], seed=")
+    sim.add_argument("--initial-error", type=_parse_values,
+                     help="q0 = q_ref(0) + this [rad] (default 0.1)")
+    sim.add_argument("--actuator-limit", type=_parse_values, help="'urdf' or limits [N m]")
+    sim.add_argument("--duration", type=_positive, help="simulated time [s] (default 5)")
+    sim.add_argument("--dt", type=_positive, help="control period [s] (default 1e-3)")
+    sim.add_argument("--substeps", type=_positive_int, help="RK4 steps per period (default 1)")
+    sim.add_argument("--out", default="results/simulate", help="output folder")
+    sim.add_argument("--json", action="store_true", help="print only a JSON object on stdout")
+    sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    sim.set_defaults(handler=_simulate)
     return parser
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number; got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1; got {text!r}")
+    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:

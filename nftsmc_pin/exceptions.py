@@ -47,3 +47,18 @@ class NonFiniteInputError(InvalidInputError):
 
 class NumericalError(NftsmcError, ArithmeticError):
     """A computation left the range of float64 (overflow to infinity or NaN) on finite input."""
+
+
+class SimulationDivergedError(NumericalError):
+    """A closed-loop run left the finite range (or the velocity bound) and was stopped.
+
+    Attributes:
+        time: the simulated time at which the divergence was detected [s].
+        joint: the name of the first joint whose state diverged.
+        q, v: the plant state at that moment (as far as it was finite).
+        result: the run recorded up to that moment (a :class:`~nftsmc_pin.simulate.Result`).
+    """
+
+    def __init__(self, message, *, time, joint, q, v, result=None):
+        super().__init__(message)
+        self.time, self.joint, self.q, self.v, self.result = time, joint, q, v, result

@@ -101,3 +101,48 @@ def eq3_dynamics(q, v, arm: TwoLinkArm = TABLE_I) -> tuple[np.ndarray, np.ndarra
     g12 = m2 * g * l2 * math.cos(q1 + q2)
     grav = np.array([(m1 + m2) * g * l1 * math.cos(q1) + g12, g12])
     return mass, coriolis, grav
+
+
+def eq25_reference():
+    """The paper's reference trajectory (eq. 25), with its analytic derivatives.
+
+    q_d1(t) = π/4 + π/6 sin(0.2π t), q_d2(t) = −π/3 + π/3 cos(0.2π t) [rad]: per-joint
+    sinusoids of 0.1 Hz, the second shifted by a quarter period (cos = sin(· + π/2)).
+    """
+    from .reference import SinusoidReference
+
+    return SinusoidReference(offset=[math.pi / 4, -math.pi / 3],
+                             amplitude=[math.pi / 6, math.pi / 3],
+                             frequency=0.1, phase=[0.0, math.pi / 2])
+
+
+#: Readings of Table I's arm: where each link's mass sits. ``tip`` is eq. 3's (the URDF).
+ARM_READINGS = ("tip", "mid", "rod")
+
+
+def two_link_model(reading: str = "tip", arm: TwoLinkArm = TABLE_I):
+    """The paper's arm under one reading of Table I, as a Pinocchio model.
+
+    * ``tip``: point masses at the link tips, exactly eq. 3 (``two_link.urdf``);
+    * ``mid``: point masses at mid-link (centres of mass at l/2, no rotational inertia);
+    * ``rod``: uniform slender rods (centres of mass at l/2, m l²/12 about them, about the
+      joint axis).
+
+    Table I gives masses and lengths only; eq. 3 implies the tip reading. The others are
+    what a reader might simulate instead, for the reproduction study.
+    """
+    import pinocchio as pin
+
+    from .exceptions import InvalidInputError
+    from .model import load_model
+
+    if reading not in ARM_READINGS:
+        raise InvalidInputError(f"reading must be one of {ARM_READINGS}; got {reading!r}")
+    model = load_model(paper_urdf())
+    if reading == "tip":
+        return model
+    for joint, (mass, length) in enumerate(((arm.m1, arm.l1), (arm.m2, arm.l2)), start=1):
+        rotational = mass * length**2 / 12 if reading == "rod" else 0.0
+        model.inertias[joint] = pin.Inertia(mass, np.array([length / 2, 0.0, 0.0]),
+                                            np.diag([0.0, rotational, rotational]))
+    return model

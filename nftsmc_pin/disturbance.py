@@ -1,0 +1,129 @@
+"""What the controller does not know: external torques, joint friction, sensor noise.
+
+External torques are functions of time, evaluated on a whole time grid at once
+(:meth:`ExternalTorque.torque`); friction depends on the joint velocity and is applied
+inside every integrator stage; measurement noise is drawn once per run from its seed, so
+a run is reproducible.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .reference import _per_joint
+
+
+@dataclass
+class ExternalTorque:
+    """Base class of the external torques τ_ext(t) [N m] added to the plant's input."""
+
+    def torque(self, t: np.ndarray, nv: int) -> np.ndarray:
+        """τ_ext on the grid ``t`` [s], shape (len(t), nv)."""
+        raise NotImplementedError
+
+
+@dataclass
+class ConstantTorque(ExternalTorque):
+    """τ_ext(t) = value."""
+
+    value: object = 0.0
+
+    def torque(self, t, nv):
+        """See :meth:`ExternalTorque.torque`."""
+        return np.broadcast_to(_per_joint("value", self.value, nv), (len(t), nv)).copy()
+
+
+@dataclass
+class StepTorque(ExternalTorque):
+    """τ_ext(t) = value for t >= t_step, 0 before."""
+
+    value: object = 0.0
+    t_step: float = 0.0
+
+    def torque(self, t, nv):
+        """See :meth:`ExternalTorque.torque`."""
+        return (np.asarray(t)[:, None] >= self.t_step) * _per_joint("value", self.value, nv)
+
+
+@dataclass
+class SinusoidTorque(ExternalTorque):
+    """τ_ext(t) = amplitude sin(2π frequency t + phase); frequency in [Hz]."""
+
+    amplitude: object = 0.0
+    frequency: object = 1.0
+    phase: object = 0.0
+
+    def torque(self, t, nv):
+        """See :meth:`ExternalTorque.torque`."""
+        omega = 2 * math.pi * _per_joint("frequency", self.frequency, nv)
+        angle = np.outer(t, omega) + _per_joint("phase", self.phase, nv)
+        return _per_joint("amplitude", self.amplitude, nv) * np.sin(angle)
+
+
+@dataclass
+class RandomTorque(ExternalTorque):
+    """Seeded Gaussian torque, held constant over intervals of ``hold`` seconds.
+
+    Its value on [k hold, (k+1) hold) is std · N(0, 1) from ``numpy.random.default_rng(seed)``;
+    the same seed gives the same torque on any grid.
+    """
+
+    std: object = 0.0
+    hold: float = 0.01
+    seed: int = 0
+
+    def torque(self, t, nv):
+        """See :meth:`ExternalTorque.torque`."""
+        index = np.floor(np.asarray(t) / self.hold).astype(np.int64)
+        draws = np.random.default_rng(self.seed).standard_normal((int(index.max()) + 1, nv))
+        return _per_joint("std", self.std, nv) * draws[index]
+
+
+@dataclass
+class SumTorque(ExternalTorque):
+    """The sum of several external torques."""
+
+    parts: list = field(default_factory=list)
+
+    def torque(self, t, nv):
+        """See :meth:`ExternalTorque.torque`."""
+        total = np.zeros((len(t), nv))
+        for part in self.parts:
+            total += part.torque(t, nv)
+        return total
+
+
+@dataclass
+class Friction:
+    """Joint friction the controller does not model, τ_f = −b v − F_c tanh(v / v_s).
+
+    ``viscous`` b [N m s/rad], ``coulomb`` F_c [N m]; the tanh with a small velocity scale
+    ``smoothing`` v_s [rad/s] keeps the right-hand side smooth for RK4.
+    """
+
+    viscous: object = 0.0
+    coulomb: object = 0.0
+    smoothing: float = 1e-3
+
+
+@dataclass
+class MeasurementNoise:
+    """Seeded Gaussian noise on the measured q (in the tangent space) and v.
+
+    ``q_std`` [rad] and ``v_std`` [rad/s], scalars or per joint; drawn once per run from
+    ``numpy.random.default_rng(seed)``: the controller sees q ⊕ n_q and v + n_v.
+    """
+
+    q_std: object = 0.0
+    v_std: object = 0.0
+    seed: int = 0
+
+    def draw(self, n_steps: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
+        """Noise samples (n_steps, nv) for q and for v."""
+        rng = np.random.default_rng(self.seed)
+        noise_q = rng.standard_normal((n_steps, nv)) * _per_joint("q_std", self.q_std, nv)
+        noise_v = rng.standard_normal((n_steps, nv)) * _per_joint("v_std", self.v_std, nv)
+        return noise_q, noise_v

@@ -1,0 +1,114 @@
+r"""Reference trajectories: q_ref(t), v_ref(t), a_ref(t) with analytic derivatives.
+
+A reference describes a displacement δ(t) in the tangent space (size nv) around a base
+configuration (by default the model's neutral one), q_ref = base ⊕ δ =
+``pin.integrate(model, base, δ)``. For revolute, prismatic and continuous joints (the
+groups Rⁿ and SO(2), which commute) v_ref = δ̇ and a_ref = δ̈ exactly. On vector-space
+models whose neutral configuration is zero, q_ref = δ: the paper's eq. 25 is written so.
+
+Each reference evaluates a whole time grid in one vectorised call (:meth:`sample`), so a
+simulation pays nothing per step for it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ._validation import as_vector
+from .exceptions import InvalidInputError
+
+
+@dataclass
+class Reference:
+    """Base class: subclasses implement :meth:`displacement`.
+
+    Attributes:
+        base: the configuration the displacement is applied to (size nq), or None for
+            the model's neutral configuration.
+    """
+
+    def displacement(self, t: np.ndarray, nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """δ(t), δ̇(t), δ̈(t), each of shape (len(t), nv)."""
+        raise NotImplementedError
+
+    def sample(self, model: pin.Model, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_ref (len(t), nq), v_ref and a_ref (len(t), nv) on the time grid ``t`` [s]."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        delta, rate, accel = self.displacement(t, model.nv)
+        base = getattr(self, "base", None)
+        if base is None and model.nq == model.nv and not pin.neutral(model).any():
+            return delta, rate, accel
+        q0 = pin.neutral(model) if base is None else as_vector("base", base, model.nq)
+        q_ref = np.array([pin.integrate(model, q0, d) for d in delta])
+        return q_ref, rate, accel
+
+    def at(self, model: pin.Model, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_ref, v_ref, a_ref at one instant ``t`` [s] (vectors)."""
+        q_ref, v_ref, a_ref = self.sample(model, [t])
+        return q_ref[0], v_ref[0], a_ref[0]
+
+
+def _per_joint(name: str, value, nv: int) -> np.ndarray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim == 0:
+        return np.full(nv, float(array))
+    if array.shape != (nv,):
+        raise InvalidInputError(f"reference {name} must be a scalar or have nv = {nv} entries; "
+                                f"got shape {array.shape}")
+    return array
+
+
+@dataclass
+class SinusoidReference(Reference):
+    """δ_i(t) = offset_i + amplitude_i sin(2π frequency_i t + phase_i), per joint.
+
+    Units: offset and amplitude [rad] or [m], frequency [Hz], phase [rad].
+    """
+
+    offset: object = 0.0
+    amplitude: object = 0.0
+    frequency: object = 0.0
+    phase: object = 0.0
+    base: object = None
+
+    def displacement(self, t, nv):
+        """See :meth:`Reference.displacement`."""
+        offset = _per_joint("offset", self.offset, nv)
+        amplitude = _per_joint("amplitude", self.amplitude, nv)
+        omega = 2 * math.pi * _per_joint("frequency", self.frequency, nv)
+        angle = np.outer(t, omega) + _per_joint("phase", self.phase, nv)
+        sine, cosine = np.sin(angle), np.cos(angle)
+        return offset + amplitude * sine, amplitude * omega * cosine, -amplitude * omega**2 * sine
+
+
+@dataclass
+class QuinticReference(Reference):
+    """A smooth point-to-point move: zero velocity and acceleration at both ends.
+
+    δ(t) = start + (goal − start) p(τ), τ = clip((t − t_start) / duration, 0, 1),
+    p(τ) = 10τ³ − 15τ⁴ + 6τ⁵. Units: start, goal [rad] or [m]; t_start, duration [s].
+    """
+
+    start: object = 0.0
+    goal: object = 0.0
+    duration: float = 1.0
+    t_start: float = 0.0
+    base: object = None
+
+    def displacement(self, t, nv):
+        """See :meth:`Reference.displacement`."""
+        if not self.duration > 0:
+            raise InvalidInputError(
+                f"QuinticReference: duration must be > 0 [s]; got {self.duration!r}")
+        start, goal = _per_joint("start", self.start, nv), _per_joint("goal", self.goal, nv)
+        tau = np.clip((t - self.t_start) / self.duration, 0.0, 1.0)[:, None]
+        moving = ((t >= self.t_start) & (t <= self.t_start + self.duration))[:, None]
+        p = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        dp = 30 * tau**2 * (1 - tau) ** 2 / self.duration * moving
+        ddp = 60 * tau * (1 - tau) * (1 - 2 * tau) / self.duration**2 * moving
+        span = goal - start
+        return start + span * p, span * dp, span * ddp

@@ -1,0 +1,240 @@
+"""A closed-loop experiment as data: robot, controller, reference, perturbations, timing.
+
+A :class:`Scenario` is what ``nftsmc-pin simulate`` runs, read from a TOML file and/or
+command-line options, and what studies will sample. Every field has a default, so a
+scenario names only what differs. Example TOML (every key optional but ``urdf``)::
+
+    urdf = "urdf/two_link.urdf"
+    controller = "nftsmc"              # nftsmc | smc | tsmc | computed_torque
+    duration = 5.0                     # [s]
+    dt = 1e-3                          # [s] control period
+    [gains]                            # the controller's keyword arguments
+    K = 0.5
+    k1 = [5.0, 4.0]
+    [reference]                        # sinusoid | quintic | hold
+    kind = "sinusoid"
+    amplitude = 0.3                    # [rad]
+    frequency = 0.2                    # [Hz]
+    [plant]
+    payload = 0.5                      # [kg] at payload_frame (default: the last frame)
+    mass_scale = 1.2
+    [disturbance]                      # constant, step, step_time, sine, sine_frequency,
+    sine = 2.0                         # random, random_seed [N m, s, Hz]
+    sine_frequency = 1.0
+    [friction]
+    viscous = 0.1
+    coulomb = 0.2
+    [noise]
+    q_std = 1e-4
+    v_std = 1e-3
+    seed = 1
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .controllers import NFTSMC, SMC, TSMC, ComputedTorque
+from .disturbance import (
+    ConstantTorque,
+    Friction,
+    MeasurementNoise,
+    RandomTorque,
+    SinusoidTorque,
+    StepTorque,
+    SumTorque,
+)
+from .exceptions import InvalidInputError
+from .model import load_model
+from .paper import NFTSMC_GAINS, SMC_GAINS, TSMC_GAINS
+from .plant import add_payload, scale_inertias
+from .reference import QuinticReference, SinusoidReference, _per_joint
+from .simulate import Result, simulate
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+#: Controller names accepted by scenarios and the CLI, with their default gains.
+CONTROLLERS = {
+    "nftsmc": (NFTSMC, NFTSMC_GAINS),
+    "smc": (SMC, SMC_GAINS),
+    "tsmc": (TSMC, TSMC_GAINS),
+    "computed_torque": (ComputedTorque, {"kp": 100.0, "kd": 20.0}),
+}
+
+_SECTIONS = {"reference", "plant", "disturbance", "friction", "noise", "gains"}
+
+
+@dataclass
+class Scenario:
+    """One closed-loop experiment; :meth:`run` simulates it.
+
+    Attributes:
+        urdf: the robot's URDF (both the controller's nominal model and the plant's base).
+        lock_joints: joints locked at their neutral position (e.g. the Panda's fingers).
+        controller: a key of :data:`CONTROLLERS`.
+        gains: the controller's keyword arguments; unnamed ones keep the paper's values.
+        reference: ``{"kind": "sinusoid", "offset", "amplitude", "frequency", "phase"}``,
+            ``{"kind": "quintic", "start", "goal", "move_time", "t_start"}`` or
+            ``{"kind": "hold"}``; angles [rad], frequency [Hz], times [s]. Around the
+            neutral configuration, in the tangent space.
+        initial_error: q0 = q_ref(0) ⊕ initial_error [rad] (scalar or per joint); v0 = v_ref(0).
+        plant: ``payload`` [kg], ``payload_frame``, ``mass_scale`` (scalar or per body).
+        disturbance: ``constant``, ``step`` (from ``step_time``), ``sine`` (at
+            ``sine_frequency`` Hz) and ``random`` (std, with ``random_seed``) [N m].
+        friction: ``viscous`` [N m s/rad], ``coulomb`` [N m].
+        noise: ``q_std`` [rad], ``v_std`` [rad/s], ``seed``.
+        duration, dt, substeps: simulated time and control period [s], RK4 steps per period.
+        actuator_limit: None, "urdf" or limits [N m] applied to the plant's input.
+    """
+
+    urdf: str
+    lock_joints: list = field(default_factory=list)
+    controller: str = "nftsmc"
+    gains: dict = field(default_factory=dict)
+    reference: dict = field(default_factory=lambda: {"kind": "sinusoid", "amplitude": 0.3,
+                                                      "frequency": 0.2})
+    initial_error: object = 0.1
+    plant: dict = field(default_factory=dict)
+    disturbance: dict = field(default_factory=dict)
+    friction: dict = field(default_factory=dict)
+    noise: dict = field(default_factory=dict)
+    duration: float = 5.0
+    dt: float = 1e-3
+    substeps: int = 1
+    actuator_limit: object = None
+
+    @classmethod
+    def from_dict(cls, values: dict, base: Path | None = None) -> Scenario:
+        """Build a scenario from plain data (a parsed TOML file), checking the keys.
+
+        A relative ``urdf`` is taken relative to ``base`` (the TOML file's folder) when it
+        exists there.
+        """
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise InvalidInputError(f"unknown scenario key(s) {unknown}; known: {sorted(known)}")
+        if "urdf" not in values:
+            raise InvalidInputError("a scenario needs 'urdf', the path of the robot's URDF")
+        for section in _SECTIONS & set(values):
+            if not isinstance(values[section], dict):
+                raise InvalidInputError(f"scenario [{section}] must be a table of keys")
+        values = dict(values)
+        if base is not None and not Path(values["urdf"]).is_absolute():
+            candidate = base / values["urdf"]
+            if candidate.exists():
+                values["urdf"] = str(candidate)
+        return cls(**values)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scenario:
+        """Read a scenario from a TOML file."""
+        path = Path(path)
+        try:
+            values = tomllib.loads(path.read_text())
+        except FileNotFoundError as exc:
+            raise InvalidInputError(f"scenario file not found: {path}") from exc
+        except tomllib.TOMLDecodeError as exc:
+            raise InvalidInputError(f"{path}: not valid TOML: {exc}") from exc
+        return cls.from_dict(values, base=path.parent)
+
+    def nominal_model(self) -> pin.Model:
+        """The controller's model, loaded from the URDF."""
+        return load_model(self.urdf, lock_joints=self.lock_joints)
+
+    def plant_model(self, nominal: pin.Model) -> pin.Model:
+        """The simulated robot: the nominal model with the ``plant`` perturbations."""
+        options = dict(self.plant)
+        unknown = sorted(set(options) - {"payload", "payload_frame", "mass_scale"})
+        if unknown:
+            raise InvalidInputError(f"unknown [plant] key(s) {unknown}")
+        plant = scale_inertias(nominal, options.get("mass_scale", 1.0))
+        if options.get("payload"):
+            plant = add_payload(plant, float(options["payload"]), options.get("payload_frame"))
+        return plant
+
+    def make_controller(self, nominal: pin.Model):
+        """The controller on the nominal model, with the paper's gains unless overridden."""
+        if self.controller not in CONTROLLERS:
+            raise InvalidInputError(f"unknown controller {self.controller!r}; choose from "
+                                    f"{sorted(CONTROLLERS)}")
+        cls, defaults = CONTROLLERS[self.controller]
+        return cls(nominal, **{**defaults, **self.gains})
+
+    def make_reference(self):
+        """The reference trajectory object of :mod:`nftsmc_pin.reference`, or None."""
+        spec = dict(self.reference)
+        kind = spec.pop("kind", "sinusoid")
+        try:
+            if kind == "sinusoid":
+                return SinusoidReference(**spec)
+            if kind == "quintic":
+                if "move_time" in spec:
+                    spec["duration"] = spec.pop("move_time")
+                return QuinticReference(**spec)
+        except TypeError as exc:
+            raise InvalidInputError(f"bad [reference] keys for kind {kind!r}: {exc}") from exc
+        if kind == "hold" and not spec:
+            return None
+        raise InvalidInputError(f"unknown reference kind {kind!r} (sinusoid, quintic, hold) or "
+                                f"extra keys {sorted(spec)}")
+
+    def make_disturbance(self):
+        """The sum of the ``disturbance`` entries, or None."""
+        spec = dict(self.disturbance)
+        parts = []
+        if "constant" in spec:
+            parts.append(ConstantTorque(spec.pop("constant")))
+        if "step" in spec:
+            parts.append(StepTorque(spec.pop("step"), float(spec.pop("step_time", 0.0))))
+        if "sine" in spec:
+            parts.append(SinusoidTorque(spec.pop("sine"), spec.pop("sine_frequency", 1.0)))
+        if "random" in spec:
+            parts.append(RandomTorque(spec.pop("random"), seed=int(spec.pop("random_seed", 0))))
+        if spec:
+            raise InvalidInputError(f"unknown [disturbance] key(s) {sorted(spec)}")
+        return SumTorque(parts) if parts else None
+
+    def run(self, progress=None) -> Result:
+        """Load the models, build everything and simulate (the settings record the scenario)."""
+        nominal = self.nominal_model()
+        plant = self.plant_model(nominal)
+        controller = self.make_controller(nominal)
+        reference = self.make_reference()
+        if reference is None:
+            q_ref0, v_ref0 = pin.neutral(nominal), np.zeros(nominal.nv)
+        else:
+            q_ref0, v_ref0, _ = reference.at(plant, 0.0)
+        q0 = pin.integrate(plant, q_ref0, _per_joint("initial_error", self.initial_error, plant.nv))
+        try:
+            friction = Friction(**self.friction) if self.friction else None
+            noise = MeasurementNoise(**self.noise) if self.noise else None
+        except TypeError as exc:
+            raise InvalidInputError(f"bad [friction] or [noise] keys: {exc}") from exc
+        result = simulate(plant, controller, reference, q0, v_ref0, self.duration, self.dt,
+                          substeps=self.substeps, disturbance=self.make_disturbance(),
+                          friction=friction, noise=noise, actuator_limit=self.actuator_limit,
+                          progress=progress)
+        result.settings["scenario"] = _plain(dataclasses.asdict(self))
+        return result
+
+
+def _plain(value):
+    """JSON-friendly copy (floats for inf/nan become strings)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value

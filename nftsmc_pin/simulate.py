@@ -1,0 +1,325 @@
+"""The closed loop: a digital controller (zero-order hold) driving an RK4-integrated plant.
+
+At each control instant t_k = k dt the controller reads the (optionally noisy) state and
+the reference, and its torque τ_k is held over [t_k, t_k + dt). The plant, a Pinocchio
+model that may differ from the controller's nominal one, is integrated by classic RK4
+(:mod:`nftsmc_pin.integrator`) with ``substeps`` steps of dt/substeps per control period,
+on the manifold (``pin.integrate``), so continuous joints work. The plant's input is
+τ_k (clipped at the actuator limits if given) + τ_ext(t) + τ_friction(v).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from . import integrator
+from ._validation import as_vector
+from .controllers.base import Controller, _kernels
+from .disturbance import ExternalTorque, Friction, MeasurementNoise
+from .exceptions import InvalidInputError, NumericalError, SimulationDivergedError
+from .reference import Reference, _per_joint
+
+_ARRAYS = ("t", "q", "v", "tau", "q_ref", "v_ref", "e", "s")
+
+
+@dataclass
+class Result:
+    """One closed-loop run on the control grid t_k = k dt, k = 0 .. N−1.
+
+    Attributes:
+        t: control instants (N,) [s].
+        q, v: plant state at t_k, (N, nq) and (N, nv) [rad], [rad/s].
+        tau: torque applied over [t_k, t_k + dt), after actuator saturation (N, nv) [N m].
+        q_ref, v_ref: the reference at t_k, (N, nq) and (N, nv).
+        e: tracking error q_k ⊖ q_ref,k of the true state (N, nv) [rad].
+        s: the controller's sliding variable at t_k (from the state it measured) (N, nv).
+        q_final, v_final: the state at t_N = N dt.
+        settings: what produced the run (controller, gains, dt, substeps, ...), JSON-able.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    e: np.ndarray
+    s: np.ndarray
+    q_final: np.ndarray
+    v_final: np.ndarray
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        """The control period [s]."""
+        return float(self.settings["dt"])
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the run to a compressed ``.npz`` file (settings as JSON inside)."""
+        path = Path(path)
+        arrays = {name: getattr(self, name) for name in (*_ARRAYS, "q_final", "v_final")}
+        np.savez_compressed(path, settings=json.dumps(self.settings), **arrays)
+        return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Result:
+        """Read a run written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as archive:
+            fields = {name: archive[name] for name in (*_ARRAYS, "q_final", "v_final")}
+            settings = json.loads(str(archive["settings"]))
+        return cls(**fields, settings=settings)
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write one row per control instant: t, then q, v, tau, q_ref, v_ref, e, s per joint."""
+        path = Path(path)
+        columns, blocks = ["t"], [self.t[:, None]]
+        for name in _ARRAYS[1:]:
+            block = getattr(self, name)
+            columns += [f"{name}_{i}" for i in range(block.shape[1])]
+            blocks.append(block)
+        with path.open("w", newline="") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(columns)
+            writer.writerows(np.hstack(blocks).tolist())
+        return path
+
+
+class _PassiveController:
+    """Zero torque: free motion of the plant (``controller=None``)."""
+
+    name = "passive"
+
+    def __init__(self, nv: int):
+        self._zero = np.zeros(nv)
+
+    def compute(self, q, v, q_ref, v_ref, a_ref):
+        return self._zero
+
+
+def _limits(plant: pin.Model, actuator_limit) -> np.ndarray | None:
+    if actuator_limit is None:
+        return None
+    if isinstance(actuator_limit, str):
+        if actuator_limit != "urdf":
+            raise InvalidInputError(f"actuator_limit must be None, 'urdf' or positive numbers; "
+                                    f"got {actuator_limit!r}")
+        effort = np.array(plant.effortLimit, dtype=np.float64)
+        return np.where(effort > 0, effort, np.inf)
+    limit = _per_joint("actuator_limit", actuator_limit, plant.nv)
+    if not (limit > 0).all():
+        raise InvalidInputError(f"actuator_limit must be > 0; got {limit.tolist()}")
+    return limit
+
+
+def _check_grid(duration: float, dt: float, substeps: int) -> int:
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+        raise InvalidInputError(f"dt must be a positive number of seconds; got {dt!r}")
+    if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
+        raise InvalidInputError(f"duration must be a positive number of seconds; got {duration!r}")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise InvalidInputError(f"substeps must be an integer >= 1; got {substeps!r}")
+    steps = round(duration / dt)
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
+        raise InvalidInputError(f"duration ({duration} s) must be a whole number of control "
+                                f"periods dt ({dt} s)")
+    return steps
+
+
+def simulate(
+    plant: pin.Model,
+    controller,
+    reference: Reference | None,
+    q0,
+    v0,
+    duration: float,
+    dt: float,
+    *,
+    substeps: int = 1,
+    disturbance: ExternalTorque | None = None,
+    friction: Friction | None = None,
+    noise: MeasurementNoise | None = None,
+    actuator_limit=None,
+    velocity_bound: float = 1e4,
+    progress: Callable[[int, int], None] | None = None,
+) -> Result:
+    """Run the closed loop for ``duration`` seconds.
+
+    Args:
+        plant: the simulated robot (may differ from ``controller.model``).
+        controller: any object with ``compute(q, v, q_ref, v_ref, a_ref) -> tau`` (the
+            library's controllers), or None for zero torque (free motion).
+        reference: the trajectory to track; None holds q0 with zero velocity.
+        q0: initial configuration (size nq).
+        v0: initial velocity (size nv).
+        duration: simulated time [s], a whole number of control periods.
+        dt: control period [s] (zero-order hold).
+        substeps: RK4 steps per control period (the integrator step is dt / substeps).
+        disturbance: external torque τ_ext(t) added to the plant's input.
+        friction: joint friction of the plant, unknown to the controller.
+        noise: measurement noise on the state the controller sees.
+        actuator_limit: None, ``"urdf"`` (the plant's effort limits, 0 meaning unlimited)
+            or limits [N m]; the applied torque is clipped to ±limit.
+        velocity_bound: a run whose joint speed exceeds this [rad/s] is stopped as diverged.
+        progress: called as ``progress(k, N)`` about every 1 % of the run.
+
+    Returns:
+        The recorded :class:`Result`.
+
+    Raises:
+        InvalidInputError: bad arguments (sizes, grid, limits).
+        SimulationDivergedError: the state left the finite range or the velocity bound, or
+            the controller overflowed; it carries the time, the joint, the state and the
+            partial result.
+    """
+    steps = _check_grid(duration, dt, substeps)
+    nq, nv = plant.nq, plant.nv
+    if controller is None:
+        controller = _PassiveController(nv)
+    model = getattr(controller, "model", None)
+    if model is not None and (model.nq, model.nv) != (nq, nv):
+        raise InvalidInputError(f"the controller's model (nq = {model.nq}, nv = {model.nv}) does "
+                                f"not match the plant (nq = {nq}, nv = {nv})")
+    q = as_vector("q0", q0, nq).copy()
+    as_vector("v0", v0, nv)
+    t = np.arange(steps) * dt
+    if reference is None:
+        q_ref, v_ref, a_ref = np.tile(q, (steps, 1)), np.zeros((steps, nv)), np.zeros((steps, nv))
+    else:
+        q_ref, v_ref, a_ref = reference.sample(plant, t)
+    h = dt / substeps
+    if disturbance is not None:
+        half_steps = np.arange(2 * steps * substeps + 1) * h / 2  # RK4 stage times
+        ext = np.ascontiguousarray(disturbance.torque(half_steps, nv))
+        stride = 1
+    else:
+        ext, stride = np.zeros((1, nv)), 0
+    work = np.zeros((integrator.WORK_ROWS, nv))
+    work[integrator.SMOOTHING] = 1.0
+    if friction is not None:
+        work[integrator.VISCOUS] = _per_joint("viscous", friction.viscous, nv)
+        work[integrator.COULOMB] = _per_joint("coulomb", friction.coulomb, nv)
+        work[integrator.SMOOTHING] = friction.smoothing
+        if not (work[integrator.SMOOTHING] > 0).all():
+            raise InvalidInputError(f"friction smoothing must be > 0; got {friction.smoothing!r}")
+    noise_q, noise_v = noise.draw(steps, nv) if noise is not None else (None, None)
+    limit = _limits(plant, actuator_limit)
+    vector_space = nq == nv
+
+    log = np.zeros((steps, nq + 3 * nv))  # q | v | tau | s per row
+    s_row = (controller._out[_kernels().S] if isinstance(controller, Controller)
+             else np.zeros(nv))
+    data = plant.createData()
+    vs, dq, taus = (work[r] for r in (integrator.VS, integrator.DQ, integrator.TAUS))
+    # The state: on vector-space models q is a row of the work array the kernels update.
+    v = work[integrator.V]
+    v[:] = as_vector("v0", v0, nv)
+    if vector_space:
+        work[integrator.Q] = q
+        q = work[integrator.Q]
+    qs = work[integrator.QS] if vector_space else None
+    compute, aba, integrate = controller.compute, pin.aba, pin.integrate
+    begin, stage, finish = integrator.rk4_begin, integrator.rk4_stage, integrator.rk4_finish
+    report_every = max(1, steps // 100)
+    counters = {name: int(getattr(controller, name)) for name in ("calls", "guard_hits")
+                if hasattr(controller, name)}
+
+    def diverged(k, message, joint=None, cause=None):
+        partial = _result(plant, log, t, q_ref, v_ref, k, q, v, _settings())
+        name = plant.names[_joint_of_dof(plant, joint)] if joint is not None else None
+        error = SimulationDivergedError(
+            f"simulation diverged at t = {k * dt:.6g} s"
+            f"{'' if name is None else f', joint {name!r}'}:"
+            f" {message}; q = {q.tolist()}, v = {v.tolist()}",
+            time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=partial)
+        return error.with_traceback(None) if cause is None else error
+
+    def _settings():
+        return {
+            "controller": getattr(controller, "name", type(controller).__name__),
+            "gains": _jsonable(getattr(controller, "gains", {})),
+            "dt": dt, "substeps": substeps, "duration": duration, "steps": steps,
+            "plant": plant.name, "nq": nq, "nv": nv,
+            "disturbance": repr(disturbance), "friction": repr(friction), "noise": repr(noise),
+            "actuator_limit": None if limit is None else limit.tolist(),
+            "q0": as_vector("q0", q0, nq).tolist(), "v0": as_vector("v0", v0, nv).tolist(),
+        }
+
+    for k in range(steps):
+        if noise_q is None:
+            q_meas, v_meas = q, v
+        else:
+            q_meas = q + noise_q[k] if vector_space else integrate(plant, q, noise_q[k])
+            v_meas = v + noise_v[k]
+        try:
+            tau = compute(q_meas, v_meas, q_ref[k], v_ref[k], a_ref[k])
+        except NumericalError as exc:
+            raise diverged(k, f"the controller failed: {exc}", cause=exc) from exc
+        if limit is not None:
+            tau = np.clip(tau, -limit, limit)
+        for sub in range(substeps):
+            row = 2 * (k * substeps + sub) * stride
+            begin(work, q, tau, s_row, log, k if sub == 0 else -1, ext, row, vector_space)
+            acc = aba(plant, data, qs if vector_space else q, vs, taus)
+            stage(0, h, work, acc, ext, row + stride, vector_space)
+            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus)
+            stage(1, h, work, acc, ext, row + stride, vector_space)
+            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus)
+            stage(2, h, work, acc, ext, row + 2 * stride, vector_space)
+            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus)
+            bad = finish(h, work, acc, vector_space, velocity_bound)
+            if not vector_space:
+                q = integrate(plant, q, dq)
+            if bad >= 0:
+                raise diverged(k + 1, "state not finite or beyond the velocity bound "
+                               f"({velocity_bound:g} rad/s)", joint=bad)
+        if progress is not None and k % report_every == 0:
+            progress(k, steps)
+    if progress is not None:
+        progress(steps, steps)
+    return _result(plant, log, t, q_ref, v_ref, steps, q, v, _settings(), controller, counters)
+
+
+def _result(plant, log, t, q_ref, v_ref, n, q, v, settings, controller=None,
+            counters=None) -> Result:
+    """Assemble a Result from the first ``n`` logged rows."""
+    nq, nv = plant.nq, plant.nv
+    columns = np.split(log[:n], [nq, nq + nv, nq + 2 * nv], axis=1)
+    q_log, v_log, tau_log, s_log = (np.ascontiguousarray(c) for c in columns)
+    if plant.nq == plant.nv:
+        e = q_log - q_ref[:n]
+    else:
+        e = np.array([pin.difference(plant, r, x) for r, x in zip(q_ref[:n], q_log, strict=True)])
+        e = e.reshape(n, plant.nv)
+    if counters is not None:  # this run's share of the controller's counters
+        for name, before in counters.items():
+            settings[name] = int(getattr(controller, name)) - before
+    return Result(t=t[:n], q=q_log, v=v_log, tau=tau_log, q_ref=q_ref[:n],
+                  v_ref=v_ref[:n], e=e, s=s_log, q_final=np.array(q, dtype=float),
+                  v_final=np.array(v, dtype=float), settings=settings)
+
+
+def _joint_of_dof(model: pin.Model, dof: int) -> int:
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        if joint.idx_v <= dof < joint.idx_v + joint.nv:
+            return joint_id
+    return 0
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
