@@ -65,3 +65,22 @@ def require(owner: str, name: str, values: np.ndarray, ok: np.ndarray, constrain
     index = int(np.flatnonzero(~ok)[0])
     shown = name if values.size == 1 or np.all(values == values[0]) else f"{name}[{index}]"
     raise InvalidGainError(f"{owner}: {shown} must satisfy {constraint}; got {values[index]:g}")
+
+
+def per_joint(owner: str, name: str, value, nv: int) -> np.ndarray:
+    """A scalar or length-nv option as a length-nv float vector (no sign constraint).
+
+    Raises:
+        InvalidInputError: another shape, or a non-numeric value.
+    """
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{owner}: {name} must be a number or {nv} numbers; "
+                                f"got {value!r}") from exc
+    if array.ndim == 0:
+        return np.full(nv, float(array))
+    if array.shape != (nv,):
+        raise InvalidInputError(f"{owner}: {name} must be a scalar or have nv = {nv} entries; "
+                                f"got shape {array.shape}")
+    return array

@@ -13,16 +13,29 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .reference import _per_joint
+from ._validation import per_joint
+
+
+def _per_joint(name: str, value, nv: int) -> np.ndarray:
+    return per_joint("disturbance", name, value, nv)
 
 
 @dataclass
 class ExternalTorque:
-    """Base class of the external torques τ_ext(t) [N m] added to the plant's input."""
+    """Base class of the external torques τ_ext(t) [N m] added to the plant's input.
+
+    Subclasses implement :meth:`torque`; piecewise-constant ones also :meth:`torque_left`,
+    the value just before t, which the integrator uses at the end of each step so that a
+    jump on a step boundary does not act before it.
+    """
 
     def torque(self, t: np.ndarray, nv: int) -> np.ndarray:
         """τ_ext on the grid ``t`` [s], shape (len(t), nv)."""
         raise NotImplementedError
+
+    def torque_left(self, t: np.ndarray, nv: int) -> np.ndarray:
+        """The left limit τ_ext(t⁻); equal to :meth:`torque` for continuous torques."""
+        return self.torque(t, nv)
 
 
 @dataclass
@@ -46,6 +59,10 @@ class StepTorque(ExternalTorque):
     def torque(self, t, nv):
         """See :meth:`ExternalTorque.torque`."""
         return (np.asarray(t)[:, None] >= self.t_step) * _per_joint("value", self.value, nv)
+
+    def torque_left(self, t, nv):
+        """See :meth:`ExternalTorque.torque_left`."""
+        return (np.asarray(t)[:, None] > self.t_step) * _per_joint("value", self.value, nv)
 
 
 @dataclass
@@ -77,7 +94,14 @@ class RandomTorque(ExternalTorque):
 
     def torque(self, t, nv):
         """See :meth:`ExternalTorque.torque`."""
-        index = np.floor(np.asarray(t) / self.hold).astype(np.int64)
+        return self._held(np.floor(np.asarray(t) / self.hold), nv)
+
+    def torque_left(self, t, nv):
+        """See :meth:`ExternalTorque.torque_left`."""
+        return self._held(np.maximum(np.ceil(np.asarray(t) / self.hold) - 1, 0), nv)
+
+    def _held(self, index, nv):
+        index = index.astype(np.int64)
         draws = np.random.default_rng(self.seed).standard_normal((int(index.max()) + 1, nv))
         return _per_joint("std", self.std, nv) * draws[index]
 
@@ -93,6 +117,13 @@ class SumTorque(ExternalTorque):
         total = np.zeros((len(t), nv))
         for part in self.parts:
             total += part.torque(t, nv)
+        return total
+
+    def torque_left(self, t, nv):
+        """See :meth:`ExternalTorque.torque_left`."""
+        total = np.zeros((len(t), nv))
+        for part in self.parts:
+            total += part.torque_left(t, nv)
         return total
 
 
@@ -113,17 +144,24 @@ class Friction:
 class MeasurementNoise:
     """Seeded Gaussian noise on the measured q (in the tangent space) and v.
 
-    ``q_std`` [rad] and ``v_std`` [rad/s], scalars or per joint; drawn once per run from
-    ``numpy.random.default_rng(seed)``: the controller sees q ⊕ n_q and v + n_v.
+    ``q_std`` [rad] and ``v_std`` [rad/s], scalars or per joint; the controller sees
+    q ⊕ n_q and v + n_v. The two noises come from two independent streams spawned from
+    ``numpy.random.SeedSequence(seed)``, so they can be drawn in time chunks with the same
+    values as in one piece (:meth:`streams`).
     """
 
     q_std: object = 0.0
     v_std: object = 0.0
     seed: int = 0
 
+    def streams(self) -> tuple[np.random.Generator, np.random.Generator]:
+        """The generators of n_q and n_v; successive draws continue each stream."""
+        q_seed, v_seed = np.random.SeedSequence(self.seed).spawn(2)
+        return np.random.default_rng(q_seed), np.random.default_rng(v_seed)
+
     def draw(self, n_steps: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
         """Noise samples (n_steps, nv) for q and for v."""
-        rng = np.random.default_rng(self.seed)
-        noise_q = rng.standard_normal((n_steps, nv)) * _per_joint("q_std", self.q_std, nv)
-        noise_v = rng.standard_normal((n_steps, nv)) * _per_joint("v_std", self.v_std, nv)
+        q_stream, v_stream = self.streams()
+        noise_q = q_stream.standard_normal((n_steps, nv)) * _per_joint("q_std", self.q_std, nv)
+        noise_v = v_stream.standard_normal((n_steps, nv)) * _per_joint("v_std", self.v_std, nv)
         return noise_q, noise_v

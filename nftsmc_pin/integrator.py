@@ -47,13 +47,8 @@ def _friction(work, i, velocity):
             - work[COULOMB, i] * math.tanh(velocity / work[SMOOTHING, i]))
 
 
-@nb.njit(_ARGS["begin"], **_OPTIONS)
-def rk4_begin(work, q, tau, s, log, k, ext, row, vector_space):
-    """Stage 1: the stage state is (q, v); its torque τ + τ_ext[row] + τ_f(v).
-
-    Keeps τ (row TAU) for the other stages. With ``k >= 0`` it also logs row k: q, v, τ
-    and the sliding variable s side by side.
-    """
+@nb.njit(inline="always")
+def _begin(work, q, tau, s, log, k, ext, row, vector_space):
     nq, nv = q.shape[0], work.shape[1]
     if k >= 0:
         for i in range(nq):
@@ -72,13 +67,8 @@ def rk4_begin(work, q, tau, s, log, k, ext, row, vector_space):
         work[ACC_SUM, i] = 0.0
 
 
-@nb.njit(_ARGS["stage"], **_OPTIONS)
-def rk4_stage(index, h, work, acc, ext, row, vector_space):
-    """Accumulate stage ``index`` (0, 1, 2) just evaluated (its ``acc``); form the next one.
-
-    Writes the next stage's tangent increment DQ = c h v_stage (and, on vector spaces,
-    QS = q + DQ), VS = v + c h acc and its torque TAUS = τ + τ_ext[row] + τ_f(VS).
-    """
+@nb.njit(inline="always")
+def _stage(index, h, work, acc, ext, row, vector_space):
     c, weight = _C[index], _W[index]
     for i in range(work.shape[1]):
         work[VEL_SUM, i] += weight * work[VS, i]
@@ -90,13 +80,8 @@ def rk4_stage(index, h, work, acc, ext, row, vector_space):
         work[TAUS, i] = work[TAU, i] + ext[row, i] + _friction(work, i, work[VS, i])
 
 
-@nb.njit(_ARGS["finish"], **_OPTIONS)
-def rk4_finish(h, work, acc, vector_space, velocity_bound):
-    """Combine the four stages into the new (q, v), in place (DQ gets q's increment).
-
-    Returns -1, or the index of the first joint whose new state is not finite or whose
-    velocity exceeds ``velocity_bound`` (the state is then left partly updated).
-    """
+@nb.njit(inline="always")
+def _finish(h, work, acc, vector_space, velocity_bound):
     for i in range(work.shape[1]):
         work[DQ, i] = h / 6.0 * (work[VEL_SUM, i] + work[VS, i])
         if vector_space:
@@ -106,3 +91,63 @@ def rk4_finish(h, work, acc, vector_space, velocity_bound):
                 and abs(work[V, i]) <= velocity_bound):
             return i
     return -1
+
+
+@nb.njit(_ARGS["begin"], **_OPTIONS)
+def rk4_begin(work, q, tau, s, log, k, ext, row, vector_space):
+    """Stage 1: the stage state is (q, v); its torque τ + τ_ext[row] + τ_f(v).
+
+    Keeps τ (row TAU) for the other stages. With ``k >= 0`` it also logs row k: q, v, τ
+    and the sliding variable s side by side.
+    """
+    _begin(work, q, tau, s, log, k, ext, row, vector_space)
+
+
+@nb.njit(_ARGS["stage"], **_OPTIONS)
+def rk4_stage(index, h, work, acc, ext, row, vector_space):
+    """Accumulate stage ``index`` (0, 1, 2) just evaluated (its ``acc``); form the next one.
+
+    Writes the next stage's tangent increment DQ = c h v_stage (and, on vector spaces,
+    QS = q + DQ), VS = v + c h acc and its torque TAUS = τ + τ_ext[row] + τ_f(VS).
+    """
+    _stage(index, h, work, acc, ext, row, vector_space)
+
+
+@nb.njit(_ARGS["finish"], **_OPTIONS)
+def rk4_finish(h, work, acc, vector_space, velocity_bound):
+    """Combine the four stages into the new (q, v), in place (DQ gets q's increment).
+
+    Returns -1, or the index of the first joint whose new state is not finite or whose
+    velocity exceeds ``velocity_bound`` (the state is then left partly updated).
+    """
+    return _finish(h, work, acc, vector_space, velocity_bound)
+
+
+# Batches of runs on one vector-space plant (nftsmc_pin.study.batched): the work array is
+# (WORK_ROWS, B, nv), so that each row kind, e.g. work[QS], is a (B, nv) block whose
+# transpose is the column-major (nv, B) matrix Pinocchio's parallel ABA takes without a
+# copy. Run b's slice work[:, b, :] goes through the same code as a single run.
+
+@nb.njit(**_OPTIONS)
+def rk4_begin_batch(work, tau, s, log, k, ext, row, alive):
+    """:func:`rk4_begin` for each live run b; ``tau``, ``s`` (B, nv); ``log``, ``ext`` (B, ., .)."""
+    for b in range(work.shape[1]):
+        if alive[b]:
+            run = work[:, b, :]
+            _begin(run, run[Q], tau[b], s[b], log[b], k, ext[b], row, True)
+
+
+@nb.njit(**_OPTIONS)
+def rk4_stage_batch(index, h, work, acc, ext, row, alive):
+    """:func:`rk4_stage` for each live run; ``acc`` is (B, nv)."""
+    for b in range(work.shape[1]):
+        if alive[b]:
+            _stage(index, h, work[:, b, :], acc[b], ext[b], row, True)
+
+
+@nb.njit(**_OPTIONS)
+def rk4_finish_batch(h, work, acc, alive, velocity_bound, bad):
+    """:func:`rk4_finish` for each live run; ``bad[b]`` gets its return value."""
+    for b in range(work.shape[1]):
+        if alive[b]:
+            bad[b] = _finish(h, work[:, b, :], acc[b], True, velocity_bound)

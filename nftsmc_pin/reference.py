@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_vector
+from ._validation import as_vector, per_joint
 from .exceptions import InvalidInputError
 
 
@@ -53,13 +53,7 @@ class Reference:
 
 
 def _per_joint(name: str, value, nv: int) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
-    if array.ndim == 0:
-        return np.full(nv, float(array))
-    if array.shape != (nv,):
-        raise InvalidInputError(f"reference {name} must be a scalar or have nv = {nv} entries; "
-                                f"got shape {array.shape}")
-    return array
+    return per_joint("reference", name, value, nv)
 
 
 @dataclass

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ._validation import per_joint
 from .controllers import NFTSMC, SMC, TSMC, ComputedTorque
 from .disturbance import (
     ConstantTorque,
@@ -55,7 +56,7 @@ from .exceptions import InvalidInputError
 from .model import load_model
 from .paper import NFTSMC_GAINS, SMC_GAINS, TSMC_GAINS
 from .plant import add_payload, scale_inertias
-from .reference import QuinticReference, SinusoidReference, _per_joint
+from .reference import QuinticReference, SinusoidReference
 from .simulate import Result, simulate
 
 if sys.version_info >= (3, 11):
@@ -215,7 +216,8 @@ class Scenario:
             q_ref0, v_ref0 = pin.neutral(nominal), np.zeros(nominal.nv)
         else:
             q_ref0, v_ref0, _ = reference.at(plant, 0.0)
-        q0 = pin.integrate(plant, q_ref0, _per_joint("initial_error", self.initial_error, plant.nv))
+        error = per_joint("scenario", "initial_error", self.initial_error, plant.nv)
+        q0 = pin.integrate(plant, q_ref0, error)
         try:
             friction = Friction(**self.friction) if self.friction else None
             noise = MeasurementNoise(**self.noise) if self.noise else None

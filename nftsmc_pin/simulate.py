@@ -22,11 +22,16 @@ import numpy as np
 import pinocchio as pin
 
 from . import integrator
-from ._validation import as_vector
+from ._validation import as_vector, per_joint
 from .controllers.base import Controller, _kernels
 from .disturbance import ExternalTorque, Friction, MeasurementNoise
-from .exceptions import InvalidInputError, NumericalError, SimulationDivergedError
-from .reference import Reference, _per_joint
+from .exceptions import (
+    InvalidInputError,
+    NonFiniteInputError,
+    NumericalError,
+    SimulationDivergedError,
+)
+from .reference import Reference
 
 _ARRAYS = ("t", "q", "v", "tau", "q_ref", "v_ref", "e", "s")
 
@@ -105,6 +110,37 @@ class _PassiveController:
         return self._zero
 
 
+def disturbance_grid(disturbance: ExternalTorque, first: int, stop: int, h: float,
+                     nv: int) -> np.ndarray:
+    """τ_ext at the RK4 stage times of integrator steps ``first`` .. ``stop``−1 of length h.
+
+    Three rows per step g: τ_ext(g h), τ_ext(g h + h/2) and the left limit τ_ext((g+1) h⁻),
+    so that a torque that jumps on a step boundary acts from that boundary on.
+    """
+    g = np.arange(first, stop)
+    grid = np.empty((3 * len(g), nv))
+    grid[0::3] = disturbance.torque(g * h, nv)
+    grid[1::3] = disturbance.torque(g * h + h / 2, nv)
+    grid[2::3] = disturbance.torque_left((g + 1) * h, nv)
+    return grid
+
+
+class _CheckedController:
+    """A user's controller, with each torque checked for size and finiteness."""
+
+    def __init__(self, controller, nv: int):
+        self.inner, self.nv = controller, nv
+        self.name = getattr(controller, "name", type(controller).__name__)
+        self.gains = getattr(controller, "gains", {})
+
+    def compute(self, q, v, q_ref, v_ref, a_ref):
+        tau = self.inner.compute(q, v, q_ref, v_ref, a_ref)
+        try:
+            return as_vector("the controller's torque tau", tau, self.nv)
+        except NonFiniteInputError as exc:
+            raise NumericalError(str(exc)) from exc
+
+
 def _limits(plant: pin.Model, actuator_limit) -> np.ndarray | None:
     if actuator_limit is None:
         return None
@@ -114,7 +150,7 @@ def _limits(plant: pin.Model, actuator_limit) -> np.ndarray | None:
                                     f"got {actuator_limit!r}")
         effort = np.array(plant.effortLimit, dtype=np.float64)
         return np.where(effort > 0, effort, np.inf)
-    limit = _per_joint("actuator_limit", actuator_limit, plant.nv)
+    limit = per_joint("simulate", "actuator_limit", actuator_limit, plant.nv)
     if not (limit > 0).all():
         raise InvalidInputError(f"actuator_limit must be > 0; got {limit.tolist()}")
     return limit
@@ -184,7 +220,9 @@ def simulate(
     nq, nv = plant.nq, plant.nv
     if controller is None:
         controller = _PassiveController(nv)
-    model = getattr(controller, "model", None)
+    elif not isinstance(controller, Controller):
+        controller = _CheckedController(controller, nv)
+    model = getattr(getattr(controller, "inner", controller), "model", None)
     if model is not None and (model.nq, model.nv) != (nq, nv):
         raise InvalidInputError(f"the controller's model (nq = {model.nq}, nv = {model.nv}) does "
                                 f"not match the plant (nq = {nq}, nv = {nv})")
@@ -197,16 +235,15 @@ def simulate(
         q_ref, v_ref, a_ref = reference.sample(plant, t)
     h = dt / substeps
     if disturbance is not None:
-        half_steps = np.arange(2 * steps * substeps + 1) * h / 2  # RK4 stage times
-        ext = np.ascontiguousarray(disturbance.torque(half_steps, nv))
+        ext = disturbance_grid(disturbance, 0, steps * substeps, h, nv)
         stride = 1
     else:
         ext, stride = np.zeros((1, nv)), 0
     work = np.zeros((integrator.WORK_ROWS, nv))
     work[integrator.SMOOTHING] = 1.0
     if friction is not None:
-        work[integrator.VISCOUS] = _per_joint("viscous", friction.viscous, nv)
-        work[integrator.COULOMB] = _per_joint("coulomb", friction.coulomb, nv)
+        work[integrator.VISCOUS] = per_joint("friction", "viscous", friction.viscous, nv)
+        work[integrator.COULOMB] = per_joint("friction", "coulomb", friction.coulomb, nv)
         work[integrator.SMOOTHING] = friction.smoothing
         if not (work[integrator.SMOOTHING] > 0).all():
             raise InvalidInputError(f"friction smoothing must be > 0; got {friction.smoothing!r}")
@@ -266,7 +303,7 @@ def simulate(
         if limit is not None:
             tau = np.clip(tau, -limit, limit)
         for sub in range(substeps):
-            row = 2 * (k * substeps + sub) * stride
+            row = 3 * (k * substeps + sub) * stride
             begin(work, q, tau, s_row, log, k if sub == 0 else -1, ext, row, vector_space)
             acc = aba(plant, data, qs if vector_space else q, vs, taus)
             stage(0, h, work, acc, ext, row + stride, vector_space)

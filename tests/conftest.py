@@ -31,3 +31,15 @@ def robot_model(request):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261214)
+
+
+def pytest_addoption(parser):
+    parser.addoption("--full-size", action="store_true",
+                     help="run the tests marked 'slow' at full size (by default, and in CI, "
+                          "they run at a reduced size)")
+
+
+@pytest.fixture(scope="session")
+def full_size(request) -> bool:
+    """True with --full-size: slow studies run as documented instead of reduced."""
+    return request.config.getoption("--full-size")

@@ -65,20 +65,9 @@ _SIGNATURE = nb.int64(nb.int64, _VECTOR, _VECTOR, _VECTOR, _VECTOR, _VECTOR, _MA
                       nb.boolean)
 
 
-# An explicit signature: any other argument type (a list, an integer or read-only array)
-# raises TypeError at once instead of compiling a new specialisation; the caller then
-# converts the arguments and calls again.
-@nb.njit(_SIGNATURE, **_OPTIONS)
-def control_step(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref):
-    """Evaluate ``law`` for every joint; see the module docstring for the layout.
-
-    Gains per law (rows of ``gains``):
-
-    * NFTSMC: k1, k2, gamma, beta, rho + delta, K, j
-    * SMC: lam, K, phi
-    * TSMC: alpha, beta, K, phi, eps (the singularity guard)
-    * COMPUTED_TORQUE: kp, kd
-    """
+@nb.njit(inline="always", **_OPTIONS)
+def _law(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref):
+    """The per-joint law for one state; shared by :func:`control_step` and :func:`control_batch`."""
     nv = out.shape[1]
     if (q.shape[0] != nv or v.shape[0] != nv or v_ref.shape[0] != nv
             or a_ref.shape[0] != nv or (subtract_ref and q_ref.shape[0] != nv)):
@@ -133,3 +122,35 @@ def control_step(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref):
         out[Q, i] = q[i]
         out[V, i] = v[i]
     return guard_hits
+
+
+# An explicit signature: any other argument type (a list, an integer or read-only array)
+# raises TypeError at once instead of compiling a new specialisation; the caller then
+# converts the arguments and calls again.
+@nb.njit(_SIGNATURE, **_OPTIONS)
+def control_step(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref):
+    """Evaluate ``law`` for every joint; see the module docstring for the layout.
+
+    Gains per law (rows of ``gains``):
+
+    * NFTSMC: k1, k2, gamma, beta, rho + delta, K, j
+    * SMC: lam, K, phi
+    * TSMC: alpha, beta, K, phi, eps (the singularity guard)
+    * COMPUTED_TORQUE: kp, kd
+    """
+    return _law(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref)
+
+
+_BATCH = nb.void(nb.int64, _MATRIX, _MATRIX, _MATRIX, _MATRIX, _MATRIX, _MATRIX,
+                 nb.float64[:, :, :], nb.int64[:])
+
+
+@nb.njit(_BATCH, **_OPTIONS)
+def control_batch(law, q, q_ref, v, v_ref, a_ref, gains, out, codes):
+    """:func:`control_step` for a batch of runs on vector-space models, row b = run b.
+
+    ``q`` … ``a_ref`` are (B, nv), ``out`` is (B, N_ROWS, nv), ``codes`` (B,) receives each
+    run's return code. The same arithmetic as one run at a time, so results are equal.
+    """
+    for b in range(q.shape[0]):
+        codes[b] = _law(law, q[b], q_ref[b], v[b], v_ref[b], a_ref[b], gains, out[b], True)
