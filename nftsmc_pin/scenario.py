@@ -206,29 +206,49 @@ class Scenario:
             raise InvalidInputError(f"unknown [disturbance] key(s) {sorted(spec)}")
         return SumTorque(parts) if parts else None
 
-    def run(self, progress=None) -> Result:
-        """Load the models, build everything and simulate (the settings record the scenario)."""
-        nominal = self.nominal_model()
+    def prepare(self, nominal: pin.Model | None = None) -> Prepared:
+        """Build everything a run needs (``nominal`` saves reloading the URDF)."""
+        nominal = self.nominal_model() if nominal is None else nominal
         plant = self.plant_model(nominal)
-        controller = self.make_controller(nominal)
         reference = self.make_reference()
         if reference is None:
             q_ref0, v_ref0 = pin.neutral(nominal), np.zeros(nominal.nv)
         else:
             q_ref0, v_ref0, _ = reference.at(plant, 0.0)
         error = per_joint("scenario", "initial_error", self.initial_error, plant.nv)
-        q0 = pin.integrate(plant, q_ref0, error)
         try:
             friction = Friction(**self.friction) if self.friction else None
             noise = MeasurementNoise(**self.noise) if self.noise else None
         except TypeError as exc:
             raise InvalidInputError(f"bad [friction] or [noise] keys: {exc}") from exc
-        result = simulate(plant, controller, reference, q0, v_ref0, self.duration, self.dt,
-                          substeps=self.substeps, disturbance=self.make_disturbance(),
-                          friction=friction, noise=noise, actuator_limit=self.actuator_limit,
-                          progress=progress)
+        return Prepared(plant=plant, controller=self.make_controller(nominal),
+                        reference=reference, q0=pin.integrate(plant, q_ref0, error),
+                        v0=v_ref0, disturbance=self.make_disturbance(), friction=friction,
+                        noise=noise)
+
+    def run(self, progress=None, nominal: pin.Model | None = None) -> Result:
+        """Load the models, build everything and simulate (the settings record the scenario)."""
+        run = self.prepare(nominal)
+        result = simulate(run.plant, run.controller, run.reference, run.q0, run.v0,
+                          self.duration, self.dt, substeps=self.substeps,
+                          disturbance=run.disturbance, friction=run.friction, noise=run.noise,
+                          actuator_limit=self.actuator_limit, progress=progress)
         result.settings["scenario"] = _plain(dataclasses.asdict(self))
         return result
+
+
+@dataclass
+class Prepared:
+    """The objects of one run of a scenario, ready for :func:`~nftsmc_pin.simulate.simulate`."""
+
+    plant: pin.Model
+    controller: object
+    reference: object
+    q0: np.ndarray
+    v0: np.ndarray
+    disturbance: object
+    friction: object
+    noise: object
 
 
 def _plain(value):

@@ -141,11 +141,9 @@ def control_step(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref):
     return _law(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref)
 
 
-_BATCH = nb.void(nb.int64, _MATRIX, _MATRIX, _MATRIX, _MATRIX, _MATRIX, _MATRIX,
-                 nb.float64[:, :, :], nb.int64[:])
-
-
-@nb.njit(_BATCH, **_OPTIONS)
+# No explicit signature: the batch's references are read-only broadcast views (one row
+# for every run); numba compiles (and caches) the variants it meets.
+@nb.njit(**_OPTIONS)
 def control_batch(law, q, q_ref, v, v_ref, a_ref, gains, out, codes):
     """:func:`control_step` for a batch of runs on vector-space models, row b = run b.
 

@@ -1,0 +1,205 @@
+"""Many runs on one plant advanced together: the ``batched`` engine's simulator.
+
+B runs that share the plant model, the controller (law and gains), the reference, dt and
+duration, but not their initial state, disturbance, friction or noise, are advanced in
+lock step: per control period one compiled law for all runs
+(:func:`~nftsmc_pin.controllers._kernels.control_batch`) and one ``pin.rneaInParallel``
+for their torques; per RK4 stage one ``pin.abaInParallel`` (OpenMP threads over the
+runs, from a ``pin.ModelPool``) and one compiled kernel. It is the single-run
+simulator's arithmetic, run by run, so each Result equals
+:func:`nftsmc_pin.simulate.simulate`'s.
+
+Memory: a batch logs (B, N, nq + 3 nv) floats; disturbances and noise are generated in
+chunks of time, so they add little.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pinocchio as pin
+
+from .. import integrator
+from .._validation import as_vector
+from ..controllers.base import Controller, _kernels
+from ..exceptions import InvalidInputError, SimulationDivergedError
+from ..simulate import Result, _check_grid, _jsonable, _limits, disturbance_grid
+
+_CHUNK = 1000  # control periods per chunk of generated disturbance and noise
+
+
+def default_threads() -> int:
+    """Threads for the parallel dynamics: the cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
+                   duration: float, dt: float, *, substeps: int = 1, disturbances=None,
+                   frictions=None, noises=None, actuator_limit=None,
+                   velocity_bound: float = 1e4, threads: int | None = None) -> list:
+    """Simulate B runs at once; element b is run b's Result, or its SimulationDivergedError.
+
+    Args:
+        plant: the shared plant; vector-space joints only (nq = nv).
+        controller: one of the library's controllers, on the nominal model.
+        reference: the shared reference, or None (each run holds its q0).
+        q0: (B, nq) initial configurations.
+        v0: (B, nv) initial velocities.
+        duration: simulated time [s].
+        dt: control period [s].
+        substeps: RK4 steps per control period.
+        disturbances: per-run external torques (a list with None entries), or None.
+        frictions: per-run :class:`~nftsmc_pin.disturbance.Friction`, or None.
+        noises: per-run :class:`~nftsmc_pin.disturbance.MeasurementNoise`, or None.
+        actuator_limit: as in :func:`~nftsmc_pin.simulate.simulate`.
+        velocity_bound: as in :func:`~nftsmc_pin.simulate.simulate`.
+        threads: OpenMP threads of the parallel dynamics (default: the usable cores).
+    """
+    if plant.nq != plant.nv:
+        raise InvalidInputError("the batched engine supports vector-space models (nq = nv) "
+                                "only; use the serial or processes engine")
+    if not isinstance(controller, Controller):
+        raise InvalidInputError("the batched engine runs the library's controllers only")
+    steps = _check_grid(duration, dt, substeps)
+    nv = plant.nv
+    q0 = np.array([as_vector(f"q0[{b}]", x, nv) for b, x in enumerate(np.atleast_2d(q0))])
+    v0 = np.array([as_vector(f"v0[{b}]", x, nv) for b, x in enumerate(np.atleast_2d(v0))])
+    batch = len(q0)
+    if v0.shape != q0.shape:
+        raise InvalidInputError(f"q0 and v0 must have the same number of runs; got "
+                                f"{len(q0)} and {len(v0)}")
+    disturbances = list(disturbances or [None] * batch)
+    frictions = list(frictions or [None] * batch)
+    noises = list(noises or [None] * batch)
+    threads = threads or default_threads()
+    kernels = _kernels()
+    t = np.arange(steps) * dt
+    h = dt / substeps
+    if reference is None:
+        q_ref = v_ref = a_ref = None
+        zeros = np.zeros((batch, nv))
+    else:
+        q_ref, v_ref, a_ref = (np.ascontiguousarray(x) for x in reference.sample(plant, t))
+    limit = _limits(plant, actuator_limit)
+
+    work = np.zeros((integrator.WORK_ROWS, batch, nv))
+    work[integrator.Q], work[integrator.V] = q0, v0
+    work[integrator.SMOOTHING] = 1.0
+    for b, friction in enumerate(frictions):
+        if friction is not None:
+            work[integrator.VISCOUS, b] = friction.viscous
+            work[integrator.COULOMB, b] = friction.coulomb
+            work[integrator.SMOOTHING, b] = friction.smoothing
+    q, v = work[integrator.Q], work[integrator.V]
+    qs, vs, taus = work[integrator.QS], work[integrator.VS], work[integrator.TAUS]
+    out = np.zeros((batch, kernels.N_ROWS, nv))  # each run's controller diagnostics
+    s_rows = out[:, kernels.S, :]
+    codes = np.zeros(batch, dtype=np.int64)
+    bad = np.full(batch, -1, dtype=np.int64)
+    alive = np.ones(batch, dtype=np.bool_)
+    guard_hits = np.zeros(batch, dtype=np.int64)
+    log = np.zeros((batch, steps, 4 * nv))  # q | v | tau | s, as the single-run log
+    tau, acc = np.zeros((batch, nv)), np.zeros((batch, nv))
+    pool = pin.ModelPool(plant, threads)
+    failures: dict[int, SimulationDivergedError] = {}
+    streams = [None if n is None else n.streams() for n in noises]
+    q_std = np.array([np.broadcast_to(0.0 if n is None else n.q_std, nv) for n in noises])
+    v_std = np.array([np.broadcast_to(0.0 if n is None else n.v_std, nv) for n in noises])
+    has_noise = any(s is not None for s in streams)
+    has_ext = any(d is not None for d in disturbances)
+    stride = 1 if has_ext else 0
+    ext = np.zeros((batch, 1, nv))
+    law, gains = controller._LAW, controller._gains
+    torque_limit = controller._torque_limit
+
+    for start in range(0, steps, _CHUNK):
+        stop = min(steps, start + _CHUNK)
+        if has_ext:
+            ext = np.zeros((batch, 3 * (stop - start) * substeps, nv))
+            for b, disturbance in enumerate(disturbances):
+                if disturbance is not None:
+                    ext[b] = disturbance_grid(disturbance, start * substeps, stop * substeps,
+                                              h, nv)
+        if has_noise:
+            noise_q = np.zeros((batch, stop - start, nv))
+            noise_v = np.zeros((batch, stop - start, nv))
+            for b, pair in enumerate(streams):
+                if pair is not None:
+                    noise_q[b] = pair[0].standard_normal((stop - start, nv)) * q_std[b]
+                    noise_v[b] = pair[1].standard_normal((stop - start, nv)) * v_std[b]
+        for k in range(start, stop):
+            if has_noise:
+                q_meas, v_meas = q + noise_q[:, k - start], v + noise_v[:, k - start]
+            else:
+                q_meas, v_meas = q, v
+            if q_ref is None:
+                refs = (q0, zeros, zeros)
+            else:
+                refs = tuple(np.broadcast_to(x[k], (batch, nv)) for x in (q_ref, v_ref, a_ref))
+            kernels.control_batch(law, q_meas, refs[0], v_meas, refs[1], refs[2], gains, out,
+                                  codes)
+            for b in np.flatnonzero(alive & (codes < 0)):
+                failures[b] = _diverged(plant, k, dt, b, None, q[b], v[b], "the controller "
+                                        "overflowed or saw a non-finite state")
+                alive[b] = False
+            guard_hits += np.where(alive, np.maximum(codes, 0), 0)
+            a_cmd = np.ascontiguousarray(out[:, kernels.A_CMD, :])
+            pin.rneaInParallel(threads, pool, np.ascontiguousarray(q_meas).T,
+                               np.ascontiguousarray(v_meas).T, a_cmd.T, tau.T)
+            if torque_limit is not None:
+                np.clip(tau, -torque_limit, torque_limit, out=tau)
+            if limit is not None:
+                np.clip(tau, -limit, limit, out=tau)
+            for sub in range(substeps):
+                row = 3 * ((k - start) * substeps + sub) * stride
+                integrator.rk4_begin_batch(work, tau, s_rows, log, k if sub == 0 else -1, ext,
+                                           row, alive)
+                for index, offset in ((0, 1), (1, 1), (2, 2)):
+                    pin.abaInParallel(threads, pool, qs.T, vs.T, taus.T, acc.T)
+                    integrator.rk4_stage_batch(index, h, work, acc, ext, row + offset * stride,
+                                               alive)
+                pin.abaInParallel(threads, pool, qs.T, vs.T, taus.T, acc.T)
+                integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, bad)
+                for b in np.flatnonzero(alive & (bad >= 0)):
+                    failures[b] = _diverged(plant, k + 1, dt, b, int(bad[b]), q[b], v[b],
+                                            "state not finite or beyond the velocity bound "
+                                            f"({velocity_bound:g} rad/s)")
+                    alive[b] = False
+                    q[b], v[b] = q0[b], 0.0  # a harmless state for the parallel calls
+
+    settings = {"controller": controller.name, "gains": _jsonable(controller.gains), "dt": dt,
+                "substeps": substeps, "duration": duration, "steps": steps,
+                "plant": plant.name, "nq": nv, "nv": nv, "engine": "batched"}
+    results = []
+    for b in range(batch):
+        if b in failures:
+            results.append(failures[b])
+            continue
+        q_log, v_log, tau_log, s_log = (np.ascontiguousarray(log[b][:, i * nv:(i + 1) * nv])
+                                        for i in range(4))
+        run_q_ref = np.tile(q0[b], (steps, 1)) if q_ref is None else q_ref
+        run_v_ref = np.zeros((steps, nv)) if q_ref is None else v_ref
+        results.append(Result(
+            t=t, q=q_log, v=v_log, tau=tau_log, q_ref=run_q_ref, v_ref=run_v_ref,
+            e=q_log - run_q_ref, s=s_log, q_final=q[b].copy(), v_final=v[b].copy(),
+            settings={**settings, "q0": q0[b].tolist(), "v0": v0[b].tolist(),
+                      "calls": steps, "guard_hits": int(guard_hits[b])}))
+    return results
+
+
+def _diverged(plant, k, dt, run, dof, q, v, message) -> SimulationDivergedError:
+    joint = None
+    if dof is not None:
+        for joint_id in range(1, plant.njoints):
+            model_joint = plant.joints[joint_id]
+            if model_joint.idx_v <= dof < model_joint.idx_v + model_joint.nv:
+                joint = plant.names[joint_id]
+    where = "" if joint is None else f", joint {joint!r}"
+    return SimulationDivergedError(
+        f"run {run}: simulation diverged at t = {k * dt:.6g} s{where}: {message}; "
+        f"q = {q.tolist()}, v = {v.tolist()}", time=k * dt, joint=joint, q=q.copy(),
+        v=v.copy())

@@ -1,0 +1,78 @@
+"""One run of a study, from a (scenario, controller, sample) task to one table row.
+
+A row holds the sample's values, the run's status (``ok``, ``diverged`` or ``error``
+with its message) and its metrics flattened per joint (``iae_0``, ``iae_1``, ...). A run
+that fails is a row too: the study records it and goes on.
+"""
+
+from __future__ import annotations
+
+import traceback
+from dataclasses import asdict, dataclass
+
+from ..exceptions import NftsmcError, SimulationDivergedError
+from ..metrics import PER_JOINT, metrics
+from ..scenario import Scenario
+from ..simulate import Result
+from .samples import apply_sample
+
+
+@dataclass(frozen=True)
+class Task:
+    """What one run needs; picklable, so it can go to another process or a Dask worker."""
+
+    scenario: dict  # the study's base scenario, as plain data
+    controller: str
+    sample: dict
+
+    @property
+    def key(self) -> tuple[int, str]:
+        """(sample index, controller): the run's identity in the results file."""
+        return int(self.sample["sample"]), self.controller
+
+
+def scenario_of(task: Task) -> Scenario:
+    """The sampled scenario of ``task``, with its controller."""
+    base = Scenario(**{**task.scenario, "controller": task.controller})
+    return apply_sample(base, task.sample)
+
+
+def metric_columns(result: Result) -> dict:
+    """The metrics of ``result`` as flat columns; None where a value is infinite."""
+    values = metrics(result).to_dict()
+    row = {}
+    for name in PER_JOINT:
+        for joint, value in enumerate(values[name]):
+            row[f"{name}_{joint}"] = value
+    row["guard_share"] = values["guard_share"]
+    return row
+
+
+def row_of(task: Task, *, status: str, error: str | None = None,
+           result: Result | None = None) -> dict:
+    """One table row for ``task``."""
+    row = {"sample": task.key[0], "controller": task.controller, "status": status,
+           "error": error}
+    row.update({k: v for k, v in task.sample.items() if k != "sample"})
+    if result is not None:
+        row.update(metric_columns(result))
+    return row
+
+
+def run_task(task: Task) -> dict:
+    """Run one task to its row; never raises for a failing run (it is recorded)."""
+    try:
+        result = scenario_of(task).run()
+    except SimulationDivergedError as exc:
+        return row_of(task, status="diverged", error=str(exc))
+    except NftsmcError as exc:
+        return row_of(task, status="error", error=f"{type(exc).__name__}: {exc}")
+    except Exception as exc:  # a bug or a library failure: keep it, with where it happened
+        detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        return row_of(task, status="error", error=detail)
+    return row_of(task, status="ok", result=result)
+
+
+def scenario_dict(scenario: Scenario) -> dict:
+    """A scenario as the plain data a :class:`Task` carries."""
+    return asdict(scenario)

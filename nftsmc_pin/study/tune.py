@@ -1,0 +1,184 @@
+r"""Gain tuning: the gains that minimise a cost over a set of sampled scenarios.
+
+The cost of a gain vector x is the mean, over ``n_scenarios`` samples of the study (drawn
+once from the seed, the same for every x), of
+
+.. math::
+
+    J = \sum_j \mathrm{IAE}_j + w_e \sum_j \int \tau_j^2\,dt
+        + w_c \sum_j \mathrm{TV}(\tau_j)/T,
+
+(IAE, control effort and the chattering index of :mod:`nftsmc_pin.metrics`); a run that
+fails costs ``failure_cost``. ``scipy.optimize.differential_evolution`` searches the
+bounds, its population evaluated on the chosen engine (its ``workers=`` map).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.optimize import differential_evolution
+
+from ..exceptions import InvalidInputError, NftsmcError
+from ..metrics import Metrics
+from ..scenario import CONTROLLERS, Scenario
+from .engines import make_engine
+from .montecarlo import Study
+from .samples import apply_sample, draw_samples
+
+
+@dataclass(frozen=True)
+class Cost:
+    """J = iae Σ IAE + effort Σ ∫τ² dt + chattering Σ TV(τ)/T, per run (weights >= 0)."""
+
+    iae: float = 1.0
+    effort: float = 0.0
+    chattering: float = 0.0
+
+    def __call__(self, m: Metrics) -> float:
+        """The cost of one run's metrics."""
+        return float(self.iae * m.iae.sum() + self.effort * m.effort.sum()
+                     + self.chattering * m.torque_variation.sum())
+
+
+@dataclass
+class TuneResult:
+    """What :func:`tune` found.
+
+    Attributes:
+        gains: the best gains found (the controller's keyword arguments).
+        cost: their cost.
+        baseline_gains, baseline_cost: the starting gains and their cost.
+        history: the best cost after each generation.
+        evaluations: how many gain vectors were evaluated.
+        message: the optimiser's closing message.
+    """
+
+    gains: dict
+    cost: float
+    baseline_gains: dict
+    baseline_cost: float
+    history: list = field(default_factory=list)
+    evaluations: int = 0
+    message: str = ""
+
+
+class Objective:
+    """The cost of a gain vector over the fixed scenarios; picklable for other processes."""
+
+    def __init__(self, scenario: dict, controller: str, names: Sequence[str],
+                 fixed: dict, samples: list[dict], cost: Callable[[Metrics], float],
+                 failure_cost: float):
+        self.scenario, self.controller, self.names = scenario, controller, list(names)
+        self.fixed, self.samples, self.cost = fixed, samples, cost
+        self.failure_cost = failure_cost
+
+    def gains(self, x) -> dict:
+        """The gains of vector ``x``: the fixed ones plus the tuned ``names``."""
+        return {**self.fixed, **{n: float(v) for n, v in zip(self.names, x, strict=True)}}
+
+    def __call__(self, x) -> float:
+        """Mean cost over the samples (``failure_cost`` for a failing run or bad gains)."""
+        from ..metrics import metrics
+
+        base = Scenario(**{**self.scenario, "controller": self.controller,
+                           "gains": self.gains(x)})
+        total = 0.0
+        for sample in self.samples:
+            try:
+                value = self.cost(metrics(apply_sample(base, sample).run()))
+            except NftsmcError:
+                value = self.failure_cost
+            total += value if math.isfinite(value) else self.failure_cost
+        return total / len(self.samples)
+
+
+def tune(
+    controller: str,
+    study: Study | str,
+    bounds: dict[str, tuple[float, float]],
+    *,
+    cost: Callable[[Metrics], float] = Cost(),
+    n_scenarios: int = 4,
+    seed: int = 0,
+    maxiter: int = 20,
+    popsize: int = 8,
+    engine="serial",
+    workers: int | None = None,
+    address: str | None = None,
+    failure_cost: float = 1e6,
+    callback: Callable[[int, float], None] | None = None,
+) -> TuneResult:
+    """Minimise ``cost`` over ``bounds`` of ``controller``'s gains with differential evolution.
+
+    Args:
+        controller: a key of :data:`nftsmc_pin.scenario.CONTROLLERS`.
+        study: the scenario and its sample ranges (a :class:`Study` or a TOML path).
+        bounds: ``{gain: (low, high)}`` for the tuned gains (scalars, the same on every
+            joint); the other gains keep the study's or the paper's values.
+        cost: a function of one run's :class:`~nftsmc_pin.metrics.Metrics`, e.g. :class:`Cost`.
+        n_scenarios: samples the cost is averaged over.
+        seed: seed of the samples and of the optimiser.
+        maxiter, popsize: differential evolution's generations and population factor.
+        engine, workers, address: where the population is evaluated (see
+            :func:`~nftsmc_pin.study.engines.make_engine`; "batched" evaluates serially).
+        failure_cost: the cost of a run that fails (diverges, bad gains).
+        callback: called as ``callback(generation, best_cost)`` after each generation.
+
+    Returns:
+        The best gains and cost, the baseline (starting) gains and cost, and the history.
+    """
+    if not isinstance(study, Study):
+        study = Study.from_toml(study)
+    if controller not in CONTROLLERS:
+        raise InvalidInputError(f"unknown controller {controller!r}; choose from "
+                                f"{sorted(CONTROLLERS)}")
+    if not bounds:
+        raise InvalidInputError("bounds must name at least one gain: {name: (low, high)}")
+    _, defaults = CONTROLLERS[controller]
+    fixed = {**defaults, **(study.scenario.gains if study.scenario.controller == controller
+                            else {})}
+    names = list(bounds)
+    limits = []
+    for name in names:
+        low, high = (float(b) for b in bounds[name])
+        if not low < high:
+            raise InvalidInputError(f"bounds[{name!r}] must be (low, high) with low < high; "
+                                    f"got {bounds[name]!r}")
+        limits.append((low, high))
+    nominal = study.scenario.nominal_model()
+    samples = draw_samples(study.ranges, n_scenarios, seed, nominal.nv)
+    objective = Objective(asdict(study.scenario), controller, names, fixed, samples, cost,
+                          failure_cost)
+    start = np.array([float(np.mean(fixed[n])) if n in fixed else np.mean(limits[i])
+                      for i, n in enumerate(names)])
+    inside = all(lo <= x <= hi for x, (lo, hi) in zip(start, limits, strict=True))
+    baseline_cost = objective(start)
+    history: list[float] = []
+
+    def record(intermediate):
+        history.append(float(intermediate.fun))
+        if callback is not None:
+            callback(len(history), history[-1])
+
+    engine = make_engine(engine, workers=workers, address=address)
+    try:
+        parallel = engine.name in ("processes", "dask")
+        result = differential_evolution(
+            objective, limits, maxiter=maxiter, popsize=popsize, seed=seed, polish=False,
+            x0=start if inside else None, callback=record,
+            workers=engine.map if parallel else 1,
+            updating="deferred" if parallel else "immediate")
+    finally:
+        engine.close()
+    best = objective.gains(result.x)
+    if baseline_cost <= result.fun:  # never report worse than where we started
+        best, best_cost = objective.gains(start), baseline_cost
+    else:
+        best_cost = float(result.fun)
+    return TuneResult(gains=best, cost=best_cost, baseline_gains=objective.gains(start),
+                      baseline_cost=baseline_cost, history=history,
+                      evaluations=int(result.nfev), message=str(result.message))
