@@ -9,6 +9,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
 from . import __version__
@@ -205,6 +206,131 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _tqdm_progress(label: str, quiet: bool):
+    """A progress bar on stderr (tqdm) fed as ``update(done, total)``."""
+    if quiet:
+        return None
+    from tqdm import tqdm
+
+    bar = None
+
+    def update(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, initial=done - 1, desc=label, file=sys.stderr, leave=True)
+        bar.update(done - bar.n)
+        if done >= total:
+            bar.close()
+
+    return update
+
+
+def study_summary(table) -> dict:
+    """Per controller: run counts by status and quantiles of IAE and effort (Σ joints)."""
+    from .plots import _study_totals
+
+    summary = {}
+    iae, effort = _study_totals(table, "iae"), _study_totals(table, "effort")
+    for name in table.controllers:
+        rows = table.select(name)
+        counts = {status: sum(r["status"] == status for r in rows)
+                  for status in ("ok", "diverged", "error")}
+        entry = {"runs": len(rows), **counts}
+        for key, values in (("iae", iae[name]), ("effort", effort[name])):
+            if values:
+                q = np.quantile(values, [0.1, 0.5, 0.9])
+                entry[key] = {"mean": float(np.mean(values)), "p10": float(q[0]),
+                              "median": float(q[1]), "p90": float(q[2]), "max": max(values)}
+        summary[name] = entry
+    return summary
+
+
+def _montecarlo(args: argparse.Namespace) -> int:
+    from .plots import plot_study_distributions
+    from .study import monte_carlo
+
+    out = Path(args.out)
+    table = monte_carlo(args.scenario, controllers=args.controllers, n=args.runs,
+                        seed=args.seed, engine=args.engine, workers=args.workers,
+                        address=args.address, batch_size=args.batch_size, out=out,
+                        resume=args.resume,
+                        progress=_tqdm_progress(f"{args.engine} runs", args.quiet))
+    summary = {"runs": args.runs, "seed": args.seed, "engine": args.engine,
+               "controllers": study_summary(table)}
+    written = [_write_json(out / "summary.json", summary), table.to_csv(out / "table.csv"),
+               out / "runs.jsonl"]
+    if not args.no_figures:
+        written.append(plot_study_distributions(table, out / "distributions.png"))
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        print(f"{'controller':<16} {'ok':>5} {'div.':>5} {'err.':>5} {'IAE median':>12} "
+              f"{'IAE p90':>10} {'effort median':>14}")
+        for name, entry in summary["controllers"].items():
+            iae, effort = entry.get("iae", {}), entry.get("effort", {})
+            print(f"{name:<16} {entry['ok']:>5} {entry['diverged']:>5} {entry['error']:>5} "
+                  f"{iae.get('median', math.nan):>12.4g} {iae.get('p90', math.nan):>10.4g} "
+                  f"{effort.get('median', math.nan):>14.4g}")
+        print(f"written to {out}/: " + ", ".join(p.name for p in written))
+    return 0
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from .plots import plot_tuning_history
+    from .study import Cost, tune
+
+    bounds = {}
+    for item in args.bound:
+        name, sep, text = item.partition("=")
+        parts = text.split(",")
+        try:
+            bounds[name] = (float(parts[0]), float(parts[1]))
+            assert sep and len(parts) == 2
+        except (ValueError, IndexError, AssertionError):
+            raise InvalidInputError(f"--bound takes NAME=LOW,HIGH; got {item!r}") from None
+    bar = None if args.quiet else _tqdm_progress("generations", False)
+    result = tune(args.controller, args.scenario, bounds,
+                  cost=Cost(iae=1.0, effort=args.weight_effort,
+                            chattering=args.weight_chattering),
+                  n_scenarios=args.scenarios, seed=args.seed, maxiter=args.maxiter,
+                  popsize=args.popsize, engine=args.engine, workers=args.workers,
+                  address=args.address,
+                  callback=None if bar is None else lambda g, c: bar(g, args.maxiter))
+    report = {"controller": args.controller, "bounds": bounds, "gains": result.gains,
+              "cost": result.cost, "baseline_gains": result.baseline_gains,
+              "baseline_cost": result.baseline_cost, "history": result.history,
+              "evaluations": result.evaluations, "message": result.message}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [_write_json(out / "tune.json", _plain_json(report))]
+    if not args.no_figures and result.history:
+        written.append(plot_tuning_history(result.history, result.baseline_cost,
+                                           out / "cost_history.png"))
+    if args.json:
+        print(json.dumps(_plain_json(report), allow_nan=False))
+    else:
+        tuned = {k: result.gains[k] for k in bounds}
+        print(f"{args.controller}: cost {result.baseline_cost:.6g} with the starting gains -> "
+              f"{result.cost:.6g} with {tuned} ({result.evaluations} evaluations)")
+        print(f"written to {out}/: " + ", ".join(p.name for p in written))
+    return 0
+
+
+def _plain_json(value):
+    """Lists for arrays, None for non-finite floats: what json.dumps(allow_nan=False) takes."""
+    if isinstance(value, dict):
+        return {k: _plain_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain_json(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``nftsmc-pin`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -280,6 +406,55 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
     sim.set_defaults(handler=_simulate)
+
+    from .study.engines import ENGINES
+
+    mc = commands.add_parser(
+        "montecarlo", help="Monte Carlo study: every controller on sampled conditions",
+        description="Run each controller on N samples of a study file (a scenario plus "
+                    "[sample] ranges); each finished run is appended to OUT/runs.jsonl, so an "
+                    "interrupted study continues with --resume.")
+    mc.add_argument("--scenario", required=True, help="study TOML file")
+    mc.add_argument("--runs", type=_positive_int, default=100, help="samples (default 100)")
+    mc.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
+    mc.add_argument("--controllers", nargs="+", default=["nftsmc", "tsmc", "smc"],
+                    choices=["nftsmc", "smc", "tsmc", "computed_torque"])
+    mc.add_argument("--engine", choices=ENGINES, default="serial")
+    mc.add_argument("--workers", type=_positive_int, help="processes / Dask workers")
+    mc.add_argument("--address", help="Dask scheduler address (engine dask); default: a "
+                                      "LocalCluster on this machine")
+    mc.add_argument("--batch-size", type=_positive_int, default=128,
+                    help="runs advanced together by the batched engine (default 128)")
+    mc.add_argument("--resume", action="store_true", help="continue the study in --out")
+    mc.add_argument("--out", default="results/montecarlo", help="output folder")
+    mc.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
+    mc.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
+    mc.add_argument("--quiet", action="store_true", help="no progress bar")
+    mc.set_defaults(handler=_montecarlo)
+
+    tn = commands.add_parser(
+        "tune", help="tune a controller's gains over sampled scenarios",
+        description="Differential evolution over --bound ranges, minimising the mean over "
+                    "--scenarios samples of sum IAE + w_e sum effort + w_c sum chattering.")
+    tn.add_argument("--scenario", required=True, help="study TOML file")
+    tn.add_argument("--controller", required=True,
+                    choices=["nftsmc", "smc", "tsmc", "computed_torque"])
+    tn.add_argument("--bound", action="append", required=True, metavar="NAME=LOW,HIGH",
+                    help="a tuned gain and its range (repeatable)")
+    tn.add_argument("--scenarios", type=_positive_int, default=4, help="samples (default 4)")
+    tn.add_argument("--seed", type=int, default=0)
+    tn.add_argument("--maxiter", type=_positive_int, default=20, help="generations")
+    tn.add_argument("--popsize", type=_positive_int, default=8, help="population factor")
+    tn.add_argument("--weight-effort", type=float, default=0.0, help="w_e (default 0)")
+    tn.add_argument("--weight-chattering", type=float, default=0.0, help="w_c (default 0)")
+    tn.add_argument("--engine", choices=ENGINES, default="serial")
+    tn.add_argument("--workers", type=_positive_int)
+    tn.add_argument("--address")
+    tn.add_argument("--out", default="results/tune", help="output folder")
+    tn.add_argument("--json", action="store_true", help="print only a JSON object on stdout")
+    tn.add_argument("--no-figures", action="store_true")
+    tn.add_argument("--quiet", action="store_true")
+    tn.set_defaults(handler=_tune)
     return parser
 
 

@@ -147,7 +147,13 @@ def rk4_stage_batch(index, h, work, acc, ext, row, alive):
 
 @nb.njit(**_OPTIONS)
 def rk4_finish_batch(h, work, acc, alive, velocity_bound, bad):
-    """:func:`rk4_finish` for each live run; ``bad[b]`` gets its return value."""
+    """:func:`rk4_finish` for each live run; ``bad[b]`` gets its return value.
+
+    Returns how many live runs diverged at this step.
+    """
+    diverged = 0
     for b in range(work.shape[1]):
         if alive[b]:
             bad[b] = _finish(h, work[:, b, :], acc[b], True, velocity_bound)
+            diverged += bad[b] >= 0
+    return diverged

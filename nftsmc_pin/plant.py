@@ -50,7 +50,9 @@ def add_payload(model: pin.Model, mass: float, frame: str | None = None, offset=
 
     Args:
         model: the nominal model (left unchanged).
-        mass: the payload [kg], >= 0 (0 returns an unchanged copy).
+        mass: the payload [kg]. A negative value removes mass at that point (a lighter
+            link), allowed while the body stays physical: positive mass and a rotational
+            inertia about its centre of mass with no negative principal moment.
         frame: the frame the payload is fixed to; by default the last frame of the model
             (the end effector of a serial arm, ``ee_link`` on the paper's arm).
         offset: the payload's position in that frame [m].
@@ -58,9 +60,8 @@ def add_payload(model: pin.Model, mass: float, frame: str | None = None, offset=
     Returns:
         The copy, with the payload's inertia added to the body that carries the frame.
     """
-    if not (np.isfinite(mass) and mass >= 0):
-        raise InvalidInputError(
-            f"add_payload: mass must be a finite number >= 0 [kg]; got {mass!r}")
+    if not np.isfinite(mass):
+        raise InvalidInputError(f"add_payload: mass must be a finite number [kg]; got {mass!r}")
     name = model.frames[model.nframes - 1].name if frame is None else frame
     if not model.existFrame(name):
         known = ", ".join(f.name for f in model.frames)
@@ -69,6 +70,25 @@ def add_payload(model: pin.Model, mass: float, frame: str | None = None, offset=
     point = frame_data.placement.act(as_vector("offset", offset, 3))
     plant = model.copy()
     joint = frame_data.parentJoint
-    payload = pin.Inertia(float(mass), point, np.zeros((3, 3)))
-    plant.inertias[joint] = plant.inertias[joint] + payload
+    body = model.inertias[joint]
+    total = body.mass + float(mass)
+    if total <= 0:
+        raise InvalidInputError(f"add_payload: a payload of {mass:g} kg leaves the body of joint "
+                                f"{model.names[joint]!r} with mass {total:g} kg <= 0")
+    # Combine by hand (pin.Inertia's sum expects non-negative masses): the body's own
+    # inertia about its centre of mass, moved by the parallel-axis rule to the new centre
+    # of mass, plus the point mass's.
+    com = (body.mass * body.lever + float(mass) * point) / total
+    inertia = (body.inertia + body.mass * _parallel_axis(body.lever - com)
+               + float(mass) * _parallel_axis(point - com))
+    if np.linalg.eigvalsh(inertia).min() < -1e-9 * max(1.0, np.abs(inertia).max()):
+        raise InvalidInputError(f"add_payload: a payload of {mass:g} kg at {name!r} makes the "
+                                f"body of joint {model.names[joint]!r} non-physical (negative "
+                                "rotational inertia)")
+    plant.inertias[joint] = pin.Inertia(total, com, inertia)
     return plant
+
+
+def _parallel_axis(d: np.ndarray) -> np.ndarray:
+    """|d|² I − d dᵀ: the inertia of a unit point mass at offset d [m²]."""
+    return d @ d * np.eye(3) - np.outer(d, d)

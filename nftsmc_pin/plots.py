@@ -119,3 +119,49 @@ def paper_figures(results: dict[str, Result], out_dir) -> list[Path]:
         plot_torques(results, out / "fig3_torques.png"),
         plot_sliding_variables(results, out / "fig4_sliding_variables.png"),
     ]
+
+
+def _study_totals(table, column: str) -> dict[str, list[float]]:
+    """Per controller, the sum over joints of ``column`` (e.g. iae) of its finished runs."""
+    totals = {}
+    for name in table.controllers:
+        values = []
+        for row in table.select(name, status="ok"):
+            joints = [v for k, v in row.items() if k.startswith(f"{column}_") and
+                      k[len(column) + 1:].isdigit()]
+            if joints and all(v is not None for v in joints):
+                values.append(float(sum(joints)))
+        totals[name] = values
+    return totals
+
+
+def plot_study_distributions(table, path) -> Path:
+    """Box plots of each controller's IAE and control effort (summed over joints) in a study."""
+    plt = _pyplot()
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, (column, label) in zip(axes, (("iae", "IAE, Σ joints [rad s]"),
+                                          ("effort", "effort ∫τ² dt, Σ joints [N² m² s]")),
+                                   strict=True):
+        totals = _study_totals(table, column)
+        names = [n for n in totals if totals[n]]
+        ax.boxplot([totals[n] for n in names], showfliers=True)
+        ax.set_xticks(range(1, len(names) + 1), [f"{n}\n(n={len(totals[n])})" for n in names])
+        ax.set_yscale("log")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3, which="both")
+    figure.suptitle(f"Monte Carlo: {len({r['sample'] for r in table.rows})} samples")
+    return _save(figure, Path(path))
+
+
+def plot_tuning_history(history, baseline_cost: float, path) -> Path:
+    """The best cost per generation of a tuning run, against the starting gains' cost."""
+    plt = _pyplot()
+    figure, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(range(1, len(history) + 1), history, "o-", label="best so far")
+    ax.axhline(baseline_cost, color="k", ls="--", label="starting gains")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("cost")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    return _save(figure, Path(path))

@@ -264,6 +264,10 @@ def simulate(
         q = work[integrator.Q]
     qs = work[integrator.QS] if vector_space else None
     compute, aba, integrate = controller.compute, pin.aba, pin.integrate
+    # ABA in the WORLD convention, as pin.abaInParallel: the batched engine's runs are then
+    # bit for bit the same as these (with LOCAL they differ by rounding, which chaotic
+    # chattering, e.g. TSMC's at 1 kHz, amplifies).
+    world = pin.Convention.WORLD
     begin, stage, finish = integrator.rk4_begin, integrator.rk4_stage, integrator.rk4_finish
     report_every = max(1, steps // 100)
     counters = {name: int(getattr(controller, name)) for name in ("calls", "guard_hits")
@@ -305,13 +309,16 @@ def simulate(
         for sub in range(substeps):
             row = 3 * (k * substeps + sub) * stride
             begin(work, q, tau, s_row, log, k if sub == 0 else -1, ext, row, vector_space)
-            acc = aba(plant, data, qs if vector_space else q, vs, taus)
+            acc = aba(plant, data, qs if vector_space else q, vs, taus, world)
             stage(0, h, work, acc, ext, row + stride, vector_space)
-            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus)
+            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus,
+                      world)
             stage(1, h, work, acc, ext, row + stride, vector_space)
-            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus)
+            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus,
+                      world)
             stage(2, h, work, acc, ext, row + 2 * stride, vector_space)
-            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus)
+            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus,
+                      world)
             bad = finish(h, work, acc, vector_space, velocity_bound)
             if not vector_space:
                 q = integrate(plant, q, dq)

@@ -141,14 +141,27 @@ def control_step(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref):
     return _law(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref)
 
 
-# No explicit signature: the batch's references are read-only broadcast views (one row
-# for every run); numba compiles (and caches) the variants it meets.
 @nb.njit(**_OPTIONS)
-def control_batch(law, q, q_ref, v, v_ref, a_ref, gains, out, codes):
-    """:func:`control_step` for a batch of runs on vector-space models, row b = run b.
+def control_batch(law, q, q_ref, v, v_ref, a_ref, gains, out, codes, alive, guard_hits):
+    """:func:`control_step` for a batch of runs on vector-space models, run b at row b.
 
-    ``q`` … ``a_ref`` are (B, nv), ``out`` is (B, N_ROWS, nv), ``codes`` (B,) receives each
-    run's return code. The same arithmetic as one run at a time, so results are equal.
+    ``q``, ``v`` are (B, nv); ``q_ref``, ``v_ref``, ``a_ref`` are (B, nv), or (1, nv) for a
+    reference shared by every run. ``out`` is (N_ROWS, B, nv): run b's diagnostics are
+    ``out[:, b, :]``, so that ``out[A_CMD]`` is one contiguous block. ``codes`` (B,)
+    receives each live run's return code; the guard hits are added to ``guard_hits``.
+    Returns how many live runs failed (a negative code). The arithmetic is the single-run
+    kernel's, so results are equal.
     """
+    failures = 0
+    shared = q_ref.shape[0] == 1
     for b in range(q.shape[0]):
-        codes[b] = _law(law, q[b], q_ref[b], v[b], v_ref[b], a_ref[b], gains, out[b], True)
+        if not alive[b]:
+            continue
+        r = 0 if shared else b
+        code = _law(law, q[b], q_ref[r], v[b], v_ref[r], a_ref[r], gains, out[:, b, :], True)
+        codes[b] = code
+        if code < 0:
+            failures += 1
+        else:
+            guard_hits[b] += code
+    return failures

@@ -1,5 +1,7 @@
-"""Studies at scale: Monte Carlo robustness and gain tuning, on serial, process, Dask or
-batched engines."""
+"""Studies at scale: Monte Carlo robustness and gain tuning.
+
+Runs go to serial, process, Dask or batched engines (:mod:`.engines`).
+"""
 
 from .engines import ENGINES, make_engine
 from .montecarlo import Study, StudyTable, monte_carlo

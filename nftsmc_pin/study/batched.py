@@ -96,8 +96,8 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
             work[integrator.SMOOTHING, b] = friction.smoothing
     q, v = work[integrator.Q], work[integrator.V]
     qs, vs, taus = work[integrator.QS], work[integrator.VS], work[integrator.TAUS]
-    out = np.zeros((batch, kernels.N_ROWS, nv))  # each run's controller diagnostics
-    s_rows = out[:, kernels.S, :]
+    out = np.zeros((kernels.N_ROWS, batch, nv))  # run b's controller diagnostics: out[:, b]
+    s_rows, a_cmd = out[kernels.S], out[kernels.A_CMD]
     codes = np.zeros(batch, dtype=np.int64)
     bad = np.full(batch, -1, dtype=np.int64)
     alive = np.ones(batch, dtype=np.bool_)
@@ -139,17 +139,15 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
             if q_ref is None:
                 refs = (q0, zeros, zeros)
             else:
-                refs = tuple(np.broadcast_to(x[k], (batch, nv)) for x in (q_ref, v_ref, a_ref))
-            kernels.control_batch(law, q_meas, refs[0], v_meas, refs[1], refs[2], gains, out,
-                                  codes)
-            for b in np.flatnonzero(alive & (codes < 0)):
-                failures[b] = _diverged(plant, k, dt, b, None, q[b], v[b], "the controller "
-                                        "overflowed or saw a non-finite state")
-                alive[b] = False
-            guard_hits += np.where(alive, np.maximum(codes, 0), 0)
-            a_cmd = np.ascontiguousarray(out[:, kernels.A_CMD, :])
-            pin.rneaInParallel(threads, pool, np.ascontiguousarray(q_meas).T,
-                               np.ascontiguousarray(v_meas).T, a_cmd.T, tau.T)
+                refs = (q_ref[k:k + 1], v_ref[k:k + 1], a_ref[k:k + 1])
+            if kernels.control_batch(law, q_meas, refs[0], v_meas, refs[1], refs[2], gains, out,
+                                     codes, alive, guard_hits):
+                for b in np.flatnonzero(alive & (codes < 0)):
+                    failures[b] = _diverged(plant, k, dt, b, None, q[b], v[b], "the controller "
+                                            "overflowed or saw a non-finite state")
+                    alive[b] = False
+                    q[b], v[b] = q0[b], 0.0  # a harmless state for the parallel calls
+            pin.rneaInParallel(threads, pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
             if torque_limit is not None:
                 np.clip(tau, -torque_limit, torque_limit, out=tau)
             if limit is not None:
@@ -163,7 +161,8 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                     integrator.rk4_stage_batch(index, h, work, acc, ext, row + offset * stride,
                                                alive)
                 pin.abaInParallel(threads, pool, qs.T, vs.T, taus.T, acc.T)
-                integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, bad)
+                if not integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, bad):
+                    continue
                 for b in np.flatnonzero(alive & (bad >= 0)):
                     failures[b] = _diverged(plant, k + 1, dt, b, int(bad[b]), q[b], v[b],
                                             "state not finite or beyond the velocity bound "

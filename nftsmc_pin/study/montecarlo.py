@@ -126,7 +126,8 @@ def monte_carlo(
         study = Study.from_toml(study)
     unknown = [c for c in controllers if c not in CONTROLLERS]
     if unknown or not controllers:
-        raise InvalidInputError(f"unknown controller(s) {unknown}; choose from {sorted(CONTROLLERS)}")
+        raise InvalidInputError(f"unknown controller(s) {unknown}; choose from "
+                                f"{sorted(CONTROLLERS)}")
     base = asdict(study.scenario)
     nominal = study.scenario.nominal_model()
     samples = draw_samples(study.ranges, n, seed, nominal.nv)

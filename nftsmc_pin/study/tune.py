@@ -122,9 +122,12 @@ def tune(
         cost: a function of one run's :class:`~nftsmc_pin.metrics.Metrics`, e.g. :class:`Cost`.
         n_scenarios: samples the cost is averaged over.
         seed: seed of the samples and of the optimiser.
-        maxiter, popsize: differential evolution's generations and population factor.
-        engine, workers, address: where the population is evaluated (see
+        maxiter: differential evolution's number of generations.
+        popsize: its population factor (population = popsize x number of gains).
+        engine: where the population is evaluated (see
             :func:`~nftsmc_pin.study.engines.make_engine`; "batched" evaluates serially).
+        workers: processes or Dask workers of that engine.
+        address: a Dask scheduler's address.
         failure_cost: the cost of a run that fails (diverges, bad gains).
         callback: called as ``callback(generation, best_cost)`` after each generation.
 
@@ -159,8 +162,8 @@ def tune(
     baseline_cost = objective(start)
     history: list[float] = []
 
-    def record(intermediate):
-        history.append(float(intermediate.fun))
+    def record(intermediate_result):  # scipy passes the new-style result by this name
+        history.append(float(intermediate_result.fun))
         if callback is not None:
             callback(len(history), history[-1])
 
