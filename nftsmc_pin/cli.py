@@ -225,26 +225,6 @@ def _tqdm_progress(label: str, quiet: bool):
     return update
 
 
-def study_summary(table) -> dict:
-    """Per controller: run counts by status and quantiles of IAE and effort (Σ joints)."""
-    from .plots import _study_totals
-
-    summary = {}
-    iae, effort = _study_totals(table, "iae"), _study_totals(table, "effort")
-    for name in table.controllers:
-        rows = table.select(name)
-        counts = {status: sum(r["status"] == status for r in rows)
-                  for status in ("ok", "diverged", "error")}
-        entry = {"runs": len(rows), **counts}
-        for key, values in (("iae", iae[name]), ("effort", effort[name])):
-            if values:
-                q = np.quantile(values, [0.1, 0.5, 0.9])
-                entry[key] = {"mean": float(np.mean(values)), "p10": float(q[0]),
-                              "median": float(q[1]), "p90": float(q[2]), "max": max(values)}
-        summary[name] = entry
-    return summary
-
-
 def _montecarlo(args: argparse.Namespace) -> int:
     from .plots import plot_study_distributions
     from .study import monte_carlo
@@ -256,7 +236,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
                         resume=args.resume,
                         progress=_tqdm_progress(f"{args.engine} runs", args.quiet))
     summary = {"runs": args.runs, "seed": args.seed, "engine": args.engine,
-               "controllers": study_summary(table)}
+               "controllers": table.summary()}
     written = [_write_json(out / "summary.json", summary), table.to_csv(out / "table.csv"),
                out / "runs.jsonl"]
     if not args.no_figures:

@@ -121,20 +121,6 @@ def paper_figures(results: dict[str, Result], out_dir) -> list[Path]:
     ]
 
 
-def _study_totals(table, column: str) -> dict[str, list[float]]:
-    """Per controller, the sum over joints of ``column`` (e.g. iae) of its finished runs."""
-    totals = {}
-    for name in table.controllers:
-        values = []
-        for row in table.select(name, status="ok"):
-            joints = [v for k, v in row.items() if k.startswith(f"{column}_") and
-                      k[len(column) + 1:].isdigit()]
-            if joints and all(v is not None for v in joints):
-                values.append(float(sum(joints)))
-        totals[name] = values
-    return totals
-
-
 def plot_study_distributions(table, path) -> Path:
     """Box plots of each controller's IAE and control effort (summed over joints) in a study."""
     plt = _pyplot()
@@ -142,7 +128,7 @@ def plot_study_distributions(table, path) -> Path:
     for ax, (column, label) in zip(axes, (("iae", "IAE, Σ joints [rad s]"),
                                           ("effort", "effort ∫τ² dt, Σ joints [N² m² s]")),
                                    strict=True):
-        totals = _study_totals(table, column)
+        totals = table.totals(column)
         names = [n for n in totals if totals[n]]
         ax.boxplot([totals[n] for n in names], showfliers=True)
         ax.set_xticks(range(1, len(names) + 1), [f"{n}\n(n={len(totals[n])})" for n in names])

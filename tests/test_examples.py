@@ -15,6 +15,8 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 REDUCED = {
     "paper_2dof.py": ["--dt", "1e-3", "--duration", "2"],
     "paper_claims.py": ["--dt", "1e-3", "--duration", "2"],
+    "paper_montecarlo.py": ["--runs", "3", "--duration", "1", "--engine", "serial"],
+    "paper_tuning.py": ["--scenarios", "1", "--maxiter", "2", "--duration", "0.5"],
 }
 
 

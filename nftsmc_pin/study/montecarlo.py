@@ -15,6 +15,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..exceptions import InvalidInputError, NftsmcError
 from ..scenario import CONTROLLERS, Scenario, tomllib
 from .batched import simulate_batch
@@ -74,6 +76,35 @@ class StudyTable:
     def column(self, name: str, controller: str | None = None) -> list:
         """One column's values (None where a row lacks it), optionally of one controller."""
         return [row.get(name) for row in self.select(controller)]
+
+    def totals(self, metric: str) -> dict[str, list[float]]:
+        """Per controller, ``metric`` (e.g. "iae") summed over joints, for its finished runs."""
+        totals = {}
+        for name in self.controllers:
+            values = []
+            for row in self.select(name, status="ok"):
+                joints = [v for k, v in row.items()
+                          if k.startswith(f"{metric}_") and k[len(metric) + 1:].isdigit()]
+                if joints and all(v is not None for v in joints):
+                    values.append(float(sum(joints)))
+            totals[name] = values
+        return totals
+
+    def summary(self) -> dict:
+        """Per controller: runs by status, and mean and quantiles of IAE and effort (Σ joints)."""
+        summary = {}
+        iae, effort = self.totals("iae"), self.totals("effort")
+        for name in self.controllers:
+            rows = self.select(name)
+            entry = {"runs": len(rows), **{status: sum(r["status"] == status for r in rows)
+                                           for status in ("ok", "diverged", "error")}}
+            for key, values in (("iae", iae[name]), ("effort", effort[name])):
+                if values:
+                    p10, median, p90 = np.quantile(values, [0.1, 0.5, 0.9]).tolist()
+                    entry[key] = {"mean": float(np.mean(values)), "p10": p10, "median": median,
+                                  "p90": p90, "max": max(values)}
+            summary[name] = entry
+        return summary
 
     def to_csv(self, path: str | os.PathLike) -> Path:
         """Write the table as CSV (lists such as per-joint initial errors as 'a;b')."""
