@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -458,6 +459,10 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _show_warning(message, category, *_args, **_kwargs) -> None:
+    print(f"nftsmc-pin: {category.__name__}: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: parse ``argv``, run the subcommand, map library errors to exit code 2."""
     parser = build_parser()
@@ -466,7 +471,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return args.handler(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning  # one plain line, without source paths
+            return args.handler(args)
     except NftsmcError as exc:
         print(f"nftsmc-pin {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -62,3 +62,7 @@ class SimulationDivergedError(NumericalError):
     def __init__(self, message, *, time, joint, q, v, result=None):
         super().__init__(message)
         self.time, self.joint, self.q, self.v, self.result = time, joint, q, v, result
+
+
+class DiscretizationWarning(UserWarning):
+    """A controller is sampled too slowly for its own dynamics (e.g. an unstable boundary layer)."""

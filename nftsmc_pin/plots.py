@@ -79,17 +79,27 @@ def plot_tracking_errors(results: dict[str, Result], path) -> Path:
 
 
 def plot_torques(results: dict[str, Result], path) -> Path:
-    """Applied torques (the paper's Fig. 3)."""
+    """Applied torques (the paper's Fig. 3), one column per run.
+
+    Separate columns, each with its own scale, so that a chattering run (hundreds of N m
+    switching every period) does not flatten the smooth ones.
+    """
     plt = _pyplot()
     first = next(iter(results.values()))
-    figure, axes = _panels(plt, first.v.shape[1], "Control torques")
-    for j, ax in enumerate(axes):
-        for name, result in results.items():
-            ax.plot(result.t, result.tau[:, j], label=name, lw=0.8)
-        ax.set_ylabel(f"τ{j + 1} [N m]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
+    nv, columns = first.v.shape[1], len(results)
+    figure, axes = plt.subplots(nv, columns, figsize=(3.2 * columns + 1.5, 2.4 * nv + 0.6),
+                                sharex=True, squeeze=False)
+    figure.suptitle("Control torques")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for c, (name, result) in enumerate(results.items()):
+        for j in range(nv):
+            ax = axes[j, c]
+            ax.plot(result.t, result.tau[:, j], lw=0.8, color=colours[c % len(colours)])
+            ax.grid(alpha=0.3)
+            if c == 0:
+                ax.set_ylabel(f"τ{j + 1} [N m]")
+        axes[0, c].set_title(name)
+        axes[-1, c].set_xlabel("t [s]")
     return _save(figure, Path(path))
 
 

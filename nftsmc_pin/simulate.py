@@ -14,6 +14,7 @@ import csv
 import json
 import math
 import os
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,7 @@ from ._validation import as_vector, per_joint
 from .controllers.base import Controller, _kernels
 from .disturbance import ExternalTorque, Friction, MeasurementNoise
 from .exceptions import (
+    DiscretizationWarning,
     InvalidInputError,
     NonFiniteInputError,
     NumericalError,
@@ -96,6 +98,17 @@ class Result:
             writer.writerow(columns)
             writer.writerows(np.hstack(blocks).tolist())
         return path
+
+
+def warn_if_undersampled(controller, dt: float) -> None:
+    """Warn (:class:`DiscretizationWarning`) when ``controller`` is unstable sampled at dt."""
+    ratio = getattr(controller, "sampling_ratio", None)
+    if ratio is not None and ratio(dt) >= 2.0:
+        warnings.warn(
+            f"{controller.name}: dt K/phi = {ratio(dt):.3g} >= 2 at dt = {dt:g} s: its boundary "
+            "layer is unstable when sampled this slowly, and its torque will chatter (switch "
+            f"sign every period); dt < {2 * dt / ratio(dt):.3g} s keeps it stable",
+            DiscretizationWarning, stacklevel=3)
 
 
 class _PassiveController:
@@ -218,6 +231,7 @@ def simulate(
     """
     steps = _check_grid(duration, dt, substeps)
     nq, nv = plant.nq, plant.nv
+    warn_if_undersampled(controller, dt)
     if controller is None:
         controller = _PassiveController(nv)
     elif not isinstance(controller, Controller):

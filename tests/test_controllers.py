@@ -268,3 +268,21 @@ def test_closed_loop_with_the_paper_gains_on_the_paper_arm(two_link_model):
     controller = nf.NFTSMC(two_link_model, **NFTSMC_GAINS)
     errors = closed_loop_errors(two_link_model, controller, duration=8.0, dt=1e-3)
     assert errors[-500:].max() < 0.1 * errors[0].max()
+
+
+def test_boundary_layer_sampling_ratio_and_warning(two_link_model):
+    from nftsmc_pin.exceptions import DiscretizationWarning
+    from nftsmc_pin.simulate import simulate
+
+    tsmc, smc = nf.TSMC(two_link_model, **TSMC_GAINS), nf.SMC(two_link_model, **SMC_GAINS)
+    assert tsmc.sampling_ratio(1e-4) == pytest.approx(180 / 0.004 * 1e-4)  # 4.5
+    assert smc.sampling_ratio(1e-3) == pytest.approx(10 / 0.006 * 1e-3)  # 1.67: stable
+    q0 = np.array([0.3, 0.2])
+    with pytest.warns(DiscretizationWarning, match=r"TSMC: dt K/phi = 4.5 >= 2"):
+        simulate(two_link_model, tsmc, None, q0, np.zeros(2), 0.01, 1e-4)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DiscretizationWarning)
+        simulate(two_link_model, smc, None, q0, np.zeros(2), 0.01, 1e-3)
+        simulate(two_link_model, tsmc, None, q0, np.zeros(2), 0.01, 4e-5)

@@ -17,6 +17,8 @@ REDUCED = {
     "paper_claims.py": ["--dt", "1e-3", "--duration", "2"],
     "paper_montecarlo.py": ["--runs", "3", "--duration", "1", "--engine", "serial"],
     "paper_tuning.py": ["--scenarios", "1", "--maxiter", "2", "--duration", "0.5"],
+    "ur5_tracking.py": ["--duration", "0.5"],
+    "panda_payload.py": ["--duration", "0.3"],
 }
 
 

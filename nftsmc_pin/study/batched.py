@@ -24,7 +24,14 @@ from .. import integrator
 from .._validation import as_vector
 from ..controllers.base import Controller, _kernels
 from ..exceptions import InvalidInputError, SimulationDivergedError
-from ..simulate import Result, _check_grid, _jsonable, _limits, disturbance_grid
+from ..simulate import (
+    Result,
+    _check_grid,
+    _jsonable,
+    _limits,
+    disturbance_grid,
+    warn_if_undersampled,
+)
 
 _CHUNK = 1000  # control periods per chunk of generated disturbance and noise
 
@@ -65,6 +72,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
     if not isinstance(controller, Controller):
         raise InvalidInputError("the batched engine runs the library's controllers only")
     steps = _check_grid(duration, dt, substeps)
+    warn_if_undersampled(controller, dt)
     nv = plant.nv
     q0 = np.array([as_vector(f"q0[{b}]", x, nv) for b, x in enumerate(np.atleast_2d(q0))])
     v0 = np.array([as_vector(f"v0[{b}]", x, nv) for b, x in enumerate(np.atleast_2d(v0))])
