@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validation import per_joint
+from .exceptions import InvalidInputError
 
 
 def _per_joint(name: str, value, nv: int) -> np.ndarray:
@@ -153,6 +154,13 @@ class MeasurementNoise:
     q_std: object = 0.0
     v_std: object = 0.0
     seed: int = 0
+
+    def __post_init__(self):
+        for name in ("q_std", "v_std"):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if not (np.isfinite(value).all() and (value >= 0).all()):
+                raise InvalidInputError(f"MeasurementNoise: {name} must be finite and >= 0; "
+                                        f"got {getattr(self, name)!r}")
 
     def streams(self) -> tuple[np.random.Generator, np.random.Generator]:
         """The generators of n_q and n_v; successive draws continue each stream."""

@@ -114,6 +114,9 @@ class Scenario:
     substeps: int = 1
     actuator_limit: object = None
 
+    def __post_init__(self):
+        self.urdf = str(self.urdf)  # a Path is welcome; plain data is what studies store
+
     @classmethod
     def from_dict(cls, values: dict, base: Path | None = None) -> Scenario:
         """Build a scenario from plain data (a parsed TOML file), checking the keys.

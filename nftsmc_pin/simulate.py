@@ -138,6 +138,28 @@ def disturbance_grid(disturbance: ExternalTorque, first: int, stop: int, h: floa
     return grid
 
 
+def friction_rows(friction: Friction | None, nv: int) -> np.ndarray:
+    """(3, nv): viscous b, Coulomb F_c and smoothing v_s of ``friction`` (none: 0, 0, 1).
+
+    Raises:
+        InvalidInputError: negative coefficients, a non-positive smoothing, wrong sizes.
+    """
+    rows = np.zeros((3, nv))
+    rows[2] = 1.0
+    if friction is None:
+        return rows
+    rows[0] = per_joint("friction", "viscous", friction.viscous, nv)
+    rows[1] = per_joint("friction", "coulomb", friction.coulomb, nv)
+    rows[2] = per_joint("friction", "smoothing", friction.smoothing, nv)
+    for row, name, ok in ((0, "viscous", rows[0] >= 0), (1, "coulomb", rows[1] >= 0),
+                          (2, "smoothing", rows[2] > 0)):
+        if not ok.all():
+            constraint = "> 0" if name == "smoothing" else ">= 0"
+            raise InvalidInputError(f"friction {name} must be {constraint}; got "
+                                    f"{rows[row].tolist()}")
+    return rows
+
+
 class _CheckedController:
     """A user's controller, with each torque checked for size and finiteness."""
 
@@ -254,13 +276,8 @@ def simulate(
     else:
         ext, stride = np.zeros((1, nv)), 0
     work = np.zeros((integrator.WORK_ROWS, nv))
-    work[integrator.SMOOTHING] = 1.0
-    if friction is not None:
-        work[integrator.VISCOUS] = per_joint("friction", "viscous", friction.viscous, nv)
-        work[integrator.COULOMB] = per_joint("friction", "coulomb", friction.coulomb, nv)
-        work[integrator.SMOOTHING] = friction.smoothing
-        if not (work[integrator.SMOOTHING] > 0).all():
-            raise InvalidInputError(f"friction smoothing must be > 0; got {friction.smoothing!r}")
+    rows = friction_rows(friction, nv)
+    work[integrator.VISCOUS], work[integrator.COULOMB], work[integrator.SMOOTHING] = rows
     noise_q, noise_v = noise.draw(steps, nv) if noise is not None else (None, None)
     limit = _limits(plant, actuator_limit)
     vector_space = nq == nv

@@ -10,13 +10,14 @@ Four entry points, all on Pinocchio's :class:`pinocchio.visualize.MeshcatVisuali
 * :func:`export_html`: the same animation in one self-contained HTML file that opens
   offline in any browser.
 
-The meshcat server (a Python subprocess) is started by :class:`MeshcatServer`, which
-binds both of its sockets (ZeroMQ for commands, HTTP/WebSocket for the browser) to the
-loopback interface unless told otherwise. meshcat 0.3.2's own launcher binds its web
-server to every interface whatever URL it prints, and leaves its process running until
-the interpreter exits; the server here listens where it says and stops on
+The meshcat server (a Python subprocess) is started by :class:`MeshcatServer`: its
+command socket (ZeroMQ) listens on 127.0.0.1, its web server (HTTP and WebSocket, what
+the browser opens) on 127.0.0.1 too unless another host is asked for. meshcat 0.3.2's
+own launcher (``meshcat.Visualizer()`` without ``zmq_url``) binds its web server to every
+interface, whatever URL it prints, and leaves its process running until the interpreter
+exits; the server here listens where its URL says and stops on
 :meth:`MeshcatServer.close`, at the end of a ``with`` block, when the interpreter exits,
-or when its parent process disappears.
+or soon after its parent process dies.
 
 meshcat is imported only when one of these functions runs; without it they raise
 :class:`MissingExtraError`, which names the extra to install.
@@ -28,6 +29,7 @@ import atexit
 import contextlib
 import html
 import io
+import numbers
 import os
 import queue
 import subprocess
@@ -192,11 +194,18 @@ def load_visual(
 # the loopback interface and its web server on the requested host only (meshcat 0.3.2
 # passes no address to tornado's listen(), which then binds every interface).
 _SERVER_CODE = r"""
-import functools, os, sys
+import functools, os, socket, sys
 import tornado.ioloop
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
 web_host, parent = sys.argv[1], int(sys.argv[2])
+try:  # meshcat would try 1000 ports on an address it cannot listen on
+    probe = socket.socket(socket.AF_INET6 if ":" in web_host else socket.AF_INET)
+    probe.bind((web_host, 0))
+    probe.close()
+except OSError as exc:
+    print("error=" + str(exc), flush=True)
+    sys.exit(2)
 
 class Bridge(ZMQWebSocketBridge):
     def make_app(self):
@@ -242,6 +251,7 @@ class MeshcatServer:
 
     Raises:
         MissingExtraError: meshcat is not installed.
+        InvalidInputError: nothing can listen on ``host`` here.
         NftsmcError: the server did not start (its error output is in the message).
     """
 
@@ -277,10 +287,15 @@ class MeshcatServer:
                                   ) from None
             if line is None:
                 self.process.wait()
-                reason = self.process.stderr.read().decode("utf-8", errors="replace").strip()
+                output = self.process.stderr.read().decode("utf-8", errors="replace")
+                reason = "\n".join(line for line in output.splitlines()
+                                   if not line.startswith("Port: "))  # meshcat's port search
                 raise NftsmcError(f"the meshcat server (host {self.host!r}) exited with code "
-                                  f"{self.process.returncode}: {reason[-2000:]}")
+                                  f"{self.process.returncode}: {reason.strip()[-2000:]}")
             key, sep, value = line.partition("=")
+            if key == "error":
+                raise InvalidInputError(f"the meshcat server cannot listen on host "
+                                        f"{self.host!r}: {value}")
             if sep and key in ("zmq_url", "web_url"):
                 urls[key] = value
         return urls["zmq_url"], urls["web_url"]
@@ -501,7 +516,7 @@ def _check_result(result, model: pin.Model) -> None:
 
 def _frame_indices(t: np.ndarray, fps: float) -> np.ndarray:
     """Indices of the samples nearest to 0, 1/fps, 2/fps, ... of simulated time."""
-    if isinstance(fps, bool) or not isinstance(fps, int | float) or not fps > 0:
+    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not fps > 0:
         raise InvalidInputError(f"fps must be a positive number of frames per second; "
                                 f"got {fps!r}")
     t = np.asarray(t, dtype=np.float64)
@@ -683,19 +698,21 @@ def replay(
         InvalidInputError: a result that does not fit the model, a bad speed or fps, or an
             unknown ``path_frame``.
     """
-    if speed is not None and (isinstance(speed, bool) or not isinstance(speed, int | float)
+    if speed is not None and (isinstance(speed, bool) or not isinstance(speed, numbers.Real)
                               or not speed > 0):
         raise InvalidInputError(f"speed must be a positive number or None; got {speed!r}")
     own = viewer is None
     if own:
         if urdf_path is None:
             raise InvalidInputError("replay needs urdf_path or a viewer")
-        viewer = show(urdf_path, np.asarray(result.q)[0], lock_joints=lock_joints)
+        viewer = show(urdf_path, lock_joints=lock_joints)
     try:
         model = viewer.model
         _check_result(result, model)
         t, q, q_ref = np.asarray(result.t), np.asarray(result.q), np.asarray(result.q_ref)
         frames = _frame_indices(t, fps)
+        if own:  # frame the whole run (a viewer passed in keeps its camera)
+            viewer.set_camera(*_view_for(model, np.vstack([q[frames], q_ref[frames]])))
         _draw_paths(viewer.meshcat, model, _path_frame_id(model, path_frame), q[frames],
                     q_ref[frames] if ghost else None)
         if ghost:
@@ -726,21 +743,32 @@ def replay(
 # ``fetch(...).then(... viewer.handle_command_bytearray ...)`` per scene command.
 _VIEWER_LINE = 'var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));'
 
-# Inserted right after it: count the commands as the viewer handles them; once the last
-# one is in, pause the animation at the time given in the page's address (#t=SECONDS),
-# if any, and mark the page ready (``document.body.dataset.nftsmcReady``).
-_SEEK_SCRIPT = """
+# Inserted right after it. The commands' fetches resolve in no fixed order and the meshes
+# take a while to parse, while meshcat stores the animation at the scene's root, so its
+# command usually arrives first: the animation would play, or finish, while the meshes
+# load, and the static poses handled after it would overwrite what the animation mixer
+# wrote (three.js's mixer skips writing a value equal to its previous one, so a finished
+# animation would not repair them). Here the animation is held back until every other
+# command is handled, then loaded, and either played or, with an address ending in
+# ``#t=SECONDS``, paused at that time. ``document.body.dataset.nftsmcReady`` is set then.
+_PAGE_SCRIPT = """
 (function () {
-    var total = %d, handled = 0, handle = viewer.handle_command_bytearray.bind(viewer);
+    var total = %d, handled = 0, held = null;
+    var handle = viewer.handle_command_bytearray.bind(viewer);
+    var setAnimation = viewer.set_animation.bind(viewer);
+    viewer.set_animation = function (animations, options) { held = [animations, options]; };
     function ready() {
+        viewer.set_animation = setAnimation;
         var match = /(?:^#|&)t=([0-9.eE+-]+)/.exec(window.location.hash);
         var time = match ? parseFloat(match[1]) : NaN;
-        if (isFinite(time) && viewer.animator.actions.length > 0) {
+        if (held !== null) {
+            setAnimation(held[0], held[1]);
             var animator = viewer.animator;
-            animator.pause();
-            animator.actions.forEach(function (action) { action.reset(); action.play(); });
-            animator.seek(time);
-            animator.display_progress(Math.min(Math.max(time, 0), animator.duration));
+            if (isFinite(time)) {
+                animator.pause();
+                animator.seek(time);
+                animator.display_progress(Math.min(Math.max(time, 0), animator.duration));
+            }
         }
         document.body.dataset.nftsmcReady = "1";
     }
@@ -751,12 +779,15 @@ _SEEK_SCRIPT = """
 """
 
 
-def _add_seek_script(page: str) -> str:
-    """Let ``page.html#t=1.5`` open paused at 1.5 s; unchanged if the page is not meshcat 0.3's."""
+def _add_page_script(page: str) -> str:
+    """Play the animation once the scene is loaded, or pause it at ``#t=``; see above.
+
+    A page that is not meshcat 0.3's (no such viewer line) is returned unchanged.
+    """
     if page.count(_VIEWER_LINE) != 1:
         return page
     commands = page.split(_VIEWER_LINE, 1)[1].count('fetch("data:')
-    return page.replace(_VIEWER_LINE, _VIEWER_LINE + _SEEK_SCRIPT % commands, 1)
+    return page.replace(_VIEWER_LINE, _VIEWER_LINE + _PAGE_SCRIPT % commands, 1)
 
 
 def export_html(
@@ -775,10 +806,11 @@ def export_html(
     """Write a run as one self-contained HTML animation that opens offline.
 
     The run is subsampled to ``fps`` frames per simulated second and stored as a meshcat
-    animation (``meshcat.animation.Animation``) that plays once, in real time, when the
-    page opens, and then rests on the last frame; meshcat's panel (*Open Controls*,
-    *Animations*) replays, pauses and scrubs it. Opened as ``FILE.html#t=1.5``, the page
-    instead shows the animation paused at 1.5 s of simulated time (from the run's start).
+    animation (``meshcat.animation.Animation``) that plays once, in real time, as soon as
+    the page has loaded the scene, and then rests on the last frame; meshcat's panel
+    (*Open Controls*, *Animations*) replays, pauses and scrubs it. Opened as
+    ``FILE.html#t=1.5``, the page instead shows the animation paused at 1.5 s of simulated
+    time (from the run's start).
     The file embeds the viewer's JavaScript and every mesh: about 1 MB for the paper's
     arm, 10 MB for a UR5. A meshcat server is started on 127.0.0.1 to assemble the file
     and stopped before this function returns.
@@ -819,7 +851,7 @@ def export_html(
     with MeshcatServer(DEFAULT_HOST) as server:
         vis = _connect(server.zmq_url)
         try:
-            robot = _load_robot(vis, model, collision_model, visual_model)
+            robot = _load_robot(vis, model, None, visual_model)  # no hidden collision meshes
             reference = _load_ghost(vis, model, collision_model, visual_model) if ghost else None
             _draw_paths(vis, model, frame_id, q[frames], q_ref[frames] if ghost else None)
             set_camera(vis, camera, center)
@@ -828,8 +860,9 @@ def export_html(
                 visualizer.display(configurations[frames[0]])
             if len(frames) > 1:
                 animation = meshcat.animation.Animation(default_framerate=fps)
-                for n, k in enumerate(frames):
-                    with animation.at_frame(vis, n) as frame:
+                elapsed = np.asarray(result.t, dtype=np.float64) - result.t[0]
+                for k in frames:  # keyframes at the samples' own times (in frames of 1/fps)
+                    with animation.at_frame(vis, float(elapsed[k] * fps)) as frame:
                         for visualizer, configurations in shown:
                             visualizer.viewer = frame  # display() records into the frame
                             visualizer.display(configurations[k])
@@ -843,5 +876,6 @@ def export_html(
         title = f"{result.settings.get('controller', 'run')} on {model.name} (nftsmc-pin)"
     page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
     path = Path(path)
-    path.write_text(_add_seek_script(page), encoding="utf-8")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(_add_page_script(page), encoding="utf-8")
     return path

@@ -913,7 +913,7 @@ BAD_ARGUMENTS = [
     ("actuator_limit zero", {"actuator_limit": 0.0}, r"actuator_limit must be > 0"),
     ("actuator_limit size", {"actuator_limit": [1.0, 2.0, 3.0]}, r"actuator_limit.*nv = 2"),
     ("friction smoothing zero", {"friction": Friction(coulomb=1.0, smoothing=0.0)},
-     r"friction smoothing must be > 0; got 0"),
+     r"friction smoothing must be > 0; got \[0.0, 0.0\]"),
     ("friction smoothing negative", {"friction": Friction(smoothing=-1e-3)},
      r"friction smoothing must be > 0"),
     ("friction size", {"friction": Friction(viscous=[1.0, 2.0, 3.0])}, r"viscous.*nv = 2"),

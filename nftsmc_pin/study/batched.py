@@ -30,6 +30,7 @@ from ..simulate import (
     _jsonable,
     _limits,
     disturbance_grid,
+    friction_rows,
     warn_if_undersampled,
 )
 
@@ -96,12 +97,10 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
 
     work = np.zeros((integrator.WORK_ROWS, batch, nv))
     work[integrator.Q], work[integrator.V] = q0, v0
-    work[integrator.SMOOTHING] = 1.0
     for b, friction in enumerate(frictions):
-        if friction is not None:
-            work[integrator.VISCOUS, b] = friction.viscous
-            work[integrator.COULOMB, b] = friction.coulomb
-            work[integrator.SMOOTHING, b] = friction.smoothing
+        rows = friction_rows(friction, nv)
+        work[integrator.VISCOUS, b], work[integrator.COULOMB, b] = rows[0], rows[1]
+        work[integrator.SMOOTHING, b] = rows[2]
     q, v = work[integrator.Q], work[integrator.V]
     qs, vs, taus = work[integrator.QS], work[integrator.VS], work[integrator.TAUS]
     out = np.zeros((kernels.N_ROWS, batch, nv))  # run b's controller diagnostics: out[:, b]
@@ -112,7 +111,8 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
     guard_hits = np.zeros(batch, dtype=np.int64)
     log = np.zeros((batch, steps, 4 * nv))  # q | v | tau | s, as the single-run log
     tau, acc = np.zeros((batch, nv)), np.zeros((batch, nv))
-    pool = pin.ModelPool(plant, threads)
+    plant_pool = pin.ModelPool(plant, threads)  # the plant's ABA
+    nominal_pool = pin.ModelPool(controller.model, threads)  # the controller's RNEA
     failures: dict[int, SimulationDivergedError] = {}
     streams = [None if n is None else n.streams() for n in noises]
     q_std = np.array([np.broadcast_to(0.0 if n is None else n.q_std, nv) for n in noises])
@@ -155,7 +155,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                                             "overflowed or saw a non-finite state")
                     alive[b] = False
                     q[b], v[b] = q0[b], 0.0  # a harmless state for the parallel calls
-            pin.rneaInParallel(threads, pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
+            pin.rneaInParallel(threads, nominal_pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
             if torque_limit is not None:
                 np.clip(tau, -torque_limit, torque_limit, out=tau)
             if limit is not None:
@@ -165,10 +165,10 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                 integrator.rk4_begin_batch(work, tau, s_rows, log, k if sub == 0 else -1, ext,
                                            row, alive)
                 for index, offset in ((0, 1), (1, 1), (2, 2)):
-                    pin.abaInParallel(threads, pool, qs.T, vs.T, taus.T, acc.T)
+                    pin.abaInParallel(threads, plant_pool, qs.T, vs.T, taus.T, acc.T)
                     integrator.rk4_stage_batch(index, h, work, acc, ext, row + offset * stride,
                                                alive)
-                pin.abaInParallel(threads, pool, qs.T, vs.T, taus.T, acc.T)
+                pin.abaInParallel(threads, plant_pool, qs.T, vs.T, taus.T, acc.T)
                 if not integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, bad):
                     continue
                 for b in np.flatnonzero(alive & (bad >= 0)):
@@ -207,6 +207,6 @@ def _diverged(plant, k, dt, run, dof, q, v, message) -> SimulationDivergedError:
                 joint = plant.names[joint_id]
     where = "" if joint is None else f", joint {joint!r}"
     return SimulationDivergedError(
-        f"run {run}: simulation diverged at t = {k * dt:.6g} s{where}: {message}; "
+        f"simulation diverged at t = {k * dt:.6g} s{where}: {message}; "
         f"q = {q.tolist()}, v = {v.tolist()}", time=k * dt, joint=joint, q=q.copy(),
         v=v.copy())

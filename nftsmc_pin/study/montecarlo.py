@@ -22,7 +22,7 @@ from ..scenario import CONTROLLERS, Scenario, tomllib
 from .batched import simulate_batch
 from .engines import BatchedEngine, make_engine
 from .runs import Task, row_of, run_task, scenario_of
-from .samples import draw_samples, flatten_ranges
+from .samples import check_ranges, draw_samples, flatten_ranges
 from .store import ResultsFile
 
 
@@ -32,6 +32,9 @@ class Study:
 
     scenario: Scenario
     ranges: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.ranges = check_ranges(self.ranges)
 
     @classmethod
     def from_dict(cls, values: dict, base: Path | None = None) -> Study:

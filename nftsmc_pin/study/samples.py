@@ -13,15 +13,17 @@ nested keys mirror the scenario's and give uniform ranges ``[low, high]``::
     [sample.friction]
     viscous = [0.0, 0.5]
 
-Sample i is a flat dict of dotted keys (``"plant.payload"``), drawn from
-``numpy.random.default_rng(seed)`` in one fixed order, so the same seed gives the same
-samples whatever the engine or the number of workers. Each sample also carries a ``seed``
-of its own for the scenario's random parts (noise, random torque).
+Sample i is a flat dict of dotted keys (``"plant.payload"``), drawn from its own generator
+(child i of ``numpy.random.SeedSequence(seed)``) in one fixed order, so the same seed gives
+the same samples whatever the engine, the number of workers or the number of runs. Each
+sample also carries a ``seed`` of its own for the scenario's random parts (noise, random
+torque).
 """
 
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import asdict
 
 import numpy as np
@@ -34,42 +36,80 @@ PER_JOINT_KEYS = frozenset({"initial_error"})
 
 
 def flatten_ranges(table: dict, prefix: str = "") -> dict[str, tuple[float, float]]:
-    """``{"plant": {"payload": [0, 1]}}`` -> ``{"plant.payload": (0.0, 1.0)}``, checked."""
+    """``{"plant": {"payload": [0, 1]}}`` -> ``{"plant.payload": (0.0, 1.0)}``, checked.
+
+    Raises:
+        InvalidInputError: a value that is not a range [low, high] of two finite numbers
+            with low <= high.
+    """
     flat = {}
     for key, value in table.items():
         name = f"{prefix}{key}"
         if isinstance(value, dict):
             flat.update(flatten_ranges(value, prefix=f"{name}."))
             continue
-        try:
-            low, high = (float(x) for x in value)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"[sample] {name} must be a range [low, high]; "
-                                    f"got {value!r}") from None
-        if not low <= high:
-            raise InvalidInputError(f"[sample] {name}: low must be <= high; got {value!r}")
+        if (not isinstance(value, list | tuple) or len(value) != 2
+                or not all(isinstance(x, int | float) and not isinstance(x, bool)
+                           for x in value)):
+            raise InvalidInputError(f"[sample] {name} must be a range [low, high] of two "
+                                    f"numbers; got {value!r}")
+        low, high = float(value[0]), float(value[1])
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise InvalidInputError(f"[sample] {name} must have finite low <= high; "
+                                    f"got {value!r}")
         flat[name] = (low, high)
     return flat
 
 
+#: The keys a ``[sample]`` section may vary (gains and reference: any of their keys).
+SAMPLE_SECTIONS = {
+    "plant": {"payload", "mass_scale"},
+    "disturbance": {"constant", "step", "step_time", "sine", "sine_frequency", "random"},
+    "friction": {"viscous", "coulomb", "smoothing"},
+    "noise": {"q_std", "v_std"},
+    "gains": None,
+    "reference": None,
+}
+SAMPLE_TOP_LEVEL = {"initial_error", "duration"}
+
+
+def check_ranges(ranges: dict) -> dict[str, tuple[float, float]]:
+    """Validate flat ranges: known keys, finite numbers, low <= high; return them as floats."""
+    checked = flatten_ranges({name: list(value) if isinstance(value, tuple) else value
+                              for name, value in ranges.items()})
+    for name in checked:
+        section, _, key = name.rpartition(".")
+        if not section:
+            known = name in SAMPLE_TOP_LEVEL
+        else:
+            allowed = SAMPLE_SECTIONS.get(section, set())
+            known = section in SAMPLE_SECTIONS and (allowed is None or key in allowed)
+        if not known:
+            options = sorted(SAMPLE_TOP_LEVEL) + [
+                f"{s}.{k}" for s, keys in SAMPLE_SECTIONS.items() for k in sorted(keys or {"*"})]
+            raise InvalidInputError(f"[sample] {name} is not a key a study can vary; "
+                                    f"choose from {options}")
+    return checked
+
+
 def draw_samples(ranges: dict[str, tuple[float, float]], n: int, seed: int, nv: int) -> list[dict]:
-    """``n`` samples from uniform ``ranges``; the same (ranges, n, seed, nv), the same samples."""
+    """``n`` samples from uniform ``ranges``.
+
+    Sample i comes from its own generator, ``SeedSequence(seed).spawn`` child i, drawing the
+    ranges in sorted key order: it does not depend on n, on the engine or on the workers.
+    """
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise InvalidInputError(f"the number of runs must be an integer >= 1; got {n!r}")
-    rng = np.random.default_rng(seed)
-    columns = {}
-    for name in sorted(ranges):  # a fixed order: the draws do not depend on dict order
-        low, high = ranges[name]
-        width = nv if name.split(".")[-1] in PER_JOINT_KEYS else None
-        shape = (n,) if width is None else (n, width)
-        columns[name] = rng.uniform(low, high, size=shape)
-    seeds = np.random.SeedSequence(seed).generate_state(n, dtype=np.uint32)
     samples = []
-    for i in range(n):
-        sample = {"sample": i, "seed": int(seeds[i])}
-        for name, column in columns.items():
-            value = column[i]
-            sample[name] = value.tolist() if np.ndim(value) else float(value)
+    for i, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
+        rng = np.random.default_rng(child)
+        sample = {"sample": i, "seed": int(child.generate_state(1, dtype=np.uint32)[0])}
+        for name in sorted(ranges):
+            low, high = ranges[name]
+            if name.split(".")[-1] in PER_JOINT_KEYS:
+                sample[name] = rng.uniform(low, high, size=nv).tolist()
+            else:
+                sample[name] = float(rng.uniform(low, high))
         samples.append(sample)
     return samples
 

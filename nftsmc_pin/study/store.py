@@ -19,12 +19,15 @@ from ..exceptions import InvalidInputError
 
 
 def _clean(value):
+    """JSON's view of ``value``: tuples as lists, non-finite floats as None."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
         return [_clean(v) for v in value]
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
     return value
 
 

@@ -15,6 +15,7 @@ bounds, its population evaluated on the chosen engine (its ``workers=`` map).
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -141,16 +142,24 @@ def tune(
                                 f"{sorted(CONTROLLERS)}")
     if not bounds:
         raise InvalidInputError("bounds must name at least one gain: {name: (low, high)}")
-    _, defaults = CONTROLLERS[controller]
+    cls, defaults = CONTROLLERS[controller]
     fixed = {**defaults, **(study.scenario.gains if study.scenario.controller == controller
                             else {})}
     names = list(bounds)
+    known = [p for p in inspect.signature(cls).parameters if p not in ("model", "torque_limit")]
     limits = []
     for name in names:
-        low, high = (float(b) for b in bounds[name])
-        if not low < high:
-            raise InvalidInputError(f"bounds[{name!r}] must be (low, high) with low < high; "
-                                    f"got {bounds[name]!r}")
+        if name not in known:
+            raise InvalidInputError(f"bounds: {cls.__name__} has no gain {name!r}; its gains: "
+                                    f"{known}")
+        try:
+            low, high = (float(b) for b in bounds[name])
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"bounds[{name!r}] must be (low, high), two numbers; got "
+                                    f"{bounds[name]!r}") from None
+        if not (math.isfinite(low) and math.isfinite(high) and low < high):
+            raise InvalidInputError(f"bounds[{name!r}] must be finite (low, high) with "
+                                    f"low < high; got {bounds[name]!r}")
         limits.append((low, high))
     nominal = study.scenario.nominal_model()
     samples = draw_samples(study.ranges, n_scenarios, seed, nominal.nv)
@@ -170,11 +179,12 @@ def tune(
     engine = make_engine(engine, workers=workers, address=address)
     try:
         parallel = engine.name in ("processes", "dask")
+        # "deferred" updating on every engine: the same seed then gives the same search
+        # whether the population is evaluated here or on workers.
         result = differential_evolution(
             objective, limits, maxiter=maxiter, popsize=popsize, seed=seed, polish=False,
             x0=start if inside else None, callback=record,
-            workers=engine.map if parallel else 1,
-            updating="deferred" if parallel else "immediate")
+            workers=engine.map if parallel else map, updating="deferred")
     finally:
         engine.close()
     best = objective.gains(result.x)
