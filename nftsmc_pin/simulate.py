@@ -125,7 +125,7 @@ class _PassiveController:
 
 def disturbance_grid(disturbance: ExternalTorque, first: int, stop: int, h: float,
                      nv: int) -> np.ndarray:
-    """τ_ext at the RK4 stage times of integrator steps ``first`` .. ``stop``−1 of length h.
+    """τ_ext at the RK4 stage times of the integrator steps ``first`` to ``stop - 1`` (length h).
 
     Three rows per step g: τ_ext(g h), τ_ext(g h + h/2) and the left limit τ_ext((g+1) h⁻),
     so that a torque that jumps on a step boundary acts from that boundary on.
