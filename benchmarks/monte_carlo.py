@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
 import pinocchio as pin
 
 import nftsmc_pin as nf
+from nftsmc_pin.exceptions import DiscretizationWarning
 from nftsmc_pin.paper import Q0
 from nftsmc_pin.scenario import Scenario
 from nftsmc_pin.study import Study, monte_carlo
@@ -60,6 +62,8 @@ def throughput(study: Study, runs: int, engine: str, **options) -> tuple[float, 
 
 
 def main() -> None:
+    # The paper's TSMC is under-sampled at these rates (docs/reproduction.md); that is known.
+    warnings.simplefilter("ignore", DiscretizationWarning)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer runs, 2 s runs")
     args = parser.parse_args()

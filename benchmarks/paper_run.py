@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
 import pinocchio as pin
 
 import nftsmc_pin as nf
+from nftsmc_pin.exceptions import DiscretizationWarning
 from nftsmc_pin.paper import DURATION, Q0
 from nftsmc_pin.reproduction import run_paper
 
@@ -45,6 +47,8 @@ def best_of(repeats: int, call) -> float:
 
 
 def main() -> None:
+    # The paper's TSMC is under-sampled at these rates (docs/reproduction.md); that is known.
+    warnings.simplefilter("ignore", DiscretizationWarning)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--ten-khz", action="store_true", help="also time the 10 kHz default")

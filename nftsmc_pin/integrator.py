@@ -42,9 +42,11 @@ _ARGS = {"begin": nb.void(_M, _V, _V, _V, _M, nb.int64, _M, nb.int64, nb.boolean
 
 @nb.njit(inline="always")
 def _friction(work, i, velocity):
-    """τ_f = −b v − F_c tanh(v / v_s) for joint i."""
-    return (-work[VISCOUS, i] * velocity
-            - work[COULOMB, i] * math.tanh(velocity / work[SMOOTHING, i]))
+    """τ_f = −b v − F_c tanh(v / v_s) for joint i (no tanh without Coulomb friction)."""
+    viscous = -work[VISCOUS, i] * velocity
+    if work[COULOMB, i] == 0.0:
+        return viscous
+    return viscous - work[COULOMB, i] * math.tanh(velocity / work[SMOOTHING, i])
 
 
 @nb.njit(inline="always")
@@ -130,11 +132,15 @@ def rk4_finish(h, work, acc, vector_space, velocity_bound):
 
 @nb.njit(**_OPTIONS)
 def rk4_begin_batch(work, tau, s, log, k, ext, row, alive):
-    """:func:`rk4_begin` for each live run b; ``tau``, ``s`` (B, nv); ``log``, ``ext`` (B, ., .)."""
+    """:func:`rk4_begin` for each live run b.
+
+    ``tau``, ``s`` are (B, nv), ``ext`` (B, ., nv); ``log`` is (N, B, columns), so that the
+    rows of one instant are side by side in memory.
+    """
     for b in range(work.shape[1]):
         if alive[b]:
             run = work[:, b, :]
-            _begin(run, run[Q], tau[b], s[b], log[b], k, ext[b], row, True)
+            _begin(run, run[Q], tau[b], s[b], log[:, b, :], k, ext[b], row, True)
 
 
 @nb.njit(**_OPTIONS)

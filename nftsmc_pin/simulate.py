@@ -325,19 +325,20 @@ def simulate(
             "q0": as_vector("q0", q0, nq).tolist(), "v0": as_vector("v0", v0, nv).tolist(),
         }
 
-    for k in range(steps):
+    substep_range = range(substeps)
+    for k, (q_ref_k, v_ref_k, a_ref_k) in enumerate(zip(q_ref, v_ref, a_ref, strict=True)):
         if noise_q is None:
             q_meas, v_meas = q, v
         else:
             q_meas = q + noise_q[k] if vector_space else integrate(plant, q, noise_q[k])
             v_meas = v + noise_v[k]
         try:
-            tau = compute(q_meas, v_meas, q_ref[k], v_ref[k], a_ref[k])
+            tau = compute(q_meas, v_meas, q_ref_k, v_ref_k, a_ref_k)
         except NumericalError as exc:
             raise diverged(k, f"the controller failed: {exc}", cause=exc) from exc
         if limit is not None:
             tau = np.clip(tau, -limit, limit)
-        for sub in range(substeps):
+        for sub in substep_range:
             row = 3 * (k * substeps + sub) * stride
             begin(work, q, tau, s_row, log, k if sub == 0 else -1, ext, row, vector_space)
             acc = aba(plant, data, qs if vector_space else q, vs, taus, world)

@@ -109,7 +109,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
     bad = np.full(batch, -1, dtype=np.int64)
     alive = np.ones(batch, dtype=np.bool_)
     guard_hits = np.zeros(batch, dtype=np.int64)
-    log = np.zeros((batch, steps, 4 * nv))  # q | v | tau | s, as the single-run log
+    log = np.zeros((steps, batch, 4 * nv))  # q | v | tau | s per run, as the single-run log
     tau, acc = np.zeros((batch, nv)), np.zeros((batch, nv))
     plant_pool = pin.ModelPool(plant, threads)  # the plant's ABA
     nominal_pool = pin.ModelPool(controller.model, threads)  # the controller's RNEA
@@ -186,7 +186,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
         if b in failures:
             results.append(failures[b])
             continue
-        q_log, v_log, tau_log, s_log = (np.ascontiguousarray(log[b][:, i * nv:(i + 1) * nv])
+        q_log, v_log, tau_log, s_log = (np.ascontiguousarray(log[:, b, i * nv:(i + 1) * nv])
                                         for i in range(4))
         run_q_ref = np.tile(q0[b], (steps, 1)) if q_ref is None else q_ref
         run_v_ref = np.zeros((steps, nv)) if q_ref is None else v_ref
