@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -104,6 +105,51 @@ def _write_json(path: Path, value) -> Path:
     return path
 
 
+def _html_path(path: str, name: str, count: int) -> Path:
+    """``--html FILE`` for one run; ``FILE_<controller>.html`` for each of several."""
+    path = Path(path)
+    if count == 1:
+        return path
+    return path.with_name(f"{path.stem}_{name.lower()}{path.suffix or '.html'}")
+
+
+def _serve_until_interrupted() -> None:
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+
+
+def _replay_live(results: dict, urdf, lock_joints=()) -> None:
+    """``--meshcat``: replay the runs in a live viewer once a browser connects; serve to Ctrl-C."""
+    from .viewer import replay, show
+
+    with show(urdf, lock_joints=lock_joints) as view:
+        print(f"meshcat viewer at {view.url} : the replay starts when a browser opens it "
+              "(Ctrl-C to stop)", file=sys.stderr, flush=True)
+        try:
+            view.wait_for_browser()
+            for name, result in results.items():
+                print(f"  replaying {name}", file=sys.stderr, flush=True)
+                replay(result, None, viewer=view)
+        except KeyboardInterrupt:
+            return
+        print("replay done; Ctrl-C to stop the viewer", file=sys.stderr, flush=True)
+        _serve_until_interrupted()
+
+
+def _view(args: argparse.Namespace) -> int:
+    from .viewer import show
+
+    q = None if args.q is None else np.atleast_1d(args.q)  # show() checks size and type
+    with show(args.urdf, q, lock_joints=args.lock, host=args.host,
+              open_browser=args.open) as view:
+        print(f"meshcat viewer at {view.url} (Ctrl-C to stop)", flush=True)
+        _serve_until_interrupted()
+    return 0
+
+
 def _paper(args: argparse.Namespace) -> int:
     from .plots import paper_figures
     from .reproduction import format_table, run_paper, summarise
@@ -130,6 +176,13 @@ def _paper(args: argparse.Namespace) -> int:
         written.append(result.save(out / f"{name.lower()}.npz"))
     if not args.no_figures:
         written += paper_figures(results, out)
+    if args.html:
+        from .paper import paper_urdf
+        from .viewer import export_html
+
+        for name, result in results.items():
+            written.append(export_html(result, _html_path(args.html, name, len(results)),
+                                       paper_urdf()))
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
@@ -139,6 +192,10 @@ def _paper(args: argparse.Namespace) -> int:
         if guard is not None:
             print(f"TSMC singularity guard acted on {100 * guard:.3f} % of joint-steps")
         print(f"written to {out}/: " + ", ".join(p.name for p in written))
+    if args.meshcat:
+        from .paper import paper_urdf
+
+        _replay_live(results, paper_urdf())
     return 0
 
 
@@ -195,6 +252,11 @@ def _simulate(args: argparse.Namespace) -> int:
                result.to_csv(out / "result.csv")]
     if not args.no_figures:
         written += paper_figures({scenario.controller: result}, out)
+    if args.html:
+        from .viewer import export_html
+
+        written.append(export_html(result, args.html, scenario.urdf,
+                                   lock_joints=scenario.lock_joints))
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
@@ -204,6 +266,8 @@ def _simulate(args: argparse.Namespace) -> int:
         for key in ("iae", "effort", "peak_torque", "convergence_time"):
             print(f"  {key:<17} {m[key]}")
         print(f"written to {out}/: " + ", ".join(p.name for p in written))
+    if args.meshcat:
+        _replay_live({scenario.controller: result}, scenario.urdf, scenario.lock_joints)
     return 0
 
 
@@ -351,6 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
                        help="print only a JSON object on stdout")
     paper.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     paper.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    paper.add_argument("--html", metavar="FILE",
+                       help="also write the 3-D animation as one self-contained HTML file "
+                            "(FILE_<controller>.html each with several controllers; needs "
+                            "nftsmc-pin[viz])")
+    paper.add_argument("--meshcat", action="store_true",
+                       help="then replay the runs live in a meshcat viewer on 127.0.0.1 "
+                            "until Ctrl-C (needs nftsmc-pin[viz])")
     paper.set_defaults(handler=_paper)
 
     sim = commands.add_parser(
@@ -386,7 +457,28 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print only a JSON object on stdout")
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    sim.add_argument("--html", metavar="FILE",
+                     help="also write the 3-D animation as one self-contained HTML file "
+                          "(needs nftsmc-pin[viz])")
+    sim.add_argument("--meshcat", action="store_true",
+                     help="then replay the run live in a meshcat viewer on 127.0.0.1 until "
+                          "Ctrl-C (needs nftsmc-pin[viz])")
     sim.set_defaults(handler=_simulate)
+
+    view = commands.add_parser(
+        "view", help="show a URDF's robot in a live 3-D viewer (meshcat)",
+        description="Serve a meshcat scene of the robot at a configuration (neutral by "
+                    "default) until Ctrl-C. Needs the extra nftsmc-pin[viz].")
+    view.add_argument("urdf", help="path of the URDF file")
+    view.add_argument("--q", type=_parse_values, metavar="Q1,Q2,...",
+                      help="the configuration, one value per nq [rad or m] (default: neutral)")
+    view.add_argument("--lock", action="append", default=[], metavar="JOINT",
+                      help="lock this joint at its neutral position (repeatable)")
+    view.add_argument("--host", default="127.0.0.1",
+                      help="address the viewer listens on (default 127.0.0.1: this machine "
+                           "only; 0.0.0.0: every interface)")
+    view.add_argument("--open", action="store_true", help="open it in the default browser")
+    view.set_defaults(handler=_view)
 
     from .study.engines import ENGINES
 

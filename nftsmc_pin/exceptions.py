@@ -45,6 +45,10 @@ class NonFiniteInputError(InvalidInputError):
     """An argument contains NaN or infinity."""
 
 
+class MissingExtraError(NftsmcError, ImportError):
+    """An optional dependency is not installed; the message names the extra to install."""
+
+
 class NumericalError(NftsmcError, ArithmeticError):
     """A computation left the range of float64 (overflow to infinity or NaN) on finite input."""
 

@@ -203,7 +203,14 @@ def _check_fixed_base(model: pin.Model, path: Path) -> None:
             )
 
 
-def _lock(model: pin.Model, lock_joints) -> pin.Model:
+def lock_configuration(model: pin.Model, lock_joints) -> tuple[list[int], np.ndarray]:
+    """The sorted joint ids to lock and the configuration to lock them at.
+
+    ``lock_joints`` as in :func:`load_model`: names (locked at neutral) or ``{name: value}``.
+
+    Raises:
+        InvalidInputError: an unknown joint, or a value of the wrong size.
+    """
     values = dict(lock_joints) if isinstance(lock_joints, Mapping) else dict.fromkeys(lock_joints)
     q_lock = pin.neutral(model)
     joint_ids = []
@@ -220,4 +227,9 @@ def _lock(model: pin.Model, lock_joints) -> pin.Model:
                 f"lock_joints[{name!r}]", np.atleast_1d(value), joint.nq
             )
         joint_ids.append(joint_id)
-    return pin.buildReducedModel(model, sorted(joint_ids), q_lock)
+    return sorted(joint_ids), q_lock
+
+
+def _lock(model: pin.Model, lock_joints) -> pin.Model:
+    joint_ids, q_lock = lock_configuration(model, lock_joints)
+    return pin.buildReducedModel(model, joint_ids, q_lock)

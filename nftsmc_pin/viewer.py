@@ -44,8 +44,8 @@ import numpy as np
 import pinocchio as pin
 
 from ._validation import as_vector
-from .exceptions import InvalidInputError, NftsmcError, URDFModelError
-from .model import load_model
+from .exceptions import InvalidInputError, MissingExtraError, NftsmcError, URDFModelError
+from .model import load_model, lock_configuration
 
 #: The host the meshcat server listens on by default: this machine only.
 DEFAULT_HOST = "127.0.0.1"
@@ -64,10 +64,6 @@ _PATH_COLOR = 0xFF7F0E  # the robot's end-effector path: orange
 _REFERENCE_PATH_COLOR = 0x3F8FFF  # the reference's: light blue
 _VIEW_DIRECTION = np.array([0.45, -1.0, 0.5])  # from the view's centre towards the camera
 _CAMERA_DISTANCE = 1.7  # in radii of the sphere the robot stays in
-
-
-class MissingExtraError(NftsmcError, ImportError):
-    """An optional dependency is missing; the message names the extra that installs it."""
 
 
 def _import_meshcat():
@@ -110,23 +106,6 @@ def _package_dirs(urdf_path: Path, extra: Iterable[str | os.PathLike]) -> list[s
     except NftsmcError:
         pass  # example-robot-data is not installed: nothing to add
     return list(dict.fromkeys(dirs))
-
-
-def _lock_configuration(model: pin.Model, lock_joints) -> tuple[list[int], np.ndarray]:
-    """Joint ids and the configuration to lock them at (as :func:`load_model` does)."""
-    values = dict(lock_joints) if isinstance(lock_joints, Mapping) else dict.fromkeys(lock_joints)
-    q_lock = pin.neutral(model)
-    ids = []
-    for name, value in values.items():
-        if not model.existJointName(name):
-            raise InvalidInputError(f"cannot lock joint {name!r}: no such joint "
-                                    f"(joints: {', '.join(model.names[1:])})")
-        joint = model.joints[model.getJointId(name)]
-        if value is not None:
-            q_lock[joint.idx_q : joint.idx_q + joint.nq] = as_vector(
-                f"lock_joints[{name!r}]", np.atleast_1d(value), joint.nq)
-        ids.append(model.getJointId(name))
-    return sorted(ids), q_lock
 
 
 def load_visual(
@@ -175,7 +154,7 @@ def load_visual(
     collision_model, visual_model = geometry
     reduced = full
     if lock_joints:
-        ids, q_lock = _lock_configuration(full, lock_joints)
+        ids, q_lock = lock_configuration(full, lock_joints)
         reduced, (collision_model, visual_model) = pin.buildReducedModel(
             full, [collision_model, visual_model], ids, q_lock)
     if model is None:
@@ -276,7 +255,8 @@ class MeshcatServer:
                 lines.put(raw.decode("utf-8", errors="replace").strip())
             lines.put(None)
 
-        threading.Thread(target=read, daemon=True).start()
+        self._reader = threading.Thread(target=read, daemon=True)
+        self._reader.start()
         urls: dict[str, str] = {}
         deadline = time.monotonic() + timeout
         while len(urls) < 2:
@@ -314,6 +294,9 @@ class MeshcatServer:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
+        reader = getattr(self, "_reader", None)
+        if reader is not None:
+            reader.join(timeout=5)  # it reads the pipe to its end, which has come
         for stream in (self.process.stdout, self.process.stderr):
             if stream is not None:
                 stream.close()
@@ -580,6 +563,17 @@ class Viewer:
         """Aim the camera from ``position`` at ``center`` [m] (see :func:`set_camera`)."""
         set_camera(self.meshcat, position, center)
 
+    def wait_for_browser(self) -> None:
+        """Block until a browser has the scene open.
+
+        meshcat 0.3.2's server stops answering a client after a ``wait`` request until
+        the client reconnects (as meshcat does itself after asking for the URL), so the
+        command socket is reconnected afterwards.
+        """
+        self.meshcat.wait()
+        _disconnect(self.meshcat)
+        self.meshcat.window.connect_zmq()
+
     def open(self) -> Viewer:
         """Open the scene in the default web browser."""
         webbrowser.open(self.url, new=2)
@@ -628,8 +622,10 @@ def show(
 
     Raises:
         MissingExtraError: meshcat is not installed.
-        InvalidInputError: a bad ``q``, or no server at ``zmq_url``.
+        InvalidInputError: a bad ``q``, a ``host`` nothing can listen on, or no server at
+            ``zmq_url``.
         ModelError: the URDF cannot be loaded (see :func:`load_visual`).
+        NftsmcError: the meshcat server did not start.
     """
     _import_meshcat()
     model, collision_model, visual_model = load_visual(urdf_path, lock_joints=lock_joints)

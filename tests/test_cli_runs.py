@@ -154,3 +154,30 @@ def test_readme_opens_with_the_two_commands():
     assert commands[0].endswith("nftsmc-pin paper")
     test_command = commands[1].split("&& ", 2)[-1]  # after creating and activating the venv
     assert test_command in ci
+
+
+def test_paper_and_simulate_write_html_animations(capsys, tmp_path):
+    pytest.importorskip("meshcat")
+    assert main(["paper", "--dt", "1e-3", "--duration", "0.5", "--controllers", "NFTSMC",
+                 "SMC", "--no-figures", "--quiet", "--out", str(tmp_path),
+                 "--html", str(tmp_path / "arm.html")]) == 0
+    for name in ("nftsmc", "smc"):
+        page = (tmp_path / f"arm_{name}.html").read_text()
+        assert "<html" in page.lower() and len(page) > 100_000
+    capsys.readouterr()
+    urdf = str(nf.example_robot_urdf("double_pendulum"))
+    summary, _ = run_json(capsys, ["simulate", "--urdf", urdf, "--duration", "0.2", "--json",
+                                   "--quiet", "--no-figures", "--out", str(tmp_path),
+                                   "--html", str(tmp_path / "pendulum.html")])
+    assert summary["metrics"]["iae"] and (tmp_path / "pendulum.html").stat().st_size > 100_000
+
+
+def test_view_serves_until_interrupted(capsys, monkeypatch):
+    pytest.importorskip("meshcat")
+    import nftsmc_pin.cli as cli
+
+    monkeypatch.setattr(cli, "_serve_until_interrupted", lambda: None)  # as after Ctrl-C
+    assert main(["view", str(nf.paper_urdf()), "--q", "0.5,-0.5"]) == 0
+    assert "meshcat viewer at http://127.0.0.1:" in capsys.readouterr().out
+    assert main(["view", str(nf.paper_urdf()), "--q", "1,2,3"]) == 2
+    assert "q" in capsys.readouterr().err

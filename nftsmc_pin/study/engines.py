@@ -20,13 +20,9 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Iterator
 
-from ..exceptions import InvalidInputError, NftsmcError
+from ..exceptions import InvalidInputError, MissingExtraError
 
 ENGINES = ("serial", "processes", "dask", "batched")
-
-
-class MissingExtraError(NftsmcError, ImportError):
-    """An optional dependency is not installed; the message names the extra."""
 
 
 class SerialEngine:
