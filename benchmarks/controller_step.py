@@ -44,8 +44,11 @@ def time_robot(robot: str, model: pin.Model, repeats: int, number: int) -> None:
     ]
     for controller in controllers:
         compute = controller.compute
-        compute(q, v, q_ref, v_ref, a_ref)  # warm up (loads the compiled kernel)
-        rnea = median_time(lambda: pin.rnea(model, data, q, v, a_ref), repeats, number)
+        for _ in range(number):  # warm up: the compiled kernel, caches, the CPU's clock
+            compute(q, v, q_ref, v_ref, a_ref)
+        # rnea timed right before and after, the smaller median kept: the least disturbed
+        rnea = min(median_time(lambda: pin.rnea(model, data, q, v, a_ref), repeats, number)
+                   for _ in range(2))
         step = median_time(lambda c=compute: c(q, v, q_ref, v_ref, a_ref), repeats, number)
         print(f"{robot:<10} {controller.name:<15} {step * 1e6:12.2f} {rnea * 1e6:10.2f} "
               f"{step / rnea:6.2f}")

@@ -164,6 +164,9 @@ def test_diagnostics_report_the_last_call(two_link_model):
     np.testing.assert_allclose(controller.error, q - q_ref)
     np.testing.assert_allclose(controller.error_rate, v - v_ref)
     np.testing.assert_allclose(controller.sliding_variable, (v - v_ref) + 2.0 * (q - q_ref))
+    s = (v - v_ref) + 2.0 * (q - q_ref)  # a_cmd = a_ref - lam ė - K sat(s/phi)
+    np.testing.assert_allclose(controller.commanded_acceleration,
+                               -2.0 * (v - v_ref) - 10.0 * np.clip(s / 0.006, -1, 1))
     assert controller.calls == 1
     controller.reset()
     assert controller.calls == 0

@@ -27,6 +27,7 @@ from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..simulate import (
     Result,
     _check_grid,
+    _joint_of_dof,
     _jsonable,
     _limits,
     disturbance_grid,
@@ -199,12 +200,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
 
 
 def _diverged(plant, k, dt, run, dof, q, v, message) -> SimulationDivergedError:
-    joint = None
-    if dof is not None:
-        for joint_id in range(1, plant.njoints):
-            model_joint = plant.joints[joint_id]
-            if model_joint.idx_v <= dof < model_joint.idx_v + model_joint.nv:
-                joint = plant.names[joint_id]
+    joint = None if dof is None else plant.names[_joint_of_dof(plant, dof)]
     where = "" if joint is None else f", joint {joint!r}"
     return SimulationDivergedError(
         f"simulation diverged at t = {k * dt:.6g} s{where}: {message}; "

@@ -8,7 +8,7 @@ that fails is a row too: the study records it and goes on.
 from __future__ import annotations
 
 import traceback
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 from ..exceptions import NftsmcError, SimulationDivergedError
 from ..metrics import PER_JOINT, metrics
@@ -71,8 +71,3 @@ def run_task(task: Task) -> dict:
         detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return row_of(task, status="error", error=detail)
     return row_of(task, status="ok", result=result)
-
-
-def scenario_dict(scenario: Scenario) -> dict:
-    """A scenario as the plain data a :class:`Task` carries."""
-    return asdict(scenario)
