@@ -409,19 +409,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "for sensitivity studies)")
     paper.add_argument("--controllers", nargs="+", default=["NFTSMC", "TSMC", "SMC"],
                        choices=["NFTSMC", "TSMC", "SMC"], help="which controllers to run")
-    paper.add_argument("--out", default="results/paper",
-                       help="folder for figures and data (default results/paper)")
-    paper.add_argument("--json", action="store_true",
-                       help="print only a JSON object on stdout")
-    paper.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    paper.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    paper.add_argument("--html", metavar="FILE",
-                       help="also write the 3-D animation as one self-contained HTML file "
-                            "(FILE_<controller>.html each with several controllers; needs "
-                            "nftsmc-pin[viz])")
-    paper.add_argument("--meshcat", action="store_true",
-                       help="then replay the runs live in a meshcat viewer on 127.0.0.1 "
-                            "until Ctrl-C (needs nftsmc-pin[viz])")
+    _add_run_outputs(paper, "results/paper", "the runs",
+                     " (FILE_<controller>.html each with several controllers)")
     paper.set_defaults(handler=_paper)
 
     sim = commands.add_parser(
@@ -453,16 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=_positive, help="simulated time [s] (default 5)")
     sim.add_argument("--dt", type=_positive, help="control period [s] (default 1e-3)")
     sim.add_argument("--substeps", type=_positive_int, help="RK4 steps per period (default 1)")
-    sim.add_argument("--out", default="results/simulate", help="output folder")
-    sim.add_argument("--json", action="store_true", help="print only a JSON object on stdout")
-    sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    sim.add_argument("--html", metavar="FILE",
-                     help="also write the 3-D animation as one self-contained HTML file "
-                          "(needs nftsmc-pin[viz])")
-    sim.add_argument("--meshcat", action="store_true",
-                     help="then replay the run live in a meshcat viewer on 127.0.0.1 until "
-                          "Ctrl-C (needs nftsmc-pin[viz])")
+    _add_run_outputs(sim, "results/simulate", "the run", "")
     sim.set_defaults(handler=_simulate)
 
     view = commands.add_parser(
@@ -529,6 +509,20 @@ def build_parser() -> argparse.ArgumentParser:
     tn.add_argument("--quiet", action="store_true")
     tn.set_defaults(handler=_tune)
     return parser
+
+
+def _add_run_outputs(parser: argparse.ArgumentParser, out: str, runs: str, html_note: str):
+    """The output options shared by ``paper`` and ``simulate``."""
+    parser.add_argument("--out", default=out, help=f"folder for figures and data (default {out})")
+    parser.add_argument("--json", action="store_true", help="print only a JSON object on stdout")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--html", metavar="FILE",
+                        help="also write the 3-D animation as one self-contained HTML file"
+                             f"{html_note} (needs nftsmc-pin[viz])")
+    parser.add_argument("--meshcat", action="store_true",
+                        help=f"then replay {runs} live in a meshcat viewer on 127.0.0.1 until "
+                             "Ctrl-C (needs nftsmc-pin[viz])")
 
 
 def _positive(text: str) -> float:

@@ -143,14 +143,7 @@ class Scenario:
     @classmethod
     def from_toml(cls, path: str | Path) -> Scenario:
         """Read a scenario from a TOML file."""
-        path = Path(path)
-        try:
-            values = tomllib.loads(path.read_text())
-        except FileNotFoundError as exc:
-            raise InvalidInputError(f"scenario file not found: {path}") from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise InvalidInputError(f"{path}: not valid TOML: {exc}") from exc
-        return cls.from_dict(values, base=path.parent)
+        return cls.from_dict(read_toml(path, "scenario"), base=Path(path).parent)
 
     def nominal_model(self) -> pin.Model:
         """The controller's model, loaded from the URDF."""
@@ -252,6 +245,17 @@ class Prepared:
     disturbance: object
     friction: object
     noise: object
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """The tables of a TOML file; a missing or malformed file is an InvalidInputError."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise InvalidInputError(f"{what} file not found: {path}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInputError(f"{path}: not valid TOML: {exc}") from exc
 
 
 def _plain(value):

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InvalidInputError, NftsmcError
-from ..scenario import CONTROLLERS, Scenario, tomllib
+from ..scenario import CONTROLLERS, Scenario, read_toml
 from .batched import simulate_batch
 from .engines import BatchedEngine, make_engine
 from .runs import Task, row_of, run_task, scenario_of
@@ -46,14 +46,7 @@ class Study:
     @classmethod
     def from_toml(cls, path: str | os.PathLike) -> Study:
         """Read a study file (see :mod:`nftsmc_pin.study.samples` for the ``[sample]`` table)."""
-        path = Path(path)
-        try:
-            values = tomllib.loads(path.read_text())
-        except FileNotFoundError as exc:
-            raise InvalidInputError(f"study file not found: {path}") from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise InvalidInputError(f"{path}: not valid TOML: {exc}") from exc
-        return cls.from_dict(values, base=path.parent)
+        return cls.from_dict(read_toml(path, "study"), base=Path(path).parent)
 
 
 @dataclass
