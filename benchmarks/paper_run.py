@@ -56,8 +56,10 @@ def main() -> None:
     run_paper(dt=1e-3, duration=0.01)  # warm up: load the compiled kernels
     dt = 1e-3
     steps = 3 * round(DURATION / dt)
-    ours = best_of(args.repeats, lambda: run_paper(dt=dt))
-    floor = best_of(args.repeats, lambda: floor_seconds(steps))
+    # Interleaved, so that both see the same machine; the least disturbed of each kept.
+    timings = [(best_of(1, lambda: run_paper(dt=dt)), best_of(1, lambda: floor_seconds(steps)))
+               for _ in range(args.repeats)]
+    ours, floor = (min(column) for column in zip(*timings, strict=True))
     print(f"three paper runs at dt = 1 ms ({steps} steps): {ours:.3f} s; floor {floor:.3f} s; "
           f"ratio {ours / floor:.2f} (target <= 2.5)")
     print(f"per step: ours {ours / steps * 1e6:.2f} us, floor {floor / steps * 1e6:.2f} us")

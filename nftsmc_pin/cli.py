@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import __version__
+from ._validation import jsonable
 from .exceptions import InvalidInputError, NftsmcError
 from .model import load_model
 
@@ -245,7 +246,7 @@ def _simulate(args: argparse.Namespace) -> int:
     scenario = Scenario.from_dict(values)
     progress = _Progress(enabled=not args.quiet)
     result = scenario.run(progress=lambda k, n: progress(scenario.controller, k, n))
-    summary = {"settings": result.settings, "metrics": metrics(result).to_dict()}
+    summary = jsonable({"settings": result.settings, "metrics": metrics(result).to_dict()})
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     written = [_write_json(out / "summary.json", summary), result.save(out / "result.npz"),
@@ -347,33 +348,18 @@ def _tune(args: argparse.Namespace) -> int:
               "evaluations": result.evaluations, "message": result.message}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    written = [_write_json(out / "tune.json", _plain_json(report))]
+    written = [_write_json(out / "tune.json", jsonable(report))]
     if not args.no_figures and result.history:
         written.append(plot_tuning_history(result.history, result.baseline_cost,
                                            out / "cost_history.png"))
     if args.json:
-        print(json.dumps(_plain_json(report), allow_nan=False))
+        print(json.dumps(jsonable(report), allow_nan=False))
     else:
         tuned = {k: result.gains[k] for k in bounds}
         print(f"{args.controller}: cost {result.baseline_cost:.6g} with the starting gains -> "
               f"{result.cost:.6g} with {tuned} ({result.evaluations} evaluations)")
         print(f"written to {out}/: " + ", ".join(p.name for p in written))
     return 0
-
-
-def _plain_json(value):
-    """Lists for arrays, None for non-finite floats: what json.dumps(allow_nan=False) takes."""
-    if isinstance(value, dict):
-        return {k: _plain_json(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain_json(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain_json(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:

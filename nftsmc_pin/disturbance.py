@@ -170,6 +170,8 @@ class MeasurementNoise:
     def draw(self, n_steps: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
         """Noise samples (n_steps, nv) for q and for v."""
         q_stream, v_stream = self.streams()
-        noise_q = q_stream.standard_normal((n_steps, nv)) * _per_joint("q_std", self.q_std, nv)
-        noise_v = v_stream.standard_normal((n_steps, nv)) * _per_joint("v_std", self.v_std, nv)
+        noise_q = q_stream.standard_normal((n_steps, nv)) * per_joint("noise", "q_std",
+                                                                      self.q_std, nv)
+        noise_v = v_stream.standard_normal((n_steps, nv)) * per_joint("noise", "v_std",
+                                                                      self.v_std, nv)
         return noise_q, noise_v

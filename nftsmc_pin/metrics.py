@@ -31,6 +31,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ._validation import jsonable
 from .exceptions import InvalidInputError
 from .simulate import Result
 
@@ -123,18 +124,7 @@ class Metrics:
         Returns:
             A dict keyed by field name, in field order.
         """
-        out = {}
-        for item in fields(self):
-            value = getattr(self, item.name)
-            if isinstance(value, np.ndarray):
-                out[item.name] = [_plain(x) for x in value.tolist()]
-            else:
-                out[item.name] = None if value is None else _plain(float(value))
-        return out
-
-
-def _plain(x: float) -> float | None:
-    return x if math.isfinite(x) else None
+        return jsonable({item.name: getattr(self, item.name) for item in fields(self)})
 
 
 def _positive(name: str, value, unit: str) -> float:

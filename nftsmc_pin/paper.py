@@ -63,7 +63,9 @@ def paper_urdf() -> Path:
     checkout = Path(__file__).resolve().parent.parent / "urdf" / "two_link.urdf"
     if checkout.is_file():
         return checkout
-    raise FileNotFoundError(
+    from .exceptions import URDFNotFoundError
+
+    raise URDFNotFoundError(
         "two_link.urdf is missing from this installation of nftsmc-pin "
         f"(looked in {packaged} and {checkout}); reinstall the package"
     )

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .exceptions import InvalidInputError
 from .simulate import Result
 
 
@@ -42,7 +43,7 @@ def _angles(q: np.ndarray, nv: int) -> np.ndarray:
         return q
     if q.shape[1] == 2 * nv:  # every joint continuous
         return np.unwrap(np.arctan2(q[:, 1::2], q[:, 0::2]), axis=0)
-    raise ValueError("joint angles can be drawn for nq = nv or all-continuous models only")
+    raise InvalidInputError("joint angles can be drawn for nq = nv or all-continuous models only")
 
 
 def plot_joint_angles(results: dict[str, Result], path) -> Path:

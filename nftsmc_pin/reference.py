@@ -100,9 +100,8 @@ class QuinticReference(Reference):
                 f"QuinticReference: duration must be > 0 [s]; got {self.duration!r}")
         start, goal = _per_joint("start", self.start, nv), _per_joint("goal", self.goal, nv)
         tau = np.clip((t - self.t_start) / self.duration, 0.0, 1.0)[:, None]
-        moving = ((t >= self.t_start) & (t <= self.t_start + self.duration))[:, None]
-        p = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        dp = 30 * tau**2 * (1 - tau) ** 2 / self.duration * moving
-        ddp = 60 * tau * (1 - tau) * (1 - 2 * tau) / self.duration**2 * moving
+        p = tau**3 * (10 - 15 * tau + 6 * tau**2)  # τ clipped: p' and p'' vanish outside
+        dp = 30 * tau**2 * (1 - tau) ** 2 / self.duration
+        ddp = 60 * tau * (1 - tau) * (1 - 2 * tau) / self.duration**2
         span = goal - start
         return start + span * p, span * dp, span * ddp

@@ -34,7 +34,8 @@ from .simulate import Result, simulate
 PAPER_CONTROLLERS = {"NFTSMC": (NFTSMC, NFTSMC_GAINS), "TSMC": (TSMC, TSMC_GAINS),
                      "SMC": (SMC, SMC_GAINS)}
 
-#: The paper's stated setup; :func:`run_paper`'s defaults.
+#: :func:`run_paper`'s control period (the paper states none; 10 kHz approximates its
+#: continuous-time simulation, except for TSMC's boundary layer: docs/reproduction.md).
 DEFAULT_DT = 1e-4  # [s]
 
 

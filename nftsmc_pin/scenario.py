@@ -33,7 +33,6 @@ scenario names only what differs. Example TOML (every key optional but ``urdf``)
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ._validation import per_joint
+from ._validation import jsonable, per_joint
 from .controllers import NFTSMC, SMC, TSMC, ComputedTorque
 from .disturbance import (
     ConstantTorque,
@@ -169,7 +168,7 @@ class Scenario:
         return cls(nominal, **{**defaults, **self.gains})
 
     def make_reference(self):
-        """The reference trajectory object of :mod:`nftsmc_pin.reference`, or None."""
+        """The reference trajectory object of :mod:`nftsmc_pin.reference`."""
         spec = dict(self.reference)
         kind = spec.pop("kind", "sinusoid")
         try:
@@ -181,8 +180,8 @@ class Scenario:
                 return QuinticReference(**spec)
         except TypeError as exc:
             raise InvalidInputError(f"bad [reference] keys for kind {kind!r}: {exc}") from exc
-        if kind == "hold" and not spec:
-            return None
+        if kind == "hold" and not spec:  # the neutral configuration, held
+            return SinusoidReference()
         raise InvalidInputError(f"unknown reference kind {kind!r} (sinusoid, quintic, hold) or "
                                 f"extra keys {sorted(spec)}")
 
@@ -207,10 +206,7 @@ class Scenario:
         nominal = self.nominal_model() if nominal is None else nominal
         plant = self.plant_model(nominal)
         reference = self.make_reference()
-        if reference is None:
-            q_ref0, v_ref0 = pin.neutral(nominal), np.zeros(nominal.nv)
-        else:
-            q_ref0, v_ref0, _ = reference.at(plant, 0.0)
+        q_ref0, v_ref0, _ = reference.at(plant, 0.0)
         error = per_joint("scenario", "initial_error", self.initial_error, plant.nv)
         try:
             friction = Friction(**self.friction) if self.friction else None
@@ -229,7 +225,7 @@ class Scenario:
                           self.duration, self.dt, substeps=self.substeps,
                           disturbance=run.disturbance, friction=run.friction, noise=run.noise,
                           actuator_limit=self.actuator_limit, progress=progress)
-        result.settings["scenario"] = _plain(dataclasses.asdict(self))
+        result.settings["scenario"] = jsonable(dataclasses.asdict(self))
         return result
 
 
@@ -256,14 +252,3 @@ def read_toml(path: str | Path, what: str) -> dict:
         raise InvalidInputError(f"{what} file not found: {path}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError(f"{path}: not valid TOML: {exc}") from exc
-
-
-def _plain(value):
-    """JSON-friendly copy (floats for inf/nan become strings)."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    return value

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import integrator
-from ._validation import as_vector, per_joint
+from ._validation import as_vector, effort_limits, jsonable, per_joint
 from .controllers.base import Controller, _kernels
 from .disturbance import ExternalTorque, Friction, MeasurementNoise
 from .exceptions import (
@@ -176,19 +176,12 @@ class _CheckedController:
             raise NumericalError(str(exc)) from exc
 
 
-def _limits(plant: pin.Model, actuator_limit) -> np.ndarray | None:
-    if actuator_limit is None:
-        return None
-    if isinstance(actuator_limit, str):
-        if actuator_limit != "urdf":
-            raise InvalidInputError(f"actuator_limit must be None, 'urdf' or positive numbers; "
-                                    f"got {actuator_limit!r}")
-        effort = np.array(plant.effortLimit, dtype=np.float64)
-        return np.where(effort > 0, effort, np.inf)
-    limit = per_joint("simulate", "actuator_limit", actuator_limit, plant.nv)
-    if not (limit > 0).all():
-        raise InvalidInputError(f"actuator_limit must be > 0; got {limit.tolist()}")
-    return limit
+def check_models(plant: pin.Model, controller) -> None:
+    """Refuse a controller whose model (if it has one) is not the plant's size."""
+    model = getattr(controller, "model", None)
+    if model is not None and (model.nq, model.nv) != (plant.nq, plant.nv):
+        raise InvalidInputError(f"the controller's model (nq = {model.nq}, nv = {model.nv}) "
+                                f"does not match the plant (nq = {plant.nq}, nv = {plant.nv})")
 
 
 def _check_grid(duration: float, dt: float, substeps: int) -> int:
@@ -258,10 +251,7 @@ def simulate(
         controller = _PassiveController(nv)
     elif not isinstance(controller, Controller):
         controller = _CheckedController(controller, nv)
-    model = getattr(getattr(controller, "inner", controller), "model", None)
-    if model is not None and (model.nq, model.nv) != (nq, nv):
-        raise InvalidInputError(f"the controller's model (nq = {model.nq}, nv = {model.nv}) does "
-                                f"not match the plant (nq = {nq}, nv = {nv})")
+    check_models(plant, getattr(controller, "inner", controller))
     q = as_vector("q0", q0, nq).copy()
     as_vector("v0", v0, nv)
     t = np.arange(steps) * dt
@@ -279,7 +269,8 @@ def simulate(
     rows = friction_rows(friction, nv)
     work[integrator.VISCOUS], work[integrator.COULOMB], work[integrator.SMOOTHING] = rows
     noise_q, noise_v = noise.draw(steps, nv) if noise is not None else (None, None)
-    limit = _limits(plant, actuator_limit)
+    limit = effort_limits("simulate", "actuator_limit", plant, actuator_limit)
+    floor = None if limit is None else -limit
     vector_space = nq == nv
 
     log = np.zeros((steps, nq + 3 * nv))  # q | v | tau | s per row
@@ -304,7 +295,7 @@ def simulate(
     counters = {name: int(getattr(controller, name)) for name in ("calls", "guard_hits")
                 if hasattr(controller, name)}
 
-    def diverged(k, message, joint=None, cause=None):
+    def diverged(k, message, joint=None):
         partial = _result(plant, log, t, q_ref, v_ref, k, q, v, _settings())
         name = plant.names[_joint_of_dof(plant, joint)] if joint is not None else None
         error = SimulationDivergedError(
@@ -312,18 +303,18 @@ def simulate(
             f"{'' if name is None else f', joint {name!r}'}:"
             f" {message}; q = {q.tolist()}, v = {v.tolist()}",
             time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=partial)
-        return error.with_traceback(None) if cause is None else error
+        return error
 
     def _settings():
-        return {
+        return jsonable({
             "controller": getattr(controller, "name", type(controller).__name__),
-            "gains": _jsonable(getattr(controller, "gains", {})),
+            "gains": getattr(controller, "gains", {}),
             "dt": dt, "substeps": substeps, "duration": duration, "steps": steps,
             "plant": plant.name, "nq": nq, "nv": nv,
             "disturbance": repr(disturbance), "friction": repr(friction), "noise": repr(noise),
-            "actuator_limit": None if limit is None else limit.tolist(),
-            "q0": as_vector("q0", q0, nq).tolist(), "v0": as_vector("v0", v0, nv).tolist(),
-        }
+            "actuator_limit": limit,
+            "q0": as_vector("q0", q0, nq), "v0": as_vector("v0", v0, nv),
+        })
 
     substep_range = range(substeps)
     for k, (q_ref_k, v_ref_k, a_ref_k) in enumerate(zip(q_ref, v_ref, a_ref, strict=True)):
@@ -335,9 +326,9 @@ def simulate(
         try:
             tau = compute(q_meas, v_meas, q_ref_k, v_ref_k, a_ref_k)
         except NumericalError as exc:
-            raise diverged(k, f"the controller failed: {exc}", cause=exc) from exc
-        if limit is not None:
-            tau = np.clip(tau, -limit, limit)
+            raise diverged(k, f"the controller failed: {exc}") from exc
+        if limit is not None:  # a new array: tau may be the controller's own
+            tau = np.maximum(np.minimum(tau, limit), floor)
         for sub in substep_range:
             row = 3 * (k * substeps + sub) * stride
             begin(work, q, tau, s_row, log, k if sub == 0 else -1, ext, row, vector_space)
@@ -389,13 +380,3 @@ def _joint_of_dof(model: pin.Model, dof: int) -> int:
         if joint.idx_v <= dof < joint.idx_v + joint.nv:
             return joint_id
     return 0
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value

@@ -390,7 +390,7 @@ def test_save_and_load_round_trip(tsmc_run, tmp_path):
 def test_save_and_load_keeps_infinite_limits(double_pendulum, tmp_path):
     result = simulate(double_pendulum, None, None, pin.neutral(double_pendulum), [0.1, 0.0],
                       0.01, 1e-3, actuator_limit="urdf")
-    assert result.settings["actuator_limit"] == [math.inf, math.inf]  # effort 0: unlimited
+    assert result.settings["actuator_limit"] is None  # effort 0 on every joint: no limit
     loaded = Result.load(result.save(tmp_path / "dp.npz"))
     assert loaded.settings == result.settings
 
@@ -909,8 +909,10 @@ BAD_ARGUMENTS = [
     ("controller model", {"controller": "pendulum"},
      r"controller's model \(nq = 1, nv = 1\) does not match the plant \(nq = 2, nv = 2\)"),
     ("actuator_limit name", {"actuator_limit": "effort"}, r"actuator_limit must be None, 'urdf'"),
-    ("actuator_limit negative", {"actuator_limit": [10.0, -1.0]}, r"actuator_limit must be > 0"),
-    ("actuator_limit zero", {"actuator_limit": 0.0}, r"actuator_limit must be > 0"),
+    ("actuator_limit negative", {"actuator_limit": [10.0, -1.0]},
+     r"actuator_limit\[1\] must satisfy actuator_limit > 0; got -1"),
+    ("actuator_limit zero", {"actuator_limit": 0.0},
+     r"actuator_limit must satisfy actuator_limit > 0; got 0"),
     ("actuator_limit size", {"actuator_limit": [1.0, 2.0, 3.0]}, r"actuator_limit.*nv = 2"),
     ("friction smoothing zero", {"friction": Friction(coulomb=1.0, smoothing=0.0)},
      r"friction smoothing must be > 0; got \[0.0, 0.0\]"),

@@ -28,7 +28,7 @@ from functools import cache
 import numpy as np
 import pinocchio as pin
 
-from .._validation import as_vector, gain_vector, require
+from .._validation import as_vector, effort_limits, gain_vector, require
 from ..exceptions import (
     InvalidGainError,
     InvalidInputError,
@@ -83,7 +83,9 @@ class Controller:
         self._a_cmd = self._out[kernels.A_CMD]
         self._last_q = np.zeros(self.nq)
         self._ones = np.ones(self.nv)
-        self._torque_limit = self._normalise_torque_limit(torque_limit)
+        self._torque_limit = effort_limits(type(self).__name__, "torque_limit", model,
+                                           torque_limit, error=InvalidGainError)
+        self._torque_floor = None if self._torque_limit is None else -self._torque_limit
         self.guard_hits = 0
         self.calls = 0
 
@@ -119,8 +121,9 @@ class Controller:
                     f"{self.name}: RNEA overflowed at q = {np.asarray(q).tolist()}, "
                     f"v = {np.asarray(v).tolist()}: tau = {tau.tolist()}"
                 )
-        if self._torque_limit is not None:
-            np.clip(tau, -self._torque_limit, self._torque_limit, out=tau)
+        if self._torque_limit is not None:  # in place, bounds made once: np.clip costs more
+            np.minimum(tau, self._torque_limit, out=tau)
+            np.maximum(tau, self._torque_floor, out=tau)
         return tau
 
     def _compute_checked(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
@@ -196,22 +199,6 @@ class Controller:
     def _require(self, name: str, values: np.ndarray, ok: np.ndarray, constraint: str) -> None:
         require(type(self).__name__, name, values, ok, constraint)
 
-    def _normalise_torque_limit(self, torque_limit):
-        if torque_limit is None:
-            return None
-        if isinstance(torque_limit, str):
-            if torque_limit != "urdf":
-                raise InvalidGainError(
-                    f"{type(self).__name__}: torque_limit must be None, 'urdf' or positive "
-                    f"numbers; got {torque_limit!r}"
-                )
-            effort = np.array(self.model.effortLimit, dtype=np.float64)
-            limit = np.where(effort > 0.0, effort, np.inf)
-        else:
-            limit = self._gain("torque_limit", torque_limit)
-            self._require("torque_limit", limit, limit > 0.0, "torque_limit > 0")
-        return None if np.isinf(limit).all() else limit
-
     @property
     def torque_limit(self) -> np.ndarray | None:
         """The saturation applied to every torque (inf where unlimited), or None."""
@@ -219,3 +206,16 @@ class Controller:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(nq={self.nq}, nv={self.nv})"
+
+
+class BoundaryLayerController(Controller):
+    """A controller whose switching term is K sat(s/φ) (SMC, TSMC): gains ``K`` and ``phi``."""
+
+    def sampling_ratio(self, dt: float) -> float:
+        """The product dt K/φ (largest over the joints); the layer is stable at dt below 2.
+
+        Inside the layer, with an exact model, the law makes ṡ = −(K/φ) s; held over each
+        period dt this becomes s_{k+1} ≈ (1 − dt K/φ) s_k, which alternates and grows for
+        dt K/φ > 2 (the torque then switches sign every period: chattering).
+        """
+        return float(np.max(self.gains["K"] / self.gains["phi"]) * dt)

@@ -8,7 +8,7 @@ import pinocchio as pin
 from . import base
 
 
-class SMC(base.Controller):
+class SMC(base.BoundaryLayerController):
     r"""Textbook computed-torque sliding mode control with a saturated switching term.
 
     The paper gives this baseline's gains (Section IV-B) but not its law; this is the
@@ -41,12 +41,3 @@ class SMC(base.Controller):
         self._require("phi", phi, phi > 0, "phi > 0")
         self.gains = {"lam": lam, "K": K, "phi": phi}
         self._gains = np.ascontiguousarray(np.vstack([lam, K, phi]))
-
-    def sampling_ratio(self, dt: float) -> float:
-        """The product dt K/φ (largest over the joints); the layer is stable at dt below 2.
-
-        Inside the layer, with an exact model, the law makes ṡ = −(K/φ) s; held over each
-        period dt this becomes s_{k+1} ≈ (1 − dt K/φ) s_k, which alternates and grows for
-        dt K/φ > 2 (the torque then switches sign every period: chattering).
-        """
-        return float(np.max(self.gains["K"] / self.gains["phi"]) * dt)

@@ -8,7 +8,7 @@ import pinocchio as pin
 from . import base
 
 
-class TSMC(base.Controller):
+class TSMC(base.BoundaryLayerController):
     r"""Textbook terminal sliding mode control, with an explicit guard at its singularity.
 
     The paper gives this baseline's gains (Section IV-B) but not its law; this is the
@@ -57,12 +57,3 @@ class TSMC(base.Controller):
     def guard_active(self) -> np.ndarray:
         """Boolean mask of the joints where the singularity guard acted at the last call."""
         return self._out[base._kernels().GUARD] > 0.5
-
-    def sampling_ratio(self, dt: float) -> float:
-        """The product dt K/φ (largest over the joints); the layer is stable at dt below 2.
-
-        Inside the layer, with an exact model, the law makes ṡ = −(K/φ) s; held over each
-        period dt this becomes s_{k+1} ≈ (1 − dt K/φ) s_k, which alternates and grows for
-        dt K/φ > 2 (the torque then switches sign every period: chattering).
-        """
-        return float(np.max(self.gains["K"] / self.gains["phi"]) * dt)

@@ -15,35 +15,25 @@ chunks of time, so they add little.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pinocchio as pin
 
 from .. import integrator
-from .._validation import as_vector
+from .._validation import as_vector, effort_limits, jsonable, per_joint
 from ..controllers.base import Controller, _kernels
 from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..simulate import (
     Result,
     _check_grid,
     _joint_of_dof,
-    _jsonable,
-    _limits,
+    check_models,
     disturbance_grid,
     friction_rows,
     warn_if_undersampled,
 )
+from .engines import default_workers
 
 _CHUNK = 1000  # control periods per chunk of generated disturbance and noise
-
-
-def default_threads() -> int:
-    """Threads for the parallel dynamics: the cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
 
 
 def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
@@ -73,6 +63,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                                 "only; use the serial or processes engine")
     if not isinstance(controller, Controller):
         raise InvalidInputError("the batched engine runs the library's controllers only")
+    check_models(plant, controller)
     steps = _check_grid(duration, dt, substeps)
     warn_if_undersampled(controller, dt)
     nv = plant.nv
@@ -85,7 +76,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
     disturbances = list(disturbances or [None] * batch)
     frictions = list(frictions or [None] * batch)
     noises = list(noises or [None] * batch)
-    threads = threads or default_threads()
+    threads = threads or default_workers()
     kernels = _kernels()
     t = np.arange(steps) * dt
     h = dt / substeps
@@ -94,7 +85,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
         zeros = np.zeros((batch, nv))
     else:
         q_ref, v_ref, a_ref = (np.ascontiguousarray(x) for x in reference.sample(plant, t))
-    limit = _limits(plant, actuator_limit)
+    limit = effort_limits("simulate_batch", "actuator_limit", plant, actuator_limit)
 
     work = np.zeros((integrator.WORK_ROWS, batch, nv))
     work[integrator.Q], work[integrator.V] = q0, v0
@@ -116,8 +107,10 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
     nominal_pool = pin.ModelPool(controller.model, threads)  # the controller's RNEA
     failures: dict[int, SimulationDivergedError] = {}
     streams = [None if n is None else n.streams() for n in noises]
-    q_std = np.array([np.broadcast_to(0.0 if n is None else n.q_std, nv) for n in noises])
-    v_std = np.array([np.broadcast_to(0.0 if n is None else n.v_std, nv) for n in noises])
+    q_std = np.array([per_joint("noise", "q_std", 0.0 if n is None else n.q_std, nv)
+                      for n in noises])
+    v_std = np.array([per_joint("noise", "v_std", 0.0 if n is None else n.v_std, nv)
+                      for n in noises])
     has_noise = any(s is not None for s in streams)
     has_ext = any(d is not None for d in disturbances)
     stride = 1 if has_ext else 0
@@ -157,10 +150,10 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                     alive[b] = False
                     q[b], v[b] = q0[b], 0.0  # a harmless state for the parallel calls
             pin.rneaInParallel(threads, nominal_pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
-            if torque_limit is not None:
-                np.clip(tau, -torque_limit, torque_limit, out=tau)
-            if limit is not None:
-                np.clip(tau, -limit, limit, out=tau)
+            for bound in (torque_limit, limit):  # the controller's, then the actuators'
+                if bound is not None:
+                    np.minimum(tau, bound, out=tau)
+                    np.maximum(tau, -bound, out=tau)
             for sub in range(substeps):
                 row = 3 * ((k - start) * substeps + sub) * stride
                 integrator.rk4_begin_batch(work, tau, s_rows, log, k if sub == 0 else -1, ext,
@@ -179,7 +172,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                     alive[b] = False
                     q[b], v[b] = q0[b], 0.0  # a harmless state for the parallel calls
 
-    settings = {"controller": controller.name, "gains": _jsonable(controller.gains), "dt": dt,
+    settings = {"controller": controller.name, "gains": jsonable(controller.gains), "dt": dt,
                 "substeps": substeps, "duration": duration, "steps": steps,
                 "plant": plant.name, "nq": nv, "nv": nv, "engine": "batched"}
     results = []

@@ -25,6 +25,14 @@ from ..exceptions import InvalidInputError, MissingExtraError
 ENGINES = ("serial", "processes", "dask", "batched")
 
 
+def default_workers() -> int:
+    """The cores this process may use (the default number of workers and threads)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 class SerialEngine:
     """Runs one after another in this process."""
 
@@ -67,7 +75,7 @@ class ProcessEngine(SerialEngine):
     name = "processes"
 
     def __init__(self, workers: int | None = None):
-        self.workers = workers or len(os.sched_getaffinity(0))
+        self.workers = workers or default_workers()
         # fork keeps start-up cheap (the compiled kernels are inherited); spawn elsewhere.
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         self._pool = concurrent.futures.ProcessPoolExecutor(
@@ -109,7 +117,7 @@ class DaskEngine(SerialEngine):
                                     'pip install "nftsmc-pin[study]"') from exc
         self._cluster = None
         if address is None:
-            self.workers = workers or len(os.sched_getaffinity(0))
+            self.workers = workers or default_workers()
             self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                          processes=True, dashboard_address=None,
                                          host="127.0.0.1")

@@ -193,13 +193,18 @@ def _for_controller(base: dict, scenario: Scenario, name: str) -> dict:
             else {}}
 
 
+#: Sample keys a batch's runs may differ in; every other sampled key (plant, gains,
+#: reference, ...) must be shared by the runs of one batch.
+_PER_RUN_KEYS = ("sample", "seed", "initial_error", "disturbance.", "friction.", "noise.")
+
+
 def _batched_rows(tasks: list[Task], engine: BatchedEngine):
-    """Rows of ``tasks`` run in batches of runs that share their plant and controller."""
+    """Rows of ``tasks`` run in batches of runs that share plant, controller and reference."""
     groups: dict = {}
     for task in tasks:
-        plant_key = tuple(sorted((k, str(v)) for k, v in task.sample.items()
-                                 if k.startswith("plant.")))
-        groups.setdefault((task.controller, plant_key), []).append(task)
+        shared = tuple(sorted((k, str(v)) for k, v in task.sample.items()
+                              if not k.startswith(_PER_RUN_KEYS)))
+        groups.setdefault((task.controller, shared), []).append(task)
     for group in groups.values():
         scenario = scenario_of(group[0])
         nominal = scenario.nominal_model()
@@ -221,7 +226,7 @@ def _batched_rows(tasks: list[Task], engine: BatchedEngine):
                     substeps=scenario.substeps, disturbances=[r.disturbance for r in runs],
                     frictions=[r.friction for r in runs], noises=[r.noise for r in runs],
                     actuator_limit=scenario.actuator_limit, threads=engine.threads)
-            except NftsmcError:  # e.g. options the batch refuses: each run records its own
+            except (NftsmcError, ValueError):  # options the batch refuses: each run records its own
                 yield from (run_task(task) for task in chunk)
                 continue
             for task, result in zip(chunk, results, strict=True):

@@ -70,7 +70,7 @@ SAMPLE_SECTIONS = {
     "gains": None,
     "reference": None,
 }
-SAMPLE_TOP_LEVEL = {"initial_error", "duration"}
+SAMPLE_TOP_LEVEL = {"initial_error"}
 
 
 def check_ranges(ranges: dict) -> dict[str, tuple[float, float]]:

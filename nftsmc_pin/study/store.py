@@ -11,24 +11,11 @@ is refused.
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 
+from .._validation import jsonable
 from ..exceptions import InvalidInputError
-
-
-def _clean(value):
-    """JSON's view of ``value``: tuples as lists, non-finite floats as None."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, os.PathLike):
-        return os.fspath(value)
-    return value
 
 
 class ResultsFile:
@@ -45,7 +32,7 @@ class ResultsFile:
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             with self.path.open("w") as stream:
-                stream.write(json.dumps({"study": _clean(header)}) + "\n")
+                stream.write(json.dumps({"study": jsonable(header)}) + "\n")
         self._stream = self.path.open("a")
 
     def _read(self, header: dict) -> None:
@@ -56,7 +43,7 @@ class ResultsFile:
             stored = json.loads(lines[0])["study"]
         except (ValueError, KeyError, TypeError):
             raise InvalidInputError(f"{self.path}: not a study's results file") from None
-        if stored != _clean(header):
+        if stored != jsonable(header):
             raise InvalidInputError(f"{self.path} holds another study (different scenario, "
                                     "seed, runs or controllers); refusing to resume into it")
         for line in lines[1:]:
@@ -73,14 +60,10 @@ class ResultsFile:
                 stream.write(json.dumps(row) + "\n")
         os.replace(temporary, self.path)
 
-    def done(self, key: tuple[int, str]) -> bool:
-        """Whether the run ``key`` = (sample, controller) is already recorded."""
-        return key in self.rows
-
     def append(self, row: dict) -> None:
         """Record one finished run, on disk before this returns."""
         self.rows[(row["sample"], row["controller"])] = row
-        self._stream.write(json.dumps(_clean(row)) + "\n")
+        self._stream.write(json.dumps(jsonable(row)) + "\n")
         self._stream.flush()
         os.fsync(self._stream.fileno())
 
