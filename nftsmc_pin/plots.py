@@ -24,10 +24,30 @@ def _pyplot():
     return plt
 
 
-def _panels(plt, nv: int, title: str):
+def _joint_panels(results: dict[str, Result], path, title: str, ylabel: str, series,
+                  yscale: dict | None = None, reference=None) -> Path:
+    """One panel per joint, one curve per run: ``series(result)`` gives the (N, nv) values.
+
+    ``ylabel`` is formatted with the joint number ``j``; ``yscale`` holds the keyword
+    arguments of ``Axes.set_yscale``; ``reference`` adds a dashed black curve (N, nv).
+    """
+    plt = _pyplot()
+    first = next(iter(results.values()))
+    nv = first.v.shape[1]
     figure, axes = plt.subplots(nv, 1, figsize=(8, 2.4 * nv + 0.6), sharex=True, squeeze=False)
     figure.suptitle(title)
-    return figure, axes[:, 0]
+    for j, ax in enumerate(axes[:, 0]):
+        for name, result in results.items():
+            ax.plot(result.t, series(result)[:, j], label=name, lw=1.0)
+        if reference is not None:
+            ax.plot(first.t, reference[:, j], "k--", lw=1.0, label="reference")
+        ax.set_ylabel(ylabel.format(j=j + 1))
+        if yscale:
+            ax.set_yscale(**yscale)
+        ax.grid(alpha=0.3, which="both")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    axes[-1, 0].set_xlabel("t [s]")
+    return _save(figure, Path(path))
 
 
 def _save(figure, path: Path) -> Path:
@@ -48,35 +68,16 @@ def _angles(q: np.ndarray, nv: int) -> np.ndarray:
 
 def plot_joint_angles(results: dict[str, Result], path) -> Path:
     """Joint angles of each run and the reference (the paper's Fig. 1)."""
-    plt = _pyplot()
-    first = next(iter(results.values()))
-    nv = first.v.shape[1]
-    figure, axes = _panels(plt, nv, "Joint angles")
-    reference = _angles(first.q_ref, nv)
-    for j, ax in enumerate(axes):
-        for name, result in results.items():
-            ax.plot(result.t, _angles(result.q, nv)[:, j], label=name, lw=1.2)
-        ax.plot(first.t, reference[:, j], "k--", lw=1.0, label="reference")
-        ax.set_ylabel(f"q{j + 1} [rad]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    return _save(figure, Path(path))
+    nv = next(iter(results.values())).v.shape[1]
+    reference = _angles(next(iter(results.values())).q_ref, nv)
+    return _joint_panels(results, path, "Joint angles", "q{j} [rad]",
+                         lambda r: _angles(r.q, nv), reference=reference)
 
 
 def plot_tracking_errors(results: dict[str, Result], path) -> Path:
     """Absolute tracking errors |e| on a log scale (the paper's Fig. 2)."""
-    plt = _pyplot()
-    first = next(iter(results.values()))
-    figure, axes = _panels(plt, first.v.shape[1], "Absolute tracking errors")
-    for j, ax in enumerate(axes):
-        for name, result in results.items():
-            ax.semilogy(result.t, np.maximum(np.abs(result.e[:, j]), 1e-12), label=name, lw=1.0)
-        ax.set_ylabel(f"|e{j + 1}| [rad]")
-        ax.grid(alpha=0.3, which="both")
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    return _save(figure, Path(path))
+    return _joint_panels(results, path, "Absolute tracking errors", "|e{j}| [rad]",
+                         lambda r: np.maximum(np.abs(r.e), 1e-12), yscale={"value": "log"})
 
 
 def plot_torques(results: dict[str, Result], path) -> Path:
@@ -106,18 +107,8 @@ def plot_torques(results: dict[str, Result], path) -> Path:
 
 def plot_sliding_variables(results: dict[str, Result], path) -> Path:
     """Each controller's sliding variable s (its own surface, so scales differ)."""
-    plt = _pyplot()
-    first = next(iter(results.values()))
-    figure, axes = _panels(plt, first.v.shape[1], "Sliding variables")
-    for j, ax in enumerate(axes):
-        for name, result in results.items():
-            ax.plot(result.t, result.s[:, j], label=name, lw=0.8)
-        ax.set_ylabel(f"s{j + 1}")
-        ax.set_yscale("symlog", linthresh=1e-3)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    return _save(figure, Path(path))
+    return _joint_panels(results, path, "Sliding variables", "s{j}", lambda r: r.s,
+                         yscale={"value": "symlog", "linthresh": 1e-3})
 
 
 def paper_figures(results: dict[str, Result], out_dir) -> list[Path]:
