@@ -12,6 +12,7 @@ import contextlib
 import io
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -69,19 +70,34 @@ def _shoot(chromium: str, html: Path, png: Path, t: float | None,
     """Render ``html`` headless (paused at animation time ``t`` via ``#t=``, or autoplaying
     for ``budget`` ms of chromium's virtual time); (RGB pixels, dumped DOM)."""
     url = html.resolve().as_uri() + ("" if t is None else f"#t={t:g}")
-    with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as profile:
-        command = [
-            chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-            "--disable-background-networking", "--disable-component-update", "--disable-sync",
-            "--host-resolver-rules=MAP * ~NOTFOUND",  # no network: the file must be enough
-            f"--user-data-dir={profile}", f"--screenshot={png}", "--dump-dom",
-            "--window-size=800,600", f"--virtual-time-budget={budget}", url,
-        ]
-        done = subprocess.run(command, capture_output=True, text=True, timeout=120)
-    assert png.is_file(), f"chromium wrote no screenshot of {url}: {done.stderr[-3000:]}"
+    # A render takes about 5 s here; headless chromium now and then hangs on its first
+    # frame instead (seen twice in about twenty suite runs, never twice in a row), so a
+    # render that has not finished in 45 s is started again, up to three times.
+    for attempt in range(1, 4):
+        with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as profile:
+            command = [
+                chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update",
+                "--disable-sync",
+                "--host-resolver-rules=MAP * ~NOTFOUND",  # no network: the file must be enough
+                f"--user-data-dir={profile}", f"--screenshot={png}", "--dump-dom",
+                "--window-size=800,600", f"--virtual-time-budget={budget}", url,
+            ]
+            browser = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                       text=True, start_new_session=True)
+            try:
+                stdout, stderr = browser.communicate(timeout=45)
+                break
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(browser.pid, signal.SIGKILL)  # the browser and its children
+                browser.communicate()
+                if attempt == 3:
+                    pytest.fail(f"chromium did not render {url} in 3 attempts of 45 s")
+    assert png.is_file(), f"chromium wrote no screenshot of {url}: {stderr[-3000:]}"
     with Image.open(png) as image:
         pixels = np.asarray(image.convert("RGB"), dtype=np.int16)
-    return pixels, done.stdout
+    return pixels, stdout
 
 
 def _foreground(pixels: np.ndarray, empty: np.ndarray) -> np.ndarray:
