@@ -5,21 +5,13 @@ import math
 
 import numpy as np
 
-from nftsmc_pin.metrics import metrics
+from nftsmc_pin.metrics import convergence_time, metrics
 from nftsmc_pin.reproduction import run_paper
 
 
 def settle_time(t, x, tolerance):
     """Per column of ``x``: the first t_k from which |x| < tolerance holds (inf if never)."""
-    times = []
-    inside = np.abs(x) < tolerance
-    for column in inside.T:
-        outside = np.flatnonzero(~column)
-        if not column[-1]:
-            times.append(math.inf)
-        else:
-            times.append(t[outside[-1] + 1] if outside.size else t[0])
-    return np.array(times)
+    return convergence_time(t, x, tolerance)
 
 
 def eq24_bound(result):

@@ -203,6 +203,15 @@ def _convergence_time(t: np.ndarray, e: np.ndarray, tolerance: float) -> np.ndar
     return np.where(converged, t[np.minimum(first_inside, n - 1)], np.inf)
 
 
+def convergence_time(t, values, tolerance: float) -> np.ndarray:
+    """Per column of ``values`` (N, nv): the first t_k from which |value| < tolerance holds.
+
+    ``inf`` for a column whose last sample is not below the tolerance; NaN counts as outside.
+    """
+    return _convergence_time(np.asarray(t), np.ascontiguousarray(np.asarray(values).T),
+                             tolerance)
+
+
 def metrics(
     result: Result,
     *,

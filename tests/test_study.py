@@ -122,7 +122,9 @@ def test_processes_engine_same_table(serial_tables, study_name):
     assert_same_table(serial_tables[study_name], table, STUDIES[study_name].ranges)
 
 
-def test_batched_engine_same_table_shared_plant(serial_tables, monkeypatch):
+@pytest.fixture
+def batch_sizes(monkeypatch):
+    """The number of runs of every call the batched engine makes to simulate_batch."""
     sizes = []
     original = montecarlo_module.simulate_batch
 
@@ -131,9 +133,13 @@ def test_batched_engine_same_table_shared_plant(serial_tables, monkeypatch):
         return original(plant, controller, reference, q0, *args, **kwargs)
 
     monkeypatch.setattr(montecarlo_module, "simulate_batch", recording)
+    return sizes
+
+
+def test_batched_engine_same_table_shared_plant(serial_tables, batch_sizes):
     table = monte_carlo(SHARED_PLANT, ALL, n=4, seed=11, engine="batched", batch_size=3)
     # one group per controller, cut in chunks of batch_size: runs really are batched
-    assert sorted(sizes) == sorted([3, 1] * len(ALL))
+    assert sorted(batch_sizes) == sorted([3, 1] * len(ALL))
     assert_same_table(serial_tables["shared_plant"], table, SHARED_PLANT.ranges)
 
 
@@ -143,18 +149,10 @@ def test_batched_engine_same_table_varying_plant(serial_tables):
                       same_errors=False)
 
 
-def test_batched_groups_one_run_per_varying_plant(monkeypatch):
-    sizes = []
-    original = montecarlo_module.simulate_batch
-
-    def recording(plant, controller, reference, q0, *args, **kwargs):
-        sizes.append(len(q0))
-        return original(plant, controller, reference, q0, *args, **kwargs)
-
-    monkeypatch.setattr(montecarlo_module, "simulate_batch", recording)
+def test_batched_groups_one_run_per_varying_plant(batch_sizes):
     study = Study(Scenario(urdf=URDF, duration=0.2), {"plant.payload": (0.0, 1.0)})
     table = monte_carlo(study, ("smc",), n=3, seed=0, engine="batched")
-    assert sizes == [1, 1, 1] and len(table.rows) == 3
+    assert batch_sizes == [1, 1, 1] and len(table.rows) == 3
 
 
 def test_batched_engine_same_table_tsmc():

@@ -100,8 +100,7 @@ def _law(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref):
         elif law == TSMC:
             alpha, beta, eps = gains[0, i], gains[1, i], gains[4, i]
             abs_e = abs(e)
-            sign_e = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
-            s = ed + alpha * abs_e**beta * sign_e
+            s = ed + alpha * abs_e**beta * smooth_sign(e, 0)  # j = 0: the exact sign
             if abs_e < eps:
                 abs_e = eps
                 guard_hits += 1
