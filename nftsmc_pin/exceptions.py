@@ -45,6 +45,19 @@ class NonFiniteInputError(InvalidInputError):
     """An argument contains NaN or infinity."""
 
 
+class InsufficientMemoryError(InvalidInputError, MemoryError):
+    """A run would need more memory than the machine has available (checked before it starts).
+
+    Attributes:
+        needed: the estimated size [bytes].
+        available: the memory available when checked [bytes].
+    """
+
+    def __init__(self, message, *, needed: int, available: int):
+        super().__init__(message)
+        self.needed, self.available = needed, available
+
+
 class MissingExtraError(NftsmcError, ImportError):
     """An optional dependency is not installed; the message names the extra to install."""
 

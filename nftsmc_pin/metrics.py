@@ -19,9 +19,19 @@ It is exact for the torque, which the zero-order hold keeps constant over each p
 [t_k, t_k + dt), and first-order accurate for the continuous error. The trapezoid rule
 would differ from it by (f_{N−1} − f_0) dt / 2 (for the window's first and last samples).
 
+Thinned runs. A run simulated with ``record_every = r > 1`` holds every r-th instant only;
+its metrics are then the same sums over the recorded samples with the spacing r dt in
+place of dt (``dt`` below means :attr:`~nftsmc_pin.simulate.Result.sample_period`): the
+integrals become left Riemann sums with step r dt, estimates of the full run's (no longer
+exact for the torque, which changes every dt); peak torque, convergence time and the
+torque variation only see the recorded instants (the variation can only be lower than the
+full run's); the spectrum's Nyquist limit is 1/(2 r dt), so torque chattering faster than
+that is aliased into lower bins. Use r = 1 (the default) for the numbers of a paper.
+
 The metrics are NumPy reductions over the whole arrays (no Python loop over samples), so
 a Monte Carlo study can call :func:`metrics` thousands of times. NaN in the arrays is not
-rejected: it propagates into the sums (and a NaN error never counts as converged).
+rejected: it propagates into the sums (and a NaN error never counts as converged). Sums
+beyond float64's range (torques near 1e154 and more) are ``inf``, without a warning.
 """
 
 from __future__ import annotations
@@ -138,7 +148,7 @@ def _positive(name: str, value, unit: str) -> float:
 
 
 def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """t, e, tau as float64 arrays and dt, with their shapes checked."""
+    """t, e, tau as float64 arrays and their spacing (dt r), with their shapes checked."""
     if not isinstance(result, Result):
         raise InvalidInputError(f"result must be a nftsmc_pin.simulate.Result; "
                                 f"got {type(result).__name__}")
@@ -150,6 +160,11 @@ def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     if not (math.isfinite(dt) and dt > 0):
         raise InvalidInputError(f"result.settings['dt'] must be a finite number > 0 [s]; "
                                 f"got {dt!r}")
+    every = result.settings.get("record_every", 1)
+    if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
+        raise InvalidInputError(f"result.settings['record_every'] must be an integer >= 1; "
+                                f"got {every!r}")
+    dt *= int(every)  # the spacing of the recorded samples
     t = np.asarray(result.t, dtype=np.float64)
     e = np.asarray(result.e, dtype=np.float64)
     tau = np.asarray(result.tau, dtype=np.float64)
@@ -238,6 +253,11 @@ def metrics(
             ``tolerance``, ``cutoff_hz`` or ``t_start`` violates its constraint (the message
             names the parameter, the constraint and the value).
     """
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _metrics(result, tolerance, cutoff_hz, t_start)
+
+
+def _metrics(result, tolerance, cutoff_hz, t_start) -> Metrics:
     t, e, tau, dt = _arrays(result)
     tolerance = _positive("tolerance", tolerance, "rad")
     cutoff_hz = _positive("cutoff_hz", cutoff_hz, "Hz")

@@ -21,52 +21,107 @@ Function-Based NFTSMC for 2-DOF Robotic Arms", eqs. 5-7.
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
 
-from .exceptions import InvalidGainError
+from ._validation import _got, _short, real_array
+from .exceptions import InvalidGainError, InvalidInputError, NonFiniteInputError, NumericalError
+
+#: The largest order accepted, 2**53: every even integer up to it is exact in float64 (the
+#: compiled laws store j with their other gains as float64 and read it back as an int64).
+#: Beyond about j = 1e17 sign_j is the exact sign anyway, except within 1e-17 of 0.
+J_MAX = 2**53
 
 
 def check_order(j, owner: str = "sign_j") -> int | None:
-    """Validate a sign_j order: a positive even integer, or None for the exact sign.
+    """Validate a sign_j order: an even integer in [2, :data:`J_MAX`], or None (exact sign).
+
+    Python and NumPy integers are accepted; bools and floats (even 2.0) are refused, so
+    that nothing is silently truncated.
 
     Raises:
-        InvalidGainError: odd, non-integer or non-positive ``j``.
+        InvalidGainError: odd, non-integer, below 2 or above ``J_MAX``.
     """
     if j is None:
         return None
-    if isinstance(j, bool) or not isinstance(j, numbers.Integral) or j < 2 or j % 2:
+    if (isinstance(j, bool | np.bool_) or not isinstance(j, numbers.Integral) or j < 2
+            or j % 2 or j > J_MAX):
         raise InvalidGainError(
-            f"{owner}: j must be a positive even integer (odd orders leave [-1, 1]) "
-            f"or None for the exact sign; got {j!r}"
+            f"{owner}: j must be a positive even integer (2 <= j <= 2**53; odd orders leave "
+            f"[-1, 1]) or None for the exact sign; got {_short(j)} ({type(j).__name__})"
         )
     return int(j)
+
+
+def _real(name: str, value) -> np.ndarray:
+    array = real_array(value)
+    if array is None:
+        raise InvalidInputError(f"{name} must be real numbers; got {_got(value)}")
+    if np.isnan(array).any():
+        bad = np.flatnonzero(np.isnan(array)).tolist()
+        raise NonFiniteInputError(f"{name} is NaN at index {bad}: {array.tolist()}")
+    return array
 
 
 def sign_j(z, j: int | None = 2):
     """Evaluate the paper's smooth sign function of eq. 7, element-wise.
 
     Args:
-        z: a real number or array.
-        j: a positive even order; ``None`` gives the exact sign (0 at 0) for comparisons.
+        z: a real number or array; ±inf gives 0, the limit of sign_j (±1 for the exact sign).
+        j: an even order in [2, :data:`J_MAX`]; ``None`` gives the exact sign (0 at 0).
 
     Returns:
         An array (a float for scalar input) of values in [-1, 1].
+
+    Raises:
+        InvalidGainError: a bad order (see :func:`check_order`).
+        InvalidInputError: ``z`` is not real numbers (None, complex, text).
+        NonFiniteInputError: ``z`` holds NaN.
     """
     j = check_order(j)
-    z = np.asarray(z, dtype=np.float64)
-    if j is None:
-        result = np.sign(z)
-    else:
-        with np.errstate(divide="ignore", over="ignore"):  # 1/z of discarded entries
-            w = np.where(np.abs(z) > 1.0, 1.0 / z, z)
-            result = np.tanh(j * np.arctanh(w))
+    result = sign_j_values(_real("sign_j: z", z), j)
     return float(result) if result.ndim == 0 else result
 
 
+def sign_j_values(z: np.ndarray, j: int | None) -> np.ndarray:
+    """:func:`sign_j` without argument checks, for the library's own diagnostics.
+
+    ``z`` is a float64 array and ``j`` a checked order; NaN in, NaN out.
+    """
+    if j is None:
+        return np.sign(z)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # 1/z discarded
+        w = np.where(np.abs(z) > 1.0, 1.0 / z, z)
+        return np.tanh(j * np.arctanh(w))
+
+
 def sig(x, alpha: float, j: int | None = 2):
-    """The paper's power notation sig^α(x) = |x|^α sign_j(x), element-wise."""
-    x = np.asarray(x, dtype=np.float64)
-    result = np.abs(x) ** alpha * sign_j(x, j)
+    """The paper's power notation sig^α(x) = |x|^α sign_j(x), element-wise.
+
+    Args:
+        x: finite real numbers.
+        alpha: the power, a finite real number >= 0 (|0|^α with α < 0 is infinite).
+        j: the order of sign_j, as in :func:`sign_j`.
+
+    Raises:
+        InvalidGainError: ``alpha`` or ``j`` violates its constraint.
+        InvalidInputError: ``x`` is not real numbers; NonFiniteInputError: NaN or inf.
+        NumericalError: |x|^α overflows float64 (the message gives the largest |x|).
+    """
+    if (isinstance(alpha, bool | np.bool_) or not isinstance(alpha, numbers.Real)
+            or not (math.isfinite(alpha) and alpha >= 0)):
+        raise InvalidGainError(f"sig: alpha must be a finite real number >= 0; got "
+                               f"{_short(alpha)} ({type(alpha).__name__})")
+    x = _real("sig: x", x)
+    if not np.isfinite(x).all():
+        raise NonFiniteInputError(f"sig: x is not finite at index "
+                                  f"{np.flatnonzero(~np.isfinite(x)).tolist()}")
+    with np.errstate(over="ignore"):
+        power = np.abs(x) ** float(alpha)
+    if not np.isfinite(power).all():
+        raise NumericalError(f"sig: |x|^alpha overflows float64 for alpha = {alpha:g} at "
+                             f"|x| = {float(np.abs(x).max()):g}")
+    result = power * sign_j(x, j)
     return float(result) if np.ndim(result) == 0 else result

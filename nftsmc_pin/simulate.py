@@ -23,7 +23,9 @@ import numpy as np
 import pinocchio as pin
 
 from . import integrator
-from ._validation import as_vector, effort_limits, jsonable, per_joint
+from ._configuration import unit_configuration
+from ._memory import check_log_memory
+from ._validation import as_vector, effort_limits, integer, jsonable, per_joint, real_number
 from .controllers.base import Controller, _kernels
 from .disturbance import ExternalTorque, Friction, MeasurementNoise
 from .exceptions import (
@@ -40,10 +42,14 @@ _ARRAYS = ("t", "q", "v", "tau", "q_ref", "v_ref", "e", "s")
 
 @dataclass
 class Result:
-    """One closed-loop run on the control grid t_k = k dt, k = 0 .. N−1.
+    """One closed-loop run, recorded on the control grid t_k = k dt, k = 0 .. N−1.
+
+    A run made with ``record_every = r > 1`` holds every r-th instant only, t = 0, r dt,
+    2 r dt, ... (``settings["record_every"]``; :attr:`sample_period` is r dt); the
+    arrays below then have one row per recorded instant.
 
     Attributes:
-        t: control instants (N,) [s].
+        t: recorded control instants (N,) [s].
         q, v: plant state at t_k, (N, nq) and (N, nv) [rad], [rad/s].
         tau: torque applied over [t_k, t_k + dt), after actuator saturation (N, nv) [N m].
         q_ref, v_ref: the reference at t_k, (N, nq) and (N, nv).
@@ -69,6 +75,16 @@ class Result:
     def dt(self) -> float:
         """The control period [s]."""
         return float(self.settings["dt"])
+
+    @property
+    def record_every(self) -> int:
+        """r: the run recorded every r-th control instant (1: all of them)."""
+        return int(self.settings.get("record_every", 1))
+
+    @property
+    def sample_period(self) -> float:
+        """The spacing of the recorded instants, r dt [s] (dt unless ``record_every`` > 1)."""
+        return self.dt * self.record_every
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the run to a compressed ``.npz`` file (settings as JSON inside)."""
@@ -185,17 +201,53 @@ def check_models(plant: pin.Model, controller) -> None:
 
 
 def _check_grid(duration: float, dt: float, substeps: int) -> int:
-    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
-        raise InvalidInputError(f"dt must be a positive number of seconds; got {dt!r}")
-    if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
-        raise InvalidInputError(f"duration must be a positive number of seconds; got {duration!r}")
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        raise InvalidInputError(f"substeps must be an integer >= 1; got {substeps!r}")
+    """The number of control periods, after checking the grid's arguments.
+
+    ``dt`` and ``duration`` are real numbers (Python or NumPy, a float32 read as its
+    shortest decimal: ``np.float32(1e-3)`` is 1 ms), ``substeps`` an integer (NumPy
+    integers accepted; bools and floats refused).
+    """
+    dt, duration, substeps = _grid_values(duration, dt, substeps)
     steps = round(duration / dt)
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
         raise InvalidInputError(f"duration ({duration} s) must be a whole number of control "
                                 f"periods dt ({dt} s)")
     return steps
+
+
+def _grid_values(duration, dt, substeps) -> tuple[float, float, int]:
+    """dt, duration as floats and substeps as an int, each checked (see :func:`_check_grid`)."""
+    dt = _seconds("dt", dt)
+    duration = _seconds("duration", duration)
+    substeps = integer("", "substeps", substeps, 1)
+    return dt, duration, substeps
+
+
+def _seconds(name: str, value) -> float:
+    """A positive, finite number of seconds (Python or NumPy real number) as a float."""
+    try:
+        seconds = real_number("", name, value, f"{name} > 0", "s")
+    except InvalidInputError:
+        seconds = math.nan
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise InvalidInputError(f"{name} must be a positive number of seconds; got {value!r} "
+                                f"({type(value).__name__})")
+    return seconds
+
+
+def _check_velocity_bound(value) -> float:
+    """``velocity_bound`` as a float > 0 (inf: no bound) [rad/s]."""
+    bound = real_number("simulate", "velocity_bound", value, "velocity_bound > 0 (inf for none)",
+                        "rad/s")
+    if not bound > 0:  # NaN fails too: every comparison with it is false
+        raise InvalidInputError(f"simulate: velocity_bound must be > 0 [rad/s] (inf for no "
+                                f"bound); got {bound!r}")
+    return bound
+
+
+#: Control periods per chunk: the reference, the external torque and the noise are sampled
+#: this many periods at a time, so that a long run holds only its log in memory.
+CHUNK = 8192
 
 
 def simulate(
@@ -214,6 +266,7 @@ def simulate(
     actuator_limit=None,
     velocity_bound: float = 1e4,
     progress: Callable[[int, int], None] | None = None,
+    record_every: int = 1,
 ) -> Result:
     """Run the closed loop for ``duration`` seconds.
 
@@ -222,65 +275,92 @@ def simulate(
         controller: any object with ``compute(q, v, q_ref, v_ref, a_ref) -> tau`` (the
             library's controllers), or None for zero torque (free motion).
         reference: the trajectory to track; None holds q0 with zero velocity.
-        q0: initial configuration (size nq).
+        q0: initial configuration (size nq); on continuous joints each (cos, sin) pair
+            must have norm 1 to within 1e-6 (normalised then), else it is refused.
         v0: initial velocity (size nv).
         duration: simulated time [s], a whole number of control periods.
-        dt: control period [s] (zero-order hold).
-        substeps: RK4 steps per control period (the integrator step is dt / substeps).
+        dt: control period [s] (zero-order hold); Python or NumPy real number.
+        substeps: RK4 steps per control period (the integrator step is dt / substeps);
+            an integer >= 1 (Python or NumPy).
         disturbance: external torque τ_ext(t) added to the plant's input.
         friction: joint friction of the plant, unknown to the controller.
         noise: measurement noise on the state the controller sees.
         actuator_limit: None, ``"urdf"`` (the plant's effort limits, 0 meaning unlimited)
             or limits [N m]; the applied torque is clipped to ±limit.
-        velocity_bound: a run whose joint speed exceeds this [rad/s] is stopped as diverged.
+        velocity_bound: a run whose joint speed exceeds this (> 0, ``inf`` for no bound)
+            [rad/s] is stopped as diverged.
         progress: called as ``progress(k, N)`` about every 1 % of the run.
+        record_every: record every r-th control instant only (t = 0, r dt, 2 r dt, ...),
+            an integer >= 1: for long runs, whose full log would not fit in memory. The
+            loop itself is unchanged (the controller still acts every dt); only the
+            Result is thinner, and :func:`~nftsmc_pin.metrics.metrics` then sums over
+            the recorded instants with the spacing r dt (see its docstring).
 
     Returns:
         The recorded :class:`Result`.
 
     Raises:
-        InvalidInputError: bad arguments (sizes, grid, limits).
+        InvalidInputError: bad arguments (sizes, grid, limits, a configuration that is
+            not normalised).
+        InsufficientMemoryError: the log (and the result built from it) would not fit in
+            the available memory; the message gives the size and a ``record_every`` that
+            fits. Checked before the run starts.
         SimulationDivergedError: the state left the finite range or the velocity bound, or
             the controller overflowed; it carries the time, the joint, the state and the
             partial result.
     """
     steps = _check_grid(duration, dt, substeps)
+    dt, duration, substeps = _grid_values(duration, dt, substeps)
+    velocity_bound = _check_velocity_bound(velocity_bound)
+    every = integer("simulate", "record_every", record_every, 1)
+    if progress is not None and not callable(progress):
+        raise InvalidInputError(f"simulate: progress must be None or a callable "
+                                f"progress(k, N); got {type(progress).__name__}")
+    if not isinstance(plant, pin.Model):
+        raise InvalidInputError(f"simulate: plant must be a pinocchio.Model; got "
+                                f"{type(plant).__name__}")
     nq, nv = plant.nq, plant.nv
     warn_if_undersampled(controller, dt)
     if controller is None:
         controller = _PassiveController(nv)
     elif not isinstance(controller, Controller):
+        if not callable(getattr(controller, "compute", None)):
+            raise InvalidInputError(f"simulate: controller must be None or have a method "
+                                    f"compute(q, v, q_ref, v_ref, a_ref); got "
+                                    f"{type(controller).__name__}")
         controller = _CheckedController(controller, nv)
     check_models(plant, getattr(controller, "inner", controller))
-    q = as_vector("q0", q0, nq).copy()
-    as_vector("v0", v0, nv)
-    t = np.arange(steps) * dt
-    if reference is None:
-        q_ref, v_ref, a_ref = np.tile(q, (steps, 1)), np.zeros((steps, nv)), np.zeros((steps, nv))
-    else:
-        q_ref, v_ref, a_ref = reference.sample(plant, t)
+    q = unit_configuration(plant, "simulate", "q0", as_vector("q0", q0, nq)).copy()
+    q_start = q.copy()
+    v_start = as_vector("v0", v0, nv).copy()
+    n_rec = (steps + every - 1) // every  # the instants k = 0, r, 2 r, ... < N
+    chunk = min(steps, CHUNK)
+    check_log_memory(n_rec, steps, every, nq, nv, chunk, substeps, disturbance is not None,
+                     noise is not None)
+    t_rec = np.arange(0, steps, every) * dt
     h = dt / substeps
-    if disturbance is not None:
-        ext = disturbance_grid(disturbance, 0, steps * substeps, h, nv)
-        stride = 1
-    else:
-        ext, stride = np.zeros((1, nv)), 0
+    stride = 1 if disturbance is not None else 0
+    ext = np.zeros((1, nv))
     work = np.zeros((integrator.WORK_ROWS, nv))
     rows = friction_rows(friction, nv)
     work[integrator.VISCOUS], work[integrator.COULOMB], work[integrator.SMOOTHING] = rows
-    noise_q, noise_v = noise.draw(steps, nv) if noise is not None else (None, None)
+    if noise is not None:
+        q_stream, v_stream = noise.streams()
+        q_std = per_joint("noise", "q_std", noise.q_std, nv)
+        v_std = per_joint("noise", "v_std", noise.v_std, nv)
     limit = effort_limits("simulate", "actuator_limit", plant, actuator_limit)
     floor = None if limit is None else -limit
     vector_space = nq == nv
 
-    log = np.zeros((steps, nq + 3 * nv))  # q | v | tau | s per row
+    log = np.zeros((n_rec, nq + 3 * nv))  # q | v | tau | s per recorded row
+    q_ref_rec, v_ref_rec = np.zeros((n_rec, nq)), np.zeros((n_rec, nv))
     s_row = (controller._out[_kernels().S] if isinstance(controller, Controller)
              else np.zeros(nv))
     data = plant.createData()
     vs, dq, taus = (work[r] for r in (integrator.VS, integrator.DQ, integrator.TAUS))
     # The state: on vector-space models q is a row of the work array the kernels update.
     v = work[integrator.V]
-    v[:] = as_vector("v0", v0, nv)
+    v[:] = v_start
     if vector_space:
         work[integrator.Q] = q
         q = work[integrator.Q]
@@ -295,8 +375,13 @@ def simulate(
     counters = {name: int(getattr(controller, name)) for name in ("calls", "guard_hits")
                 if hasattr(controller, name)}
 
+    def recorded(n):
+        """How many of the first n control instants were recorded."""
+        return (n + every - 1) // every
+
     def diverged(k, message, joint=None):
-        partial = _result(plant, log, t, q_ref, v_ref, k, q, v, _settings())
+        partial = _result(plant, log, t_rec, q_ref_rec, v_ref_rec, recorded(k), q, v,
+                          _settings())
         name = plant.names[_joint_of_dof(plant, joint)] if joint is not None else None
         error = SimulationDivergedError(
             f"simulation diverged at t = {k * dt:.6g} s"
@@ -310,49 +395,78 @@ def simulate(
             "controller": getattr(controller, "name", type(controller).__name__),
             "gains": getattr(controller, "gains", {}),
             "dt": dt, "substeps": substeps, "duration": duration, "steps": steps,
+            "record_every": every,
             "plant": plant.name, "nq": nq, "nv": nv,
             "disturbance": repr(disturbance), "friction": repr(friction), "noise": repr(noise),
             "actuator_limit": limit,
-            "q0": as_vector("q0", q0, nq), "v0": as_vector("v0", v0, nv),
+            "q0": q_start, "v0": v_start,
         })
 
     substep_range = range(substeps)
-    for k, (q_ref_k, v_ref_k, a_ref_k) in enumerate(zip(q_ref, v_ref, a_ref, strict=True)):
-        if noise_q is None:
-            q_meas, v_meas = q, v
+    for first in range(0, steps, chunk):
+        stop = min(steps, first + chunk)
+        t = np.arange(first, stop) * dt
+        if reference is None:
+            n = stop - first
+            q_ref, v_ref, a_ref = np.tile(q_start, (n, 1)), np.zeros((n, nv)), np.zeros((n, nv))
         else:
-            q_meas = q + noise_q[k] if vector_space else integrate(plant, q, noise_q[k])
-            v_meas = v + noise_v[k]
-        try:
-            tau = compute(q_meas, v_meas, q_ref_k, v_ref_k, a_ref_k)
-        except NumericalError as exc:
-            raise diverged(k, f"the controller failed: {exc}") from exc
-        if limit is not None:  # a new array: tau may be the controller's own
-            tau = np.maximum(np.minimum(tau, limit), floor)
-        for sub in substep_range:
-            row = 3 * (k * substeps + sub) * stride
-            begin(work, q, tau, s_row, log, k if sub == 0 else -1, ext, row, vector_space)
-            acc = aba(plant, data, qs if vector_space else q, vs, taus, world)
-            stage(0, h, work, acc, ext, row + stride, vector_space)
-            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus,
-                      world)
-            stage(1, h, work, acc, ext, row + stride, vector_space)
-            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus,
-                      world)
-            stage(2, h, work, acc, ext, row + 2 * stride, vector_space)
-            acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus,
-                      world)
-            bad = finish(h, work, acc, vector_space, velocity_bound)
-            if not vector_space:
-                q = integrate(plant, q, dq)
-            if bad >= 0:
-                raise diverged(k + 1, "state not finite or beyond the velocity bound "
-                               f"({velocity_bound:g} rad/s)", joint=bad)
-        if progress is not None and k % report_every == 0:
-            progress(k, steps)
+            q_ref, v_ref, a_ref = reference.sample(plant, t)
+        if disturbance is not None:
+            ext = disturbance_grid(disturbance, first * substeps, stop * substeps, h, nv)
+        if noise is None:
+            noise_q = None
+        else:
+            noise_q = q_stream.standard_normal((stop - first, nv)) * q_std
+            noise_v = v_stream.standard_normal((stop - first, nv)) * v_std
+        if every == 1:
+            log_rows = range(first, stop)
+            q_ref_rec[first:stop], v_ref_rec[first:stop] = q_ref, v_ref
+        else:
+            offsets = np.arange(-first % every, stop - first, every)
+            log_rows = [-1] * (stop - first)
+            for offset in offsets.tolist():
+                log_rows[offset] = (first + offset) // every
+            q_ref_rec[recorded(first):recorded(stop)] = q_ref[offsets]
+            v_ref_rec[recorded(first):recorded(stop)] = v_ref[offsets]
+        for i, (log_row, q_ref_k, v_ref_k, a_ref_k) in enumerate(
+                zip(log_rows, q_ref, v_ref, a_ref, strict=True)):
+            if noise_q is None:
+                q_meas, v_meas = q, v
+            else:
+                q_meas = q + noise_q[i] if vector_space else integrate(plant, q, noise_q[i])
+                v_meas = v + noise_v[i]
+            try:
+                tau = compute(q_meas, v_meas, q_ref_k, v_ref_k, a_ref_k)
+            except NumericalError as exc:
+                raise diverged(first + i, f"the controller failed: {exc}") from exc
+            if limit is not None:  # a new array: tau may be the controller's own
+                tau = np.maximum(np.minimum(tau, limit), floor)
+            for sub in substep_range:
+                row = 3 * (i * substeps + sub) * stride
+                begin(work, q, tau, s_row, log, log_row if sub == 0 else -1, ext, row,
+                      vector_space)
+                acc = aba(plant, data, qs if vector_space else q, vs, taus, world)
+                stage(0, h, work, acc, ext, row + stride, vector_space)
+                acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs,
+                          taus, world)
+                stage(1, h, work, acc, ext, row + stride, vector_space)
+                acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs,
+                          taus, world)
+                stage(2, h, work, acc, ext, row + 2 * stride, vector_space)
+                acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs,
+                          taus, world)
+                bad = finish(h, work, acc, vector_space, velocity_bound)
+                if not vector_space:
+                    q = integrate(plant, q, dq)
+                if bad >= 0:
+                    raise diverged(first + i + 1, "state not finite or beyond the velocity "
+                                   f"bound ({velocity_bound:g} rad/s)", joint=bad)
+            if progress is not None and (first + i) % report_every == 0:
+                progress(first + i, steps)
     if progress is not None:
         progress(steps, steps)
-    return _result(plant, log, t, q_ref, v_ref, steps, q, v, _settings(), controller, counters)
+    return _result(plant, log, t_rec, q_ref_rec, v_ref_rec, n_rec, q, v, _settings(),
+                   controller, counters)
 
 
 def _result(plant, log, t, q_ref, v_ref, n, q, v, settings, controller=None,

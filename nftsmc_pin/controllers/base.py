@@ -18,6 +18,12 @@ joints (two configuration coordinates, one velocity) work like any other.
 Sizes: ``q`` and ``q_ref`` have ``model.nq`` entries; ``v``, ``v_ref``, ``a_ref`` and the
 returned torque ``model.nv``. Units: [rad] or [m], [rad/s] or [m/s], [rad/s^2] or
 [m/s^2], and [N m] or [N].
+
+Inputs are real numbers (NumPy arrays of any real dtype, lists, tuples); None, booleans,
+complex numbers and text are refused. On models with continuous (or spherical, planar)
+joints, ``q`` and ``q_ref`` are configurations whose (cos θ, sin θ) pairs must be unit
+vectors: a norm within 1e-6 of 1 is normalised, anything further refused
+(:mod:`nftsmc_pin._configuration`), so the torque never scales with the norm.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from functools import cache
 import numpy as np
 import pinocchio as pin
 
+from .._configuration import UnitBlocks
 from .._validation import as_vector, effort_limits, gain_vector, require
 from ..exceptions import (
     InvalidGainError,
@@ -37,6 +44,16 @@ from ..exceptions import (
 )
 
 _STATE_NAMES = ("q", "v", "q_ref", "v_ref", "a_ref")
+_HUGE = 1e6  # an error, rate or acceleration beyond this is not one of a working loop
+
+
+def _joint_of_dof(model: pin.Model, dof: int) -> int:
+    """The id of the joint that owns velocity coordinate ``dof``."""
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        if joint.idx_v <= dof < joint.idx_v + joint.nv:
+            return joint_id
+    return 0
 
 
 @cache
@@ -79,6 +96,7 @@ class Controller:
         # Every joint whose nq equals its nv is a vector space in Pinocchio (revolute,
         # prismatic, ...), where q ⊖ q_ref = q - q_ref: the kernel subtracts itself.
         self._vector_space = model.nq == model.nv
+        self._units = None if self._vector_space else UnitBlocks(model)
         self._out = np.zeros((kernels.N_ROWS, self.nv))
         self._a_cmd = self._out[kernels.A_CMD]
         self._last_q = np.zeros(self.nq)
@@ -118,8 +136,10 @@ class Controller:
             bad = ~np.isfinite(tau)
             if bad.any():
                 raise NumericalError(
-                    f"{self.name}: RNEA overflowed at q = {np.asarray(q).tolist()}, "
-                    f"v = {np.asarray(v).tolist()}: tau = {tau.tolist()}"
+                    f"{self.name}: the torque M a_cmd + C v + G overflowed float64 (RNEA) at "
+                    f"q = {np.asarray(q).tolist()}, v = {np.asarray(v).tolist()}, with the "
+                    f"commanded acceleration a_cmd = {self._a_cmd.tolist()}: tau = "
+                    f"{tau.tolist()}; a_cmd or v is too large for this model"
                 )
         if self._torque_limit is not None:  # in place, bounds made once: np.clip costs more
             np.minimum(tau, self._torque_limit, out=tau)
@@ -136,6 +156,8 @@ class Controller:
         if self._vector_space:
             code = self._step(self._LAW, q, q_ref, v, v_ref, a_ref, self._gains, self._out, True)
         else:
+            q = self._units.check(self.name, "q", q)
+            q_ref = self._units.check(self.name, "q_ref", q_ref)
             error = pin.difference(self.model, q_ref, q)
             code = self._step(self._LAW, error, q_ref, v, v_ref, a_ref, self._gains, self._out,
                               False)
@@ -152,13 +174,40 @@ class Controller:
             sizes = (self.nq, self.nv, self.nq, self.nv, self.nv)
             for name, value, size in zip(_STATE_NAMES, state, sizes, strict=True):
                 as_vector(name, value, size)  # raises, naming the argument
-        e, ed = self.error, self.error_rate
-        raise NumericalError(
-            f"{self.name}: the control law overflowed float64 at the state q = "
-            f"{np.asarray(state[0]).tolist()}, v = {np.asarray(state[1]).tolist()} "
-            f"(last finite e = {e.tolist()}, ė = {ed.tolist()}); are the references in the "
-            "model's units?"
-        )
+        raise NumericalError(self._overflow_message(*state))
+
+    def _overflow_message(self, q, v, q_ref, v_ref, a_ref) -> str:
+        """Say which term of the law left float64, at which joint, and why."""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        q_ref, v_ref = np.asarray(q_ref, dtype=float), np.asarray(v_ref, dtype=float)
+        a_ref = np.asarray(a_ref, dtype=float)
+        with np.errstate(all="ignore"):
+            e = q - q_ref if self._vector_space else pin.difference(self.model, q_ref, q)
+            ed = v - v_ref
+            terms = self._terms(e, ed)
+        state = f"q = {q.tolist()}, v = {v.tolist()}"
+        bad = [(i, label, value, gains) for label, value, gains in terms
+               for i in np.flatnonzero(~np.isfinite(value))]
+        if not bad:  # only their sum (with a_ref) overflowed
+            return (f"{self.name}: the commanded acceleration overflowed float64 at {state} "
+                    f"(e = {e.tolist()}, ė = {ed.tolist()}, a_ref = {a_ref.tolist()})")
+        i, label, _, gains = min(bad, key=lambda item: item[0])
+        joint = self.model.names[_joint_of_dof(self.model, int(i))]
+        named = ", ".join(f"{g} = {self.gains[g][i]:g}" for g in gains)
+        big = [f"{n} = {x[i]:g}" for n, x in (("e", e), ("ė", ed), ("a_ref", a_ref))
+               if abs(x[i]) > _HUGE]
+        if big:
+            cause = (f"the state is far out of range ({', '.join(big)}): are the state and "
+                     "the references in the model's units?")
+        else:
+            cause = (f"at a moderate state (e = {e[i]:g}, ė = {ed[i]:g}) the gains ({named}) "
+                     "are too large for float64")
+        return (f"{self.name}: the control law overflowed float64 at joint {joint!r} (dof "
+                f"{int(i)}): {label} is not finite; {cause}. State: {state}")
+
+    def _terms(self, e: np.ndarray, ed: np.ndarray) -> list:
+        """The law's intermediate terms, (label, per-joint values, gain names) each."""
+        return []
 
     # -- diagnostics ----------------------------------------------------------------------
     @property

@@ -35,3 +35,7 @@ class ComputedTorque(base.Controller):
         self._require("kd", kd, kd >= 0, "kd >= 0")
         self.gains = {"kp": kp, "kd": kd}
         self._gains = np.ascontiguousarray(np.vstack([kp, kd]))
+
+    def _terms(self, e, ed):
+        return [("the term kp e", self.gains["kp"] * e, ("kp",)),
+                ("the term kd ė", self.gains["kd"] * ed, ("kd",))]

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..dynamics import mass_matrix
-from ..signs import check_order
+from ..signs import check_order, sign_j_values
 from . import base
 
 
@@ -63,7 +63,8 @@ class NFTSMC(base.Controller):
         gamma, beta: exponents with 1 < beta < 2 and gamma > beta.
         rho, delta: switching gains, >= 0; only ρ + δ enters the law [rad/s^2].
         K: stabilisation gain, >= 0 [1/s^2 per unit of s].
-        j: order of sign_j, a positive even integer, or None for the exact sign.
+        j: order of sign_j, an even integer with 2 <= j <= 2**53 (Python or NumPy
+            integer; bools and floats refused), or None for the exact sign.
         torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
     """
 
@@ -84,11 +85,31 @@ class NFTSMC(base.Controller):
         self._require("rho", rho, rho >= 0, "rho >= 0")
         self._require("delta", delta, delta >= 0, "delta >= 0")
         self._require("K", K, K >= 0, "K >= 0")
+        with np.errstate(divide="ignore", over="ignore"):
+            inverse = 1.0 / (k2 * beta)
+        self._require("k2", k2, np.isfinite(inverse),
+                      "1/(k2 beta) finite in float64 (k2 >= 1e-308 or so)")
         self.j = check_order(j, "NFTSMC")
         order = np.full(self.nv, 0.0 if self.j is None else float(self.j))
         self.gains = {"k1": k1, "k2": k2, "gamma": gamma, "beta": beta, "rho": rho,
                       "delta": delta, "K": K, "j": self.j}
         self._gains = np.ascontiguousarray(np.vstack([k1, k2, gamma, beta, rho + delta, K, order]))
+
+    def _terms(self, e, ed):
+        g, j = self.gains, self.j
+        abs_e, abs_ed = np.abs(e), np.abs(ed)
+        surface_e = g["k1"] * abs_e ** g["gamma"] * sign_j_values(e, j)
+        surface_ed = g["k2"] * abs_ed ** g["beta"] * sign_j_values(ed, j)
+        s = e + surface_e + surface_ed
+        factor = 1.0 + g["k1"] * g["gamma"] * abs_e ** (g["gamma"] - 1.0)
+        equivalent = abs_ed ** (2.0 - g["beta"]) * factor / (g["k2"] * g["beta"])
+        return [("the surface term k1 |e|^gamma sign_j(e)", surface_e, ("k1", "gamma")),
+                ("the surface term k2 |ė|^beta sign_j(ė)", surface_ed, ("k2", "beta")),
+                ("the sliding variable s", s, ("k1", "k2")),
+                ("the factor 1 + k1 gamma |e|^(gamma-1)", factor, ("k1", "gamma")),
+                ("the equivalent control |ė|^(2-beta) (1 + k1 gamma |e|^(gamma-1)) "
+                 "/ (k2 beta)", equivalent, ("k1", "k2", "gamma", "beta")),
+                ("the stabilisation term K s", g["K"] * s, ("K",))]
 
     def terms(self) -> NFTSMCTerms:
         """τ_eq, τ_sw and τ_c of the last :meth:`compute` call, before any saturation.

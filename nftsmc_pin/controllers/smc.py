@@ -41,3 +41,9 @@ class SMC(base.BoundaryLayerController):
         self._require("phi", phi, phi > 0, "phi > 0")
         self.gains = {"lam": lam, "K": K, "phi": phi}
         self._gains = np.ascontiguousarray(np.vstack([lam, K, phi]))
+
+    def _terms(self, e, ed):
+        lam = self.gains["lam"]
+        return [("the surface term lam e", lam * e, ("lam",)),
+                ("the sliding variable s = ė + lam e", ed + lam * e, ("lam",)),
+                ("the term lam ė", lam * ed, ("lam",))]

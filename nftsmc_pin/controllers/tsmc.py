@@ -50,8 +50,21 @@ class TSMC(base.BoundaryLayerController):
         self._require("K", K, K >= 0, "K >= 0")
         self._require("phi", phi, phi > 0, "phi > 0")
         self._require("eps", eps, eps > 0, "eps > 0")
+        with np.errstate(over="ignore", divide="ignore"):
+            ceiling = alpha * beta * eps ** (beta - 1.0)  # the largest |e|^(beta-1) factor
+        self._require("eps", eps, np.isfinite(ceiling),
+                      "alpha beta eps^(beta-1) finite in float64 (eps too small for beta)")
         self.gains = {"alpha": alpha, "beta": beta, "K": K, "phi": phi, "eps": eps}
         self._gains = np.ascontiguousarray(np.vstack([alpha, beta, K, phi, eps]))
+
+    def _terms(self, e, ed):
+        g = self.gains
+        abs_e = np.abs(e)
+        surface = g["alpha"] * abs_e ** g["beta"] * np.sign(e)
+        factor = g["alpha"] * g["beta"] * np.maximum(abs_e, g["eps"]) ** (g["beta"] - 1.0) * ed
+        return [("the surface term alpha |e|^beta sign(e)", surface, ("alpha", "beta")),
+                ("the sliding variable s", ed + surface, ("alpha", "beta")),
+                ("the term alpha beta |e|^(beta-1) ė", factor, ("alpha", "beta", "eps"))]
 
     @property
     def guard_active(self) -> np.ndarray:
