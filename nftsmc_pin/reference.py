@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_vector, per_joint
+from ._configuration import unit_configuration
+from ._validation import as_vector, per_joint, real_number, real_option
 from .exceptions import InvalidInputError
 
 
@@ -36,13 +37,31 @@ class Reference:
         raise NotImplementedError
 
     def sample(self, model: pin.Model, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """q_ref (len(t), nq), v_ref and a_ref (len(t), nv) on the time grid ``t`` [s]."""
-        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        delta, rate, accel = self.displacement(t, model.nv)
+        """q_ref (len(t), nq), v_ref and a_ref (len(t), nv) on the time grid ``t`` [s].
+
+        Raises:
+            InvalidInputError: ``t`` is not finite real numbers; ``base`` has another size
+                or (continuous joints) a (cos, sin) pair that is not a unit vector.
+        """
+        if not isinstance(model, pin.Model):
+            raise InvalidInputError(f"{type(self).__name__}: model must be a pinocchio.Model; "
+                                    f"got {type(model).__name__}")
+        owner = type(self).__name__
+        t = np.atleast_1d(real_option(owner, "t", t))
+        with np.errstate(over="ignore", invalid="ignore"):
+            delta, rate, accel = self.displacement(t, model.nv)
+        for name, values in (("its displacement", delta), ("v_ref", rate), ("a_ref", accel)):
+            finite = np.isfinite(values)
+            if not finite.all():
+                k, i = np.argwhere(~finite)[0]
+                raise InvalidInputError(
+                    f"{owner}: {name} is not finite at t = {t[k]:g} s, joint {int(i)} "
+                    f"({values[k, i]}): its parameters overflow float64 ({self!r})")
         base = getattr(self, "base", None)
         if base is None and model.nq == model.nv and not pin.neutral(model).any():
             return delta, rate, accel
-        q0 = pin.neutral(model) if base is None else as_vector("base", base, model.nq)
+        q0 = pin.neutral(model) if base is None else unit_configuration(
+            model, type(self).__name__, "base", as_vector("base", base, model.nq))
         q_ref = np.array([pin.integrate(model, q0, d) for d in delta])
         return q_ref, rate, accel
 
@@ -54,6 +73,23 @@ class Reference:
 
 def _per_joint(name: str, value, nv: int) -> np.ndarray:
     return per_joint("reference", name, value, nv)
+
+
+def _check_options(owner: str, reference, names) -> None:
+    """Each named field: a finite real number or a vector of them; ``base`` None or reals."""
+    for name in names:
+        real_option(owner, name, getattr(reference, name))
+    if reference.base is not None:
+        real_option(owner, "base", reference.base)
+
+
+def _time(owner: str, name: str, value, positive: bool = False) -> float:
+    number = real_number(owner, name, value, f"{name} > 0" if positive else "finite", "s")
+    if not math.isfinite(number) or (positive and not number > 1e-150):  # 1/T² finite
+        floor = " and >= 1e-150, so that 1/duration^2 is finite" if positive else ""
+        raise InvalidInputError(f"{owner}: {name} must be {'> 0' if positive else 'finite'} "
+                                f"[s]{floor}; got {value!r}")
+    return number
 
 
 @dataclass
@@ -68,6 +104,9 @@ class SinusoidReference(Reference):
     frequency: object = 0.0
     phase: object = 0.0
     base: object = None
+
+    def __post_init__(self):
+        _check_options("SinusoidReference", self, ("offset", "amplitude", "frequency", "phase"))
 
     def displacement(self, t, nv):
         """See :meth:`Reference.displacement`."""
@@ -93,15 +132,19 @@ class QuinticReference(Reference):
     t_start: float = 0.0
     base: object = None
 
+    def __post_init__(self):
+        _check_options("QuinticReference", self, ("start", "goal"))
+        _time("QuinticReference", "duration", self.duration, positive=True)
+        _time("QuinticReference", "t_start", self.t_start)
+
     def displacement(self, t, nv):
         """See :meth:`Reference.displacement`."""
-        if not self.duration > 0:
-            raise InvalidInputError(
-                f"QuinticReference: duration must be > 0 [s]; got {self.duration!r}")
+        duration = _time("QuinticReference", "duration", self.duration, positive=True)
+        t_start = _time("QuinticReference", "t_start", self.t_start)
         start, goal = _per_joint("start", self.start, nv), _per_joint("goal", self.goal, nv)
-        tau = np.clip((t - self.t_start) / self.duration, 0.0, 1.0)[:, None]
+        tau = np.clip((t - t_start) / duration, 0.0, 1.0)[:, None]
         p = tau**3 * (10 - 15 * tau + 6 * tau**2)  # τ clipped: p' and p'' vanish outside
-        dp = 30 * tau**2 * (1 - tau) ** 2 / self.duration
-        ddp = 60 * tau * (1 - tau) * (1 - 2 * tau) / self.duration**2
+        dp = 30 * tau**2 * (1 - tau) ** 2 / duration
+        ddp = 60 * tau * (1 - tau) * (1 - 2 * tau) / duration**2
         span = goal - start
         return start + span * p, span * dp, span * ddp

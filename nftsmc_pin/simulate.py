@@ -235,6 +235,23 @@ def _seconds(name: str, value) -> float:
     return seconds
 
 
+def _check_kinds(reference, disturbance, friction, noise) -> None:
+    """Each optional input is None or of its kind (a Reference, an ExternalTorque, ...)."""
+    for name, value, kind, methods in (
+            ("reference", reference, "a Reference (SinusoidReference, ...)", ("sample",)),
+            ("disturbance", disturbance, "an ExternalTorque (StepTorque, ...)",
+             ("torque", "torque_left")),
+            ("friction", friction, "a Friction", ()),
+            ("noise", noise, "a MeasurementNoise", ())):
+        if value is None:
+            continue
+        ok = (all(callable(getattr(value, m, None)) for m in methods) if methods
+              else isinstance(value, Friction if name == "friction" else MeasurementNoise))
+        if not ok:
+            raise InvalidInputError(f"simulate: {name} must be None or {kind}; got "
+                                    f"{type(value).__name__}")
+
+
 def _check_velocity_bound(value) -> float:
     """``velocity_bound`` as a float > 0 (inf: no bound) [rad/s]."""
     bound = real_number("simulate", "velocity_bound", value, "velocity_bound > 0 (inf for none)",
@@ -319,6 +336,7 @@ def simulate(
     if not isinstance(plant, pin.Model):
         raise InvalidInputError(f"simulate: plant must be a pinocchio.Model; got "
                                 f"{type(plant).__name__}")
+    _check_kinds(reference, disturbance, friction, noise)
     nq, nv = plant.nq, plant.nv
     warn_if_undersampled(controller, dt)
     if controller is None:
