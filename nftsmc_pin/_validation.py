@@ -46,6 +46,8 @@ def real_array(value) -> np.ndarray | None:
     """
     if value is None or isinstance(value, bool | np.bool_ | str | bytes):
         return None
+    if isinstance(value, list | tuple) and _holds_bool_or_none(value):
+        return None  # NumPy would read [1.0, True] as [1.0, 1.0] and [1, None] as objects
     try:
         array = np.asarray(value)
     except (TypeError, ValueError):  # ragged nested sequences
@@ -61,6 +63,15 @@ def real_array(value) -> np.ndarray | None:
         return np.asarray(array, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
         return None
+
+
+def _holds_bool_or_none(values) -> bool:
+    for x in values:
+        if x is None or isinstance(x, bool | np.bool_):
+            return True
+        if isinstance(x, list | tuple) and _holds_bool_or_none(x):
+            return True
+    return False
 
 
 def as_vector(name: str, value, size: int) -> np.ndarray:
@@ -91,7 +102,7 @@ def as_vector(name: str, value, size: int) -> np.ndarray:
 
 
 def _short(value, limit: int = 120) -> str:
-    text = repr(value)
+    text = repr(value.item() if isinstance(value, np.generic) else value)
     return text if len(text) <= limit else text[:limit] + "..."
 
 
@@ -169,7 +180,8 @@ def require(owner: str, name: str, values: np.ndarray, ok: np.ndarray, constrain
     if ok.all():
         return
     index = int(np.flatnonzero(~ok)[0])
-    shown = name if values.size == 1 or np.all(values == values[0]) else f"{name}[{index}]"
+    same = np.array_equal(values, np.full(values.shape, values.flat[0]), equal_nan=True)
+    shown = name if values.size == 1 or same else f"{name}[{index}]"
     raise error(f"{owner}: {shown} must satisfy {constraint}; got {values[index]:g}")
 
 
