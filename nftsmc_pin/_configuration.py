@@ -8,7 +8,8 @@ configuration the library takes (a controller's ``q`` and ``q_ref``, ``simulate`
 ``q0``, a reference's ``base``) goes through :func:`unit_configuration`:
 
 * each unit block u with | ‖u‖ − 1 | <= :data:`UNIT_TOLERANCE` is normalised, u / ‖u‖
-  (left as it is when ‖u‖² is 1 to within 8 ulp, as ``pin.integrate`` leaves it);
+  (``q`` is left as it is when ``pin.isNormalized`` finds every block within 8 ulp of
+  norm 1, as ``pin.integrate`` leaves them);
 * beyond that tolerance (a zero vector, an angle passed where (cos, sin) is expected, a
   drifted state) it is refused with :class:`~nftsmc_pin.exceptions.InvalidInputError`
   naming the joint, its coordinates and their norm.
@@ -26,7 +27,7 @@ from .exceptions import InvalidInputError
 
 #: The largest | ‖u‖ − 1 | normalised silently; beyond it the configuration is refused.
 UNIT_TOLERANCE = 1e-6
-_ROUNDING = 8 * np.finfo(np.float64).eps  # on ‖u‖²: already unit to rounding
+_ROUNDING = 8 * np.finfo(np.float64).eps  # already unit, to rounding
 
 # (offset of the unit block in the joint's coordinates, its size, what it is)
 _BLOCKS = {
@@ -63,18 +64,12 @@ class UnitBlocks:
             offset, size, what = spec
             self.blocks.append((model.names[joint_id], joint.idx_q + offset, size, what))
         self._index = [np.arange(start, start + size) for _, start, size, _ in self.blocks]
-        sizes = {size for _, _, size, _ in self.blocks}
-        # One (blocks, size) index matrix when all blocks have one size (the usual case).
-        self._matrix = (np.array(self._index) if len(sizes) == 1 else None)
 
     def __bool__(self) -> bool:
         return bool(self.blocks or self.other)
 
     def squared_norms(self, q: np.ndarray) -> np.ndarray:
         """‖u‖² of every block of ``q``."""
-        if self._matrix is not None:
-            u = q[self._matrix]
-            return np.einsum("ij,ij->i", u, u)
         return np.array([q[i] @ q[i] for i in self._index])
 
     def check(self, owner: str, name: str, q: np.ndarray) -> np.ndarray:
@@ -83,28 +78,31 @@ class UnitBlocks:
         Raises:
             InvalidInputError: a block whose norm is more than ``UNIT_TOLERANCE`` from 1.
         """
+        # One Pinocchio call in the usual case (unit pairs); the rest only off the circle.
+        if pin.isNormalized(self.model, q, _ROUNDING):
+            return q
         if self.blocks:
-            squared = self.squared_norms(q)
-            deviation = np.abs(squared - 1.0)
-            if deviation.max() > _ROUNDING:
-                norms = np.sqrt(squared)
-                bad = np.abs(norms - 1.0) > UNIT_TOLERANCE
-                if bad.any():
-                    i = int(np.flatnonzero(bad)[0])
-                    joint, start, size, what = self.blocks[i]
-                    where = f"{owner}: " if owner else ""
-                    raise InvalidInputError(
-                        f"{where}{name} is not a valid configuration: joint {joint!r} ({what}) "
-                        f"has coordinates {name}[{start}:{start + size}] = "
-                        f"{q[start:start + size].tolist()} of norm {norms[i]:.9g}, which must "
-                        f"be 1 (to within {UNIT_TOLERANCE:g}); give unit vectors, e.g. "
-                        "pin.normalize(model, q), or angles through "
-                        "pin.integrate(model, pin.neutral(model), angles)")
-                q = q.copy()
-                for index, norm in zip(self._index, norms, strict=True):
-                    q[index] /= norm
+            q = self._normalised(owner, name, q)
         if self.other:
             q = pin.normalize(self.model, q)
+        return q
+
+    def _normalised(self, owner: str, name: str, q: np.ndarray) -> np.ndarray:
+        norms = np.sqrt(self.squared_norms(q))
+        bad = ~(np.abs(norms - 1.0) <= UNIT_TOLERANCE)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            joint, start, size, what = self.blocks[i]
+            where = f"{owner}: " if owner else ""
+            raise InvalidInputError(
+                f"{where}{name} is not a valid configuration: joint {joint!r} ({what}) has "
+                f"coordinates {name}[{start}:{start + size}] = {q[start:start + size].tolist()} "
+                f"of norm {norms[i]:.9g}, which must be 1 (to within {UNIT_TOLERANCE:g}); give "
+                "unit vectors, e.g. pin.normalize(model, q), or angles through "
+                "pin.integrate(model, pin.neutral(model), angles)")
+        q = q.copy()
+        for index, norm in zip(self._index, norms, strict=True):
+            q[index] /= norm
         return q
 
 
