@@ -102,8 +102,15 @@ def as_vector(name: str, value, size: int) -> np.ndarray:
 
 
 def _short(value, limit: int = 120) -> str:
-    text = repr(value.item() if isinstance(value, np.generic) else value)
+    text = " ".join(repr(value.item() if isinstance(value, np.generic) else value).split())
     return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _scalar(value):
+    """A 0-d NumPy array as its scalar (``np.array(1e-3)`` is the number 1e-3)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value[()]
+    return value
 
 
 def real_number(owner: str, name: str, value, constraint: str, unit: str = "") -> float:
@@ -118,6 +125,7 @@ def real_number(owner: str, name: str, value, constraint: str, unit: str = "") -
     """
     where = f"{owner}: " if owner else ""
     unit = f" [{unit}]" if unit else ""
+    value = _scalar(value)
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise InvalidInputError(f"{where}{name} must be a real number with {constraint}{unit}; "
                                 f"got {_short(value)} ({type(value).__name__})")
@@ -140,6 +148,7 @@ def integer(owner: str, name: str, value, minimum: int, maximum: int | None = No
     """
     where = f"{owner}: " if owner else ""
     bounds = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+    value = _scalar(value)
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
         raise InvalidInputError(f"{where}{name} must be an integer {bounds}; got "
                                 f"{_short(value)} ({type(value).__name__})")

@@ -41,7 +41,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ._validation import jsonable
+from ._validation import _got, jsonable, real_array
 from .exceptions import InvalidInputError
 from .simulate import Result
 
@@ -165,9 +165,7 @@ def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         raise InvalidInputError(f"result.settings['record_every'] must be an integer >= 1; "
                                 f"got {every!r}")
     dt *= int(every)  # the spacing of the recorded samples
-    t = np.asarray(result.t, dtype=np.float64)
-    e = np.asarray(result.e, dtype=np.float64)
-    tau = np.asarray(result.tau, dtype=np.float64)
+    t, e, tau = (_real(f"result.{name}", getattr(result, name)) for name in ("t", "e", "tau"))
     if t.ndim != 1 or t.size == 0:
         raise InvalidInputError(f"result.t must hold at least one sample (shape (N,), N >= 1); "
                                 f"got shape {t.shape}")
@@ -179,6 +177,13 @@ def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         raise InvalidInputError(f"result.tau must have the shape of result.e {e.shape}; "
                                 f"got shape {tau.shape}")
     return t, e, tau, dt
+
+
+def _real(name: str, value) -> np.ndarray:
+    array = real_array(value)
+    if array is None:  # complex: NumPy would drop the imaginary part with a warning
+        raise InvalidInputError(f"{name} must hold real numbers; got {_got(value)}")
+    return array
 
 
 def _guard_share(settings: dict, nv: int) -> float | None:

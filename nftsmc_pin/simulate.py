@@ -148,9 +148,20 @@ def disturbance_grid(disturbance: ExternalTorque, first: int, stop: int, h: floa
     """
     g = np.arange(first, stop)
     grid = np.empty((3 * len(g), nv))
-    grid[0::3] = disturbance.torque(g * h, nv)
-    grid[1::3] = disturbance.torque(g * h + h / 2, nv)
-    grid[2::3] = disturbance.torque_left((g + 1) * h, nv)
+    for rows, method, times in ((slice(0, None, 3), "torque", g * h),
+                                (slice(1, None, 3), "torque", g * h + h / 2),
+                                (slice(2, None, 3), "torque_left", (g + 1) * h)):
+        values = np.asarray(getattr(disturbance, method)(times, nv))
+        if values.shape != (len(g), nv) or values.dtype.kind not in "iuf":
+            raise InvalidInputError(f"disturbance {type(disturbance).__name__}.{method}(t, nv) "
+                                    f"must return {len(g)} rows of nv = {nv} real numbers; got "
+                                    f"shape {values.shape}, dtype {values.dtype}")
+        grid[rows] = values
+    if not np.isfinite(grid).all():
+        k = int(np.argwhere(~np.isfinite(grid))[0][0])
+        t_bad = (first + k // 3) * h + (k % 3) * h / 2
+        raise InvalidInputError(f"disturbance {disturbance!r} is not finite at t = {t_bad:g} s: "
+                                f"{grid[k].tolist()}")
     return grid
 
 
@@ -250,6 +261,28 @@ def _check_kinds(reference, disturbance, friction, noise) -> None:
         if not ok:
             raise InvalidInputError(f"simulate: {name} must be None or {kind}; got "
                                     f"{type(value).__name__}")
+
+
+def _sampled(reference, plant: pin.Model, t: np.ndarray):
+    """``reference.sample(plant, t)``, its shapes and finiteness checked (user references)."""
+    arrays = reference.sample(plant, t)
+    sizes = (plant.nq, plant.nv, plant.nv)
+    if not (isinstance(arrays, tuple | list) and len(arrays) == 3):
+        raise InvalidInputError(f"reference {type(reference).__name__}.sample(model, t) must "
+                                f"return (q_ref, v_ref, a_ref); got {type(arrays).__name__}")
+    checked = []
+    for name, values, size in zip(("q_ref", "v_ref", "a_ref"), arrays, sizes, strict=True):
+        values = np.asarray(values)
+        if values.shape != (len(t), size) or values.dtype.kind not in "iuf":
+            raise InvalidInputError(f"reference {type(reference).__name__}: {name} must have "
+                                    f"shape ({len(t)}, {size}) of real numbers; got shape "
+                                    f"{values.shape}, dtype {values.dtype}")
+        if not np.isfinite(values).all():
+            k = int(np.argwhere(~np.isfinite(values))[0][0])
+            raise NonFiniteInputError(f"reference {type(reference).__name__}: {name} is not "
+                                      f"finite at t = {t[k]:g} s: {values[k].tolist()}")
+        checked.append(np.ascontiguousarray(values, dtype=np.float64))
+    return checked
 
 
 def _check_velocity_bound(value) -> float:
@@ -428,7 +461,7 @@ def simulate(
             n = stop - first
             q_ref, v_ref, a_ref = np.tile(q_start, (n, 1)), np.zeros((n, nv)), np.zeros((n, nv))
         else:
-            q_ref, v_ref, a_ref = reference.sample(plant, t)
+            q_ref, v_ref, a_ref = _sampled(reference, plant, t)
         if disturbance is not None:
             ext = disturbance_grid(disturbance, first * substeps, stop * substeps, h, nv)
         if noise is None:

@@ -550,3 +550,69 @@ def test_metrics_of_huge_torques_leak_no_warning(strict):
                  s=np.zeros((10, 2)), q_final=np.zeros(2), v_final=np.zeros(2),
                  settings={"dt": 1e-3})
     assert np.isinf(metrics(run).effort).all()
+
+
+# == beyond the list ======================================================================
+class _ShortReference(SinusoidReference):
+    def sample(self, model, t):
+        q_ref, v_ref, a_ref = super().sample(model, t)
+        return q_ref[:-1], v_ref, a_ref
+
+
+class _NaNTorque(ConstantTorque):
+    def torque(self, t, nv):
+        values = super().torque(t, nv)
+        values[np.asarray(t) >= 0.005] = math.nan
+        return values
+
+
+class _WideTorque(ConstantTorque):
+    def torque(self, t, nv):
+        return np.zeros((len(t), nv + 1))
+
+
+@pytest.mark.parametrize(("options", "error", "message"), [
+    ({"reference": _ShortReference()}, nf.InvalidInputError,
+     r"reference _ShortReference: q_ref must have shape \(10, 2\) of real numbers; got shape "
+     r"\(9, 2\)"),
+    ({"disturbance": _NaNTorque(1.0)}, nf.InvalidInputError,
+     r"disturbance _NaNTorque\(value=1.0\) is not finite at t = 0.005 s"),
+    ({"disturbance": _WideTorque(1.0)}, nf.InvalidInputError,
+     r"disturbance _WideTorque.torque\(t, nv\) must return 10 rows of nv = 2 real numbers; "
+     r"got shape \(10, 3\)"),
+])
+def test_user_references_and_disturbances_are_checked(arm, options, error, message, strict):
+    options = dict(options)
+    reference = options.pop("reference", None)
+    with pytest.raises(error, match=message):
+        simulate(arm, nf.SMC(arm, **SMC_GAINS), reference, Q0, [0.0, 0.0], 0.01, 1e-3,
+                 **options)
+
+
+def test_zero_dimensional_arrays_are_numbers(arm):
+    run = simulate(arm, None, None, Q0, [0.0, 0.0], np.array(0.01), np.array(1e-3),
+                   substeps=np.array(2))
+    assert run.t.size == 10 and run.settings["substeps"] == 2
+
+
+def test_sampling_ratio_checks_dt(arm):
+    for dt in (None, -1e-3, math.nan, "1e-3", 1j):
+        with pytest.raises(nf.InvalidInputError, match=r"SMC: dt must be a"):
+            nf.SMC(arm, **SMC_GAINS).sampling_ratio(dt)
+
+
+def test_metrics_refuse_a_complex_result(strict):
+    run = Result(t=np.arange(3) * 1e-3, q=np.zeros((3, 1)), v=np.zeros((3, 1)),
+                 tau=np.zeros((3, 1)), q_ref=np.zeros((3, 1)), v_ref=np.zeros((3, 1)),
+                 e=np.full((3, 1), 1e-3 + 1j), s=np.zeros((3, 1)), q_final=np.zeros(1),
+                 v_final=np.zeros(1), settings={"dt": 1e-3})
+    with pytest.raises(nf.InvalidInputError, match=r"result.e must hold real numbers; got .*"
+                       r"complex"):
+        metrics(run)
+
+
+def test_bool_inside_a_list_is_not_read_as_one(arm):
+    with pytest.raises(nf.InvalidGainError, match=r"k1 must be a number .*\[5.0, True\]"):
+        nf.NFTSMC(arm, **dict(NFTSMC_GAINS, k1=[5.0, True]))
+    with pytest.raises(nf.InvalidInputError, match=r"^v must be a numeric vector of size 2"):
+        nf.SMC(arm).compute([0.0, 0.0], [0.0, True], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])

@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._configuration import UnitBlocks
-from .._validation import as_vector, effort_limits, gain_vector, require
+from .._validation import as_vector, effort_limits, gain_vector, real_number, require
 from ..exceptions import (
     InvalidGainError,
     InvalidInputError,
@@ -266,5 +266,12 @@ class BoundaryLayerController(Controller):
         Inside the layer, with an exact model, the law makes ṡ = −(K/φ) s; held over each
         period dt this becomes s_{k+1} ≈ (1 − dt K/φ) s_k, which alternates and grows for
         dt K/φ > 2 (the torque then switches sign every period: chattering).
+
+        Raises:
+            InvalidInputError: ``dt`` is not a finite real number > 0 [s].
         """
-        return float(np.max(self.gains["K"] / self.gains["phi"]) * dt)
+        period = real_number(self.name, "dt", dt, "dt > 0", "s")
+        if not (math.isfinite(period) and period > 0):
+            raise InvalidInputError(f"{self.name}: dt must be a finite real number > 0 [s]; "
+                                    f"got {dt!r}")
+        return float(np.max(self.gains["K"] / self.gains["phi"]) * period)
