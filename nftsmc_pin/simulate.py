@@ -527,7 +527,8 @@ def _result(plant, log, t, q_ref, v_ref, n, q, v, settings, controller=None,
     columns = np.split(log[:n], [nq, nq + nv, nq + 2 * nv], axis=1)
     q_log, v_log, tau_log, s_log = (np.ascontiguousarray(c) for c in columns)
     if plant.nq == plant.nv:
-        e = q_log - q_ref[:n]
+        with np.errstate(over="ignore"):  # a diverged run's last rows may be near 1e308
+            e = q_log - q_ref[:n]
     else:
         e = np.array([pin.difference(plant, r, x) for r, x in zip(q_ref[:n], q_log, strict=True)])
         e = e.reshape(n, plant.nv)

@@ -616,3 +616,28 @@ def test_bool_inside_a_list_is_not_read_as_one(arm):
         nf.NFTSMC(arm, **dict(NFTSMC_GAINS, k1=[5.0, True]))
     with pytest.raises(nf.InvalidInputError, match=r"^v must be a numeric vector of size 2"):
         nf.SMC(arm).compute([0.0, 0.0], [0.0, True], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_a_run_overflowing_float64_leaks_no_warning(arm, every, strict):
+    with pytest.raises(SimulationDivergedError, match=r"simulation diverged at t = .* state not "
+                       r"finite or beyond the velocity bound \(inf rad/s\)") as info:
+        simulate(arm, nf.SMC(arm, **SMC_GAINS), None, Q0, [0.0, 0.0], 0.05, 1e-3,
+                 disturbance=StepTorque(value=1.7e308, t_step=0.0205), velocity_bound=math.inf,
+                 record_every=every)
+    assert np.isfinite(info.value.result.q).all()
+
+
+def test_the_inputs_page_code_runs(tmp_path, monkeypatch):
+    """docs/inputs.md's examples run as shown, in one session."""
+    import re
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parents[1] / "docs" / "inputs.md"
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
+    assert len(blocks) == 2
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "inputs.md", "exec"), namespace)
+    assert namespace["tau"].shape == (2,) and namespace["run"].record_every == 10
