@@ -151,7 +151,12 @@ def disturbance_grid(disturbance: ExternalTorque, first: int, stop: int, h: floa
     for rows, method, times in ((slice(0, None, 3), "torque", g * h),
                                 (slice(1, None, 3), "torque", g * h + h / 2),
                                 (slice(2, None, 3), "torque_left", (g + 1) * h)):
-        values = np.asarray(getattr(disturbance, method)(times, nv))
+        try:
+            values = np.asarray(getattr(disturbance, method)(times, nv))
+        except NotImplementedError:
+            raise InvalidInputError(f"disturbance {type(disturbance).__name__} must implement "
+                                    f"{method}(t, nv) (subclass ExternalTorque and define "
+                                    "torque)") from None
         if values.shape != (len(g), nv) or values.dtype.kind not in "iuf":
             raise InvalidInputError(f"disturbance {type(disturbance).__name__}.{method}(t, nv) "
                                     f"must return {len(g)} rows of nv = {nv} real numbers; got "
@@ -265,7 +270,11 @@ def _check_kinds(reference, disturbance, friction, noise) -> None:
 
 def _sampled(reference, plant: pin.Model, t: np.ndarray):
     """``reference.sample(plant, t)``, its shapes and finiteness checked (user references)."""
-    arrays = reference.sample(plant, t)
+    try:
+        arrays = reference.sample(plant, t)
+    except NotImplementedError:
+        raise InvalidInputError(f"reference {type(reference).__name__} must implement "
+                                "displacement(t, nv) (subclass Reference and define it)") from None
     sizes = (plant.nq, plant.nv, plant.nv)
     if not (isinstance(arrays, tuple | list) and len(arrays) == 3):
         raise InvalidInputError(f"reference {type(reference).__name__}.sample(model, t) must "

@@ -23,6 +23,7 @@ from nftsmc_pin import simulate as simulate_module
 from nftsmc_pin.controllers import _kernels
 from nftsmc_pin.disturbance import (
     ConstantTorque,
+    ExternalTorque,
     Friction,
     MeasurementNoise,
     RandomTorque,
@@ -33,7 +34,7 @@ from nftsmc_pin.disturbance import (
 from nftsmc_pin.exceptions import InsufficientMemoryError, SimulationDivergedError
 from nftsmc_pin.metrics import metrics
 from nftsmc_pin.paper import NFTSMC_GAINS, Q0, SMC_GAINS, TSMC_GAINS
-from nftsmc_pin.reference import QuinticReference, SinusoidReference
+from nftsmc_pin.reference import QuinticReference, Reference, SinusoidReference
 from nftsmc_pin.signs import J_MAX
 from nftsmc_pin.simulate import Result, simulate
 
@@ -571,7 +572,15 @@ class _WideTorque(ConstantTorque):
         return np.zeros((len(t), nv + 1))
 
 
+class _NoTorque(ExternalTorque):
+    """Forgets to define torque."""
+
+
 @pytest.mark.parametrize(("options", "error", "message"), [
+    ({"reference": Reference()}, nf.InvalidInputError,
+     r"reference Reference must implement displacement\(t, nv\)"),
+    ({"disturbance": _NoTorque()}, nf.InvalidInputError,
+     r"disturbance _NoTorque must implement torque\(t, nv\)"),
     ({"reference": _ShortReference()}, nf.InvalidInputError,
      r"reference _ShortReference: q_ref must have shape \(10, 2\) of real numbers; got shape "
      r"\(9, 2\)"),
