@@ -33,6 +33,14 @@ class UnsupportedModelError(ModelError, ValueError):
     """The model is valid but outside what the library supports (floating base, no joint)."""
 
 
+class UnsafeMeshPathError(URDFModelError):
+    """A mesh or texture path of the URDF resolves outside the robot's package folders."""
+
+
+class ModelWarning(UserWarning):
+    """A robot description loaded, or shown, despite a problem the caller chose to allow."""
+
+
 class InvalidGainError(NftsmcError, ValueError):
     """A controller gain or parameter violates its constraint."""
 

@@ -14,6 +14,7 @@ import pinocchio as pin
 import pytest
 
 import nftsmc_pin as nf
+from nftsmc_pin.model import load_unlocked
 from nftsmc_pin.exceptions import (
     InvalidInputError,
     ModelError,
@@ -153,7 +154,7 @@ def test_gravity_override():
 
 def test_lock_panda_fingers_by_name_and_by_value():
     path = nf.example_robot_urdf("panda")
-    full = nf.load_model(path)
+    full, _ = load_unlocked(path)  # the fingers unlocked (load_model refuses the mimic one)
     fingers = ("panda_finger_joint1", "panda_finger_joint2")
     locked = nf.load_model(path, lock_joints=fingers)
     assert (full.nv, locked.nv) == (9, 7)
