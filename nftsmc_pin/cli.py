@@ -47,7 +47,8 @@ def _position_range(model: pin.Model, joint: pin.JointModel) -> str:
 
 def model_summary(model: pin.Model) -> str:
     """A table of the model's joints and the masses they move, for ``nftsmc-pin info``."""
-    header = ("joint", "type", "nq", "nv", "position range", "velocity", "effort", "mass [kg]")
+    header = ("joint", "type", "nq", "nv", "position range", "velocity", "effort", "damping",
+              "friction", "mass [kg]")
     rows = []
     for joint_id in range(1, model.njoints):
         joint = model.joints[joint_id]
@@ -58,6 +59,8 @@ def model_summary(model: pin.Model) -> str:
             _position_range(model, joint),
             ", ".join(_limit(model.velocityLimit[i]) for i in dofs),
             ", ".join(_limit(model.effortLimit[i]) for i in dofs),
+            ", ".join(f"{model.damping[i]:g}" for i in dofs),
+            ", ".join(f"{model.friction[i]:g}" for i in dofs),
             f"{model.inertias[joint_id].mass:g}",
         ))
     widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
@@ -72,6 +75,13 @@ def model_summary(model: pin.Model) -> str:
                  f"fixed base {base:g} kg; total {moving + base:g} kg")
     lines.append("velocity in rad/s or m/s, effort in N m or N; 'unlimited' where the URDF "
                  "gives no limit (urdfdom reports 0)")
+    if (np.asarray(model.damping) != 0).any() or (np.asarray(model.friction) != 0).any():
+        dynamics = "the plant applies them by default (simulate(..., joint_dynamics=False) "
+        dynamics += "ignores them)"
+    else:
+        dynamics = "none declared"
+    lines.append("damping (viscous, N m s/rad or N s/m) and friction (Coulomb, N m or N) from "
+                 f"the URDF's <dynamics>: {dynamics}")
     return "\n".join(lines)
 
 

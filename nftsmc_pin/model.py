@@ -116,10 +116,10 @@ def load_model(
 
 def load_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = False,
                   ) -> tuple[pin.Model, urdf_checks.Description]:
-    """The URDF's full model (no joint locked, mimic joints as independent ones) and its
-    description, after every check of :func:`load_model` that does not depend on locking.
+    """The URDF's full model and description, checked as far as locking allows.
 
-    For geometry (the viewer), which is built on the full model before locking.
+    No joint is locked and mimic joints are independent ones; every check of
+    :func:`load_model` that does not depend on locking is made. For geometry (the viewer), which is built on the full model before locking.
 
     Raises:
         As :func:`load_model`, except for the checks made after locking (mimic joints, no
@@ -127,8 +127,13 @@ def load_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = Fal
     """
     path = Path(path)
     xml_text = _read_urdf_text(path)
-    model = _build_model(xml_text, path)
     description = urdf_checks.read_description(xml_text)
+
+    def explain():  # Pinocchio failed without urdfdom's reason: ours may name the culprit
+        urdf_checks.check_description(description, path,
+                                      allow_nonphysical_inertia=allow_nonphysical_inertia)
+
+    model = _build_model(xml_text, path, explain)
     urdf_checks.check_description(description, path,
                                   allow_nonphysical_inertia=allow_nonphysical_inertia)
     _check_fixed_base(model, path)
@@ -188,7 +193,7 @@ def check_xml(text: str, source: str | os.PathLike = "<string>") -> None:
         raise URDFParseError(f"{source}: the root element is <{root_tag[0]}>; a URDF has <robot>")
 
 
-def _build_model(xml_text: str, path: Path) -> pin.Model:
+def _build_model(xml_text: str, path: Path, explain=None) -> pin.Model:
     with _captured_native_stderr() as captured:
         try:
             model = pin.buildModelFromXML(xml_text)
@@ -198,6 +203,8 @@ def _build_model(xml_text: str, path: Path) -> pin.Model:
             failure = None
     messages = _urdfdom_messages(captured.text)
     if failure is not None:
+        if not messages and explain is not None:
+            explain()  # e.g. Pinocchio's "min_effort > max_effort" names no joint
         reason = "; ".join(messages) if messages else str(failure)
         raise URDFModelError(f"{path}: not a valid URDF model: {reason}") from failure
     if messages:  # urdfdom dropped an element it could not read (a mass of nan: mass 0)

@@ -6,6 +6,13 @@ model that may differ from the controller's nominal one, is integrated by classi
 (:mod:`nftsmc_pin.integrator`) with ``substeps`` steps of dt/substeps per control period,
 on the manifold (``pin.integrate``), so continuous joints work. The plant's input is
 τ_k (clipped at the actuator limits if given) + τ_ext(t) + τ_friction(v).
+
+By default the plant also has the joint dynamics its URDF declares: Pinocchio reads each
+joint's ``<dynamics damping="b" friction="F_c"/>`` into ``model.damping`` and
+``model.friction`` (``pin.aba`` does not apply them), and :func:`simulate` adds them to
+τ_friction as viscous damping −b v and Coulomb friction −F_c tanh(v / v_s), the same
+law as :class:`~nftsmc_pin.disturbance.Friction` (see :func:`plant_friction_rows`);
+``joint_dynamics=False`` leaves them out.
 """
 
 from __future__ import annotations
@@ -160,6 +167,60 @@ def friction_rows(friction: Friction | None, nv: int) -> np.ndarray:
     return rows
 
 
+#: The velocity scale v_s [rad/s] of the URDF's Coulomb friction when no Friction gives one.
+JOINT_FRICTION_SMOOTHING = Friction().smoothing
+
+
+def plant_friction_rows(plant: pin.Model, friction: Friction | None,
+                        joint_dynamics: bool = True) -> np.ndarray:
+    r"""(3, nv): the plant's viscous b, Coulomb F_c and smoothing v_s, all sources summed.
+
+    With ``joint_dynamics`` the URDF's joint dynamics of the plant are added to
+    ``friction``'s coefficients, joint by joint:
+
+    .. math::
+
+        b = b_\text{friction} + \text{model.damping}, \qquad
+        F_c = F_{c,\text{friction}} + \text{model.friction},
+
+    so τ_f = −b v − F_c tanh(v / v_s), with ``friction``'s smoothing v_s, or
+    :data:`JOINT_FRICTION_SMOOTHING` (1e-3 rad/s) without a ``friction``. A run with
+    ``joint_dynamics=True`` is therefore the same run as one with ``joint_dynamics=False``
+    and ``Friction(viscous=b, coulomb=F_c, smoothing=v_s)``.
+
+    Raises:
+        InvalidInputError: as :func:`friction_rows`, or a plant whose damping or friction
+            is negative or not finite.
+    """
+    if not isinstance(joint_dynamics, bool):
+        raise InvalidInputError(f"joint_dynamics must be True or False; got {joint_dynamics!r}")
+    nv = plant.nv
+    rows = friction_rows(friction, nv)
+    if not joint_dynamics:
+        return rows
+    damping, coulomb = joint_dynamics_of(plant)
+    if friction is None:
+        rows[2] = JOINT_FRICTION_SMOOTHING
+    rows[0] += damping
+    rows[1] += coulomb
+    return rows
+
+
+def joint_dynamics_of(plant: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """The plant's URDF viscous damping [N m s/rad] and Coulomb friction [N m], per dof.
+
+    Raises:
+        InvalidInputError: a negative or non-finite coefficient (a model edited by hand).
+    """
+    damping = np.array(plant.damping, dtype=float)
+    coulomb = np.array(plant.friction, dtype=float)
+    for name, values in (("damping", damping), ("friction", coulomb)):
+        if values.shape != (plant.nv,) or not (np.isfinite(values).all() and (values >= 0).all()):
+            raise InvalidInputError(f"the plant's model.{name} must be {plant.nv} finite values "
+                                    f">= 0 (the URDF's joint dynamics); got {values.tolist()}")
+    return damping, coulomb
+
+
 class _CheckedController:
     """A user's controller, with each torque checked for size and finiteness."""
 
@@ -214,6 +275,7 @@ def simulate(
     actuator_limit=None,
     velocity_bound: float = 1e4,
     progress: Callable[[int, int], None] | None = None,
+    joint_dynamics: bool = True,
 ) -> Result:
     """Run the closed loop for ``duration`` seconds.
 
@@ -228,12 +290,17 @@ def simulate(
         dt: control period [s] (zero-order hold).
         substeps: RK4 steps per control period (the integrator step is dt / substeps).
         disturbance: external torque τ_ext(t) added to the plant's input.
-        friction: joint friction of the plant, unknown to the controller.
+        friction: joint friction of the plant, unknown to the controller (added to the
+            URDF's, see ``joint_dynamics``).
         noise: measurement noise on the state the controller sees.
         actuator_limit: None, ``"urdf"`` (the plant's effort limits, 0 meaning unlimited)
             or limits [N m]; the applied torque is clipped to ±limit.
         velocity_bound: a run whose joint speed exceeds this [rad/s] is stopped as diverged.
         progress: called as ``progress(k, N)`` about every 1 % of the run.
+        joint_dynamics: apply the viscous damping and Coulomb friction the plant's URDF
+            declares (``model.damping``, ``model.friction``) on top of ``friction``, as
+            :func:`plant_friction_rows` combines them; False simulates the rigid bodies
+            alone (the controllers never know of either).
 
     Returns:
         The recorded :class:`Result`.
@@ -266,7 +333,7 @@ def simulate(
     else:
         ext, stride = np.zeros((1, nv)), 0
     work = np.zeros((integrator.WORK_ROWS, nv))
-    rows = friction_rows(friction, nv)
+    rows = plant_friction_rows(plant, friction, joint_dynamics)
     work[integrator.VISCOUS], work[integrator.COULOMB], work[integrator.SMOOTHING] = rows
     noise_q, noise_v = noise.draw(steps, nv) if noise is not None else (None, None)
     limit = effort_limits("simulate", "actuator_limit", plant, actuator_limit)
@@ -312,6 +379,7 @@ def simulate(
             "dt": dt, "substeps": substeps, "duration": duration, "steps": steps,
             "plant": plant.name, "nq": nq, "nv": nv,
             "disturbance": repr(disturbance), "friction": repr(friction), "noise": repr(noise),
+            "joint_dynamics": bool(joint_dynamics),
             "actuator_limit": limit,
             "q0": as_vector("q0", q0, nq), "v0": as_vector("v0", v0, nv),
         })

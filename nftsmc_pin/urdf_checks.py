@@ -199,10 +199,10 @@ def check_description(description: Description, source: str | os.PathLike, *,
                                  "allow_nonphysical_inertia=True)")
     for spec in description.joints.values():
         where = f"{source}: joint {spec.name!r}"
-        if spec.kind in ("revolute", "continuous", "prismatic") and spec.axis is not None:
-            if len(spec.axis) == 3 and math.hypot(*spec.axis) == 0.0:
-                raise URDFModelError(f"{where} has a zero axis (<axis xyz=\"0 0 0\">): a "
-                                     f"{spec.kind} joint needs a direction to move along")
+        if (spec.kind in ("revolute", "continuous", "prismatic") and spec.axis is not None
+                and len(spec.axis) == 3 and math.hypot(*spec.axis) == 0.0):
+            raise URDFModelError(f"{where} has a zero axis (<axis xyz=\"0 0 0\">): a "
+                                 f"{spec.kind} joint needs a direction to move along")
         if (spec.kind in ("revolute", "prismatic") and spec.lower is not None
                 and spec.upper is not None and spec.lower > spec.upper):
             raise URDFModelError(f"{where} has an inverted position range: lower = "

@@ -14,7 +14,6 @@ import pinocchio as pin
 import pytest
 
 import nftsmc_pin as nf
-from nftsmc_pin.model import load_unlocked
 from nftsmc_pin.exceptions import (
     InvalidInputError,
     ModelError,
@@ -24,6 +23,7 @@ from nftsmc_pin.exceptions import (
     URDFNotFoundError,
     URDFParseError,
 )
+from nftsmc_pin.model import load_unlocked
 
 LINK = '<link name="{name}"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" ' \
        'iyy="1" iyz="0" izz="1"/></inertial></link>'

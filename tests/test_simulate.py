@@ -207,7 +207,8 @@ def test_zero_torque_conserves_energy(name):
     rng = np.random.default_rng(3)
     q0 = pin.integrate(model, pin.neutral(model), rng.uniform(-1.0, 1.0, model.nv))
     v0 = rng.uniform(-1.0, 1.0, model.nv)
-    result = simulate(model, None, None, q0, v0, 2.0, 5e-4)
+    # the rigid bodies alone: the double pendulum's URDF damping would dissipate energy
+    result = simulate(model, None, None, q0, v0, 2.0, 5e-4, joint_dynamics=False)
     states = [*zip(result.q, result.v, strict=True), (result.q_final, result.v_final)]
     kinetic = np.array([pin.computeKineticEnergy(model, data, q, v) for q, v in states])
     potential = np.array([pin.computePotentialEnergy(model, data, q) for q, _ in states])
@@ -300,7 +301,9 @@ def test_result_error_on_continuous_joints(double_pendulum):
     theta0 = np.array([-2.9, 2.8])  # across ±π from the reference: wrapping matters
     q0 = np.array([math.cos(theta0[0]), math.sin(theta0[0]),
                    math.cos(theta0[1]), math.sin(theta0[1])])
-    result = simulate(model, controller, reference, q0, [0.0, 0.0], 0.2, 1e-3)
+    # the rigid arm (no URDF damping, which this controller does not know of)
+    result = simulate(model, controller, reference, q0, [0.0, 0.0], 0.2, 1e-3,
+                      joint_dynamics=False)
     assert result.q.shape == (200, 4) and result.q_ref.shape == (200, 4)
     assert result.v.shape == result.e.shape == result.s.shape == result.tau.shape == (200, 2)
     wave = np.sin(2 * math.pi * 0.5 * result.t)
@@ -799,7 +802,8 @@ def test_actuator_limit_arrays(arm, limit, expected):
 
 def test_actuator_limit_urdf_zero_effort_is_unlimited(double_pendulum):
     result = simulate(double_pendulum, Constant([1e3, -1e3]), None, pin.neutral(double_pendulum),
-                      [0.0, 0.0], 0.005, 1e-3, actuator_limit="urdf", velocity_bound=1e9)
+                      [0.0, 0.0], 0.005, 1e-3, actuator_limit="urdf", velocity_bound=1e9,
+                      joint_dynamics=False)  # at 1e5 rad/s the URDF's damping is stiff
     np.testing.assert_array_equal(result.tau, np.tile([1e3, -1e3], (5, 1)))
 
 

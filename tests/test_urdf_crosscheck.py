@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import nftsmc_pin as nf
+from nftsmc_pin.model import load_unlocked
 
 yourdfpy = pytest.importorskip("yourdfpy")
 
@@ -17,7 +17,7 @@ def load_both(name):
     path = ROBOTS[name]()
     parsed = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True,
                                 build_collision_scene_graph=False, load_collision_meshes=False)
-    return nf.load_model(path), parsed
+    return load_unlocked(path)[0], parsed  # every joint, the Panda's mimic finger too
 
 
 def link_inertia(link) -> pin.Inertia:

@@ -28,7 +28,7 @@ from ..simulate import (
     _joint_of_dof,
     check_models,
     disturbance_grid,
-    friction_rows,
+    plant_friction_rows,
     warn_if_undersampled,
 )
 from .engines import default_workers
@@ -39,7 +39,8 @@ _CHUNK = 1000  # control periods per chunk of generated disturbance and noise
 def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                    duration: float, dt: float, *, substeps: int = 1, disturbances=None,
                    frictions=None, noises=None, actuator_limit=None,
-                   velocity_bound: float = 1e4, threads: int | None = None) -> list:
+                   velocity_bound: float = 1e4, threads: int | None = None,
+                   joint_dynamics: bool = True) -> list:
     """Simulate B runs at once; element b is run b's Result, or its SimulationDivergedError.
 
     Args:
@@ -57,6 +58,8 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
         actuator_limit: as in :func:`~nftsmc_pin.simulate.simulate`.
         velocity_bound: as in :func:`~nftsmc_pin.simulate.simulate`.
         threads: OpenMP threads of the parallel dynamics (default: the usable cores).
+        joint_dynamics: as in :func:`~nftsmc_pin.simulate.simulate` (the URDF's damping and
+            Coulomb friction, on by default).
     """
     if plant.nq != plant.nv:
         raise InvalidInputError("the batched engine supports vector-space models (nq = nv) "
@@ -90,7 +93,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
     work = np.zeros((integrator.WORK_ROWS, batch, nv))
     work[integrator.Q], work[integrator.V] = q0, v0
     for b, friction in enumerate(frictions):
-        rows = friction_rows(friction, nv)
+        rows = plant_friction_rows(plant, friction, joint_dynamics)
         work[integrator.VISCOUS, b], work[integrator.COULOMB, b] = rows[0], rows[1]
         work[integrator.SMOOTHING, b] = rows[2]
     q, v = work[integrator.Q], work[integrator.V]
