@@ -119,7 +119,8 @@ def load_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = Fal
     """The URDF's full model and description, checked as far as locking allows.
 
     No joint is locked and mimic joints are independent ones; every check of
-    :func:`load_model` that does not depend on locking is made. For geometry (the viewer), which is built on the full model before locking.
+    :func:`load_model` that does not depend on locking is made. For geometry (the
+    viewer), which is built on the full model before locking.
 
     Raises:
         As :func:`load_model`, except for the checks made after locking (mimic joints, no
