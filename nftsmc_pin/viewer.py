@@ -45,7 +45,8 @@ import pinocchio as pin
 
 from ._validation import as_vector
 from .exceptions import InvalidInputError, MissingExtraError, NftsmcError, URDFModelError
-from .model import load_model, lock_configuration
+from .mesh_paths import checked_geometry_urdf
+from .model import load_unlocked, lock_configuration
 
 #: The host the meshcat server listens on by default: this machine only.
 DEFAULT_HOST = "127.0.0.1"
@@ -90,30 +91,13 @@ def _pinocchio_meshcat_visualizer():
 # --------------------------------------------------------------------------- models
 
 
-def _package_dirs(urdf_path: Path, extra: Iterable[str | os.PathLike]) -> list[str]:
-    """Where ``package://NAME/...`` mesh paths are looked up (Pinocchio tries each in turn).
-
-    The given folders, then the URDF's ancestors (a ``NAME_description/urdf/robot.urdf``
-    layout finds its own package), then example-robot-data's ``share`` folder, whose
-    meshes are named ``package://example-robot-data/robots/...``.
-    """
-    dirs = [str(Path(d)) for d in extra]
-    dirs += [str(parent) for parent in list(urdf_path.resolve().parents)[:3]]
-    try:
-        from .robots import example_robot_data_dir
-
-        dirs.append(str(example_robot_data_dir().parent.parent))
-    except NftsmcError:
-        pass  # example-robot-data is not installed: nothing to add
-    return list(dict.fromkeys(dirs))
-
-
 def load_visual(
     urdf_path: str | os.PathLike,
     model: pin.Model | None = None,
     *,
     lock_joints: Iterable[str] | Mapping[str, float | Iterable[float]] = (),
     package_dirs: Iterable[str | os.PathLike] = (),
+    unsafe_meshes: str = "error",
 ) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
     """Load a URDF's model with its collision and visual geometry.
 
@@ -121,8 +105,12 @@ def load_visual(
     error messages), the geometry from ``pinocchio.buildGeomFromUrdf``; locked joints are
     removed from the model and the geometry together
     (``pinocchio.buildReducedModel``'s overload for geometry models). Primitive shapes
-    (the paper's arm) need no mesh file; ``package://`` meshes are looked up in
-    ``package_dirs``, the URDF's parent folders and example-robot-data's ``share`` folder.
+    (the paper's arm) need no mesh file. Every mesh path is resolved, before any file is
+    read, inside the robot's package folders (``package://NAME/...``: ``package_dirs``,
+    the URDF's own package, example-robot-data) or the URDF's folder (relative paths), and
+    so are the textures and material libraries the meshes name; a path that escapes them
+    (``..``, a symbolic link, an absolute path elsewhere, ``%2e%2e``, a backslash) is
+    refused, see :mod:`nftsmc_pin.mesh_paths`.
 
     Args:
         urdf_path: the URDF file.
@@ -130,27 +118,35 @@ def load_visual(
             ``load_model(urdf_path, lock_joints=...)``: it is returned as is, after a check
             that its joints are the URDF's once ``lock_joints`` are locked. None loads it.
         lock_joints: joints to lock, as in :func:`~nftsmc_pin.model.load_model`.
-        package_dirs: more folders to resolve ``package://`` mesh paths in.
+        package_dirs: more folders to resolve ``package://NAME/PATH`` mesh paths in (as
+            ``DIR/NAME/PATH``); absolute mesh paths inside them are accepted too.
+        unsafe_meshes: ``"error"`` (default) refuses a URDF with a mesh path outside its
+            package folders; ``"skip"`` leaves such meshes out of the scene with a
+            :class:`~nftsmc_pin.exceptions.ModelWarning` each.
 
     Returns:
         ``(model, collision_model, visual_model)``.
 
     Raises:
         URDFNotFoundError, URDFParseError, URDFModelError, UnsupportedModelError: as
-            :func:`~nftsmc_pin.model.load_model`; URDFModelError also when a mesh file
-            cannot be found or read.
-        InvalidInputError: an unknown joint to lock, or a ``model`` that does not match.
+            :func:`~nftsmc_pin.model.load_model` (mimic joints are shown, not refused);
+            URDFModelError also when a mesh file cannot be found or read.
+        UnsafeMeshPathError: a mesh, texture or material path outside the robot's
+            package folders (with ``unsafe_meshes="error"``).
+        InvalidInputError: an unknown joint to lock, a ``model`` that does not match, or a
+            bad ``unsafe_meshes``.
     """
     path = Path(urdf_path)
-    full = load_model(path)
-    dirs = _package_dirs(path, package_dirs)
+    full, _ = load_unlocked(path)
+    checked = checked_geometry_urdf(path.read_text(encoding="utf-8"), path, package_dirs,
+                                    unsafe_meshes)
     geometry = []
     for kind in (pin.GeometryType.COLLISION, pin.GeometryType.VISUAL):
-        try:
-            geometry.append(pin.buildGeomFromUrdf(full, str(path), kind, package_dirs=dirs))
+        try:  # every mesh path in ``checked`` is absolute and checked: no search path
+            geometry.append(pin.buildGeomFromUrdfString(full, checked, kind, package_dirs=[]))
         except (ValueError, RuntimeError) as exc:
-            raise URDFModelError(f"{path}: cannot load the {str(kind).lower()} geometry: {exc} "
-                                 f"(package folders searched: {dirs})") from exc
+            raise URDFModelError(f"{path}: cannot load the {str(kind).lower()} geometry: "
+                                 f"{exc}") from exc
     collision_model, visual_model = geometry
     reduced = full
     if lock_joints:
@@ -603,6 +599,7 @@ def show(
     open_browser: bool = False,
     host: str = DEFAULT_HOST,
     lock_joints: Iterable[str] | Mapping[str, float | Iterable[float]] = (),
+    unsafe_meshes: str = "error",
 ) -> Viewer:
     """Show a URDF's robot at ``q`` in a live meshcat scene.
 
@@ -616,6 +613,8 @@ def show(
         host: where the started server listens; the default serves this machine only.
             Ignored with ``zmq_url``.
         lock_joints: joints to lock, as in :func:`~nftsmc_pin.model.load_model`.
+        unsafe_meshes: ``"error"`` or ``"skip"`` meshes outside the robot's package
+            folders (see :func:`load_visual`).
 
     Returns:
         The :class:`Viewer`; close it (or use it in a ``with`` block) to stop the server.
@@ -628,7 +627,8 @@ def show(
         NftsmcError: the meshcat server did not start.
     """
     _import_meshcat()
-    model, collision_model, visual_model = load_visual(urdf_path, lock_joints=lock_joints)
+    model, collision_model, visual_model = load_visual(urdf_path, lock_joints=lock_joints,
+                                                       unsafe_meshes=unsafe_meshes)
     q = pin.neutral(model) if q is None else as_vector("q", q, model.nq)
     server = None
     if zmq_url is None:
@@ -666,6 +666,7 @@ def replay(
     path_frame: str | None = DEFAULT_PATH_FRAME,
     fps: float = 30,
     lock_joints: Iterable[str] | Mapping[str, float | Iterable[float]] = (),
+    unsafe_meshes: str = "error",
 ) -> Viewer:
     """Play a run in a live meshcat scene.
 
@@ -685,6 +686,8 @@ def replay(
             without it; None draws no path.
         fps: frames per simulated second.
         lock_joints: joints locked in the simulated model (with ``urdf_path``).
+        unsafe_meshes: ``"error"`` or ``"skip"`` meshes outside the robot's package
+            folders (with ``urdf_path``; see :func:`load_visual`).
 
     Returns:
         The viewer played in.
@@ -701,7 +704,7 @@ def replay(
     if own:
         if urdf_path is None:
             raise InvalidInputError("replay needs urdf_path or a viewer")
-        viewer = show(urdf_path, lock_joints=lock_joints)
+        viewer = show(urdf_path, lock_joints=lock_joints, unsafe_meshes=unsafe_meshes)
     try:
         model = viewer.model
         _check_result(result, model)
@@ -798,6 +801,7 @@ def export_html(
     camera: Sequence[float] | None = None,
     center: Sequence[float] | None = None,
     title: str | None = None,
+    unsafe_meshes: str = "error",
 ) -> Path:
     """Write a run as one self-contained HTML animation that opens offline.
 
@@ -824,6 +828,10 @@ def export_html(
         center: the point at the centre of the view [m] (see :func:`set_camera`); None:
             the middle of the run's bounding box.
         title: the page's title; None: the controller and the robot.
+        unsafe_meshes: ``"error"`` (default) refuses a robot with a mesh, texture or
+            material path outside its package folders, whose bytes would otherwise be
+            embedded in the page; ``"skip"`` leaves such meshes out, with a warning each
+            (see :func:`load_visual`).
 
     Returns:
         The path written.
@@ -832,10 +840,12 @@ def export_html(
         MissingExtraError: meshcat is not installed.
         InvalidInputError: a result that does not fit the model, a bad fps, or an unknown
             ``path_frame``.
+        UnsafeMeshPathError: a mesh path outside the robot's package folders.
         NftsmcError: the meshcat server did not start.
     """
     meshcat = _import_meshcat()
-    model, collision_model, visual_model = load_visual(urdf_path, lock_joints=lock_joints)
+    model, collision_model, visual_model = load_visual(urdf_path, lock_joints=lock_joints,
+                                                       unsafe_meshes=unsafe_meshes)
     _check_result(result, model)
     q, q_ref = np.asarray(result.q), np.asarray(result.q_ref)
     frames = _frame_indices(result.t, fps)
