@@ -20,7 +20,6 @@ import pytest
 
 import nftsmc_pin as nf
 from nftsmc_pin import viewer
-from nftsmc_pin.simulate import simulate
 from nftsmc_pin.exceptions import (
     InvalidInputError,
     ModelWarning,
@@ -28,6 +27,7 @@ from nftsmc_pin.exceptions import (
     UnsafeMeshPathError,
     URDFModelError,
 )
+from nftsmc_pin.simulate import simulate
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="the no-read proof uses Linux's inotify")
@@ -134,7 +134,8 @@ def escapes(root: Path) -> list[tuple[str, str, str]]:
         ("file URL on localhost", f"file://localhost{secret}", r"outside the URDF's folder"),
         ("file URL on a host", f"file://evil{secret}", r"file:// URL must name a local"),
         ("device", "/dev/zero", r"resolves to /dev/zero, outside the URDF's folder"),
-        ("relative dot-dot", "../../../outside/secret.stl", r"resolves to .*outside/secret.stl, outside the URDF's folder \(a relative"),
+        ("relative dot-dot", "../../../outside/secret.stl",
+         r"resolves to .*outside/secret.stl, outside the URDF's folder \(a relative"),
         ("symbolic link to a file", "package://pkg/meshes/link_out.stl",
          r"link_out.stl.* resolves to .*outside/secret.stl"),
         ("symbolic link to a folder", "package://pkg/escape/secret.stl",
