@@ -47,8 +47,7 @@ def _position_range(model: pin.Model, joint: pin.JointModel) -> str:
 
 def model_summary(model: pin.Model) -> str:
     """A table of the model's joints and the masses they move, for ``nftsmc-pin info``."""
-    header = ("joint", "type", "nq", "nv", "position range", "velocity", "effort", "damping",
-              "friction", "mass [kg]")
+    header = ("joint", "type", "nq", "nv", "position range", "velocity", "effort", "mass [kg]")
     rows = []
     for joint_id in range(1, model.njoints):
         joint = model.joints[joint_id]
@@ -59,8 +58,6 @@ def model_summary(model: pin.Model) -> str:
             _position_range(model, joint),
             ", ".join(_limit(model.velocityLimit[i]) for i in dofs),
             ", ".join(_limit(model.effortLimit[i]) for i in dofs),
-            ", ".join(f"{model.damping[i]:g}" for i in dofs),
-            ", ".join(f"{model.friction[i]:g}" for i in dofs),
             f"{model.inertias[joint_id].mass:g}",
         ))
     widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
@@ -75,14 +72,25 @@ def model_summary(model: pin.Model) -> str:
                  f"fixed base {base:g} kg; total {moving + base:g} kg")
     lines.append("velocity in rad/s or m/s, effort in N m or N; 'unlimited' where the URDF "
                  "gives no limit (urdfdom reports 0)")
-    if (np.asarray(model.damping) != 0).any() or (np.asarray(model.friction) != 0).any():
-        dynamics = "the plant applies them by default (simulate(..., joint_dynamics=False) "
-        dynamics += "ignores them)"
-    else:
-        dynamics = "none declared"
-    lines.append("damping (viscous, N m s/rad or N s/m) and friction (Coulomb, N m or N) from "
-                 f"the URDF's <dynamics>: {dynamics}")
+    lines.extend(_joint_dynamics_lines(model))
     return "\n".join(lines)
+
+
+def _joint_dynamics_lines(model: pin.Model) -> list[str]:
+    """The URDF's <dynamics> per joint, and whether the plant applies them (it does)."""
+    damping, friction = np.asarray(model.damping), np.asarray(model.friction)
+    if not ((damping != 0).any() or (friction != 0).any()):
+        return ["joint dynamics (URDF <dynamics> damping, friction): none declared"]
+    lines = ["joint dynamics (URDF <dynamics>), applied by the simulated plant by default "
+             "(simulate(..., joint_dynamics=False) leaves them out):"]
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        dofs = range(joint.idx_v, joint.idx_v + joint.nv)
+        lines.append(f"  {model.names[joint_id]}: damping "
+                     f"{', '.join(f'{damping[i]:g}' for i in dofs)} N m s/rad (or N s/m), "
+                     f"Coulomb friction {', '.join(f'{friction[i]:g}' for i in dofs)} N m "
+                     "(or N)")
+    return lines
 
 
 def _info(args: argparse.Namespace) -> int:

@@ -428,13 +428,12 @@ def test_perturbed_plants_keep_the_joint_dynamics(damped):
 
 def test_info_shows_the_joint_dynamics(damped):
     text = model_summary(damped)
-    header = next(line for line in text.splitlines() if line.startswith("joint "))
-    assert "damping" in header and "friction" in header
-    row = next(line for line in text.splitlines() if line.startswith("j2 "))
-    assert row.split()[-3:-1] == ["0.1", "0.05"]
-    assert "the plant applies them by default" in text and "joint_dynamics=False" in text
+    assert ("joint dynamics (URDF <dynamics>), applied by the simulated plant by default "
+            "(simulate(..., joint_dynamics=False) leaves them out):") in text
+    assert "  j1: damping 0.4 N m s/rad (or N s/m), Coulomb friction 0.3 N m (or N)" in text
+    assert "  j2: damping 0.1 N m s/rad (or N s/m), Coulomb friction 0.05 N m (or N)" in text
     plain = model_summary(nf.load_model(nf.paper_urdf()))
-    assert "<dynamics>: none declared" in plain
+    assert "joint dynamics (URDF <dynamics> damping, friction): none declared" in plain
 
 
 def test_no_warning_for_a_clean_file(tmp_path):
