@@ -13,8 +13,10 @@ absolute ones (so Pinocchio, coal and meshcat read exactly what was checked):
 * ``package://NAME/PATH`` resolves to ``ROOT/PATH`` with ``ROOT`` the first existing of
   ``DIR/NAME`` for each folder DIR of ``package_dirs`` (then ``ROS_PACKAGE_PATH`` and
   ``AMENT_PREFIX_PATH``'s ``share``), the folder ``NAME`` inside the URDF's folder, the
-  URDF's nearest ancestor folder called ``NAME`` (a ``NAME/urdf/robot.urdf`` layout), or
-  example-robot-data's own folder for ``NAME = example-robot-data``;
+  URDF's folder or its parent if called ``NAME`` (``NAME/robot.urdf``,
+  ``NAME/urdf/robot.urdf``), an ancestor up to four levels up called ``NAME`` that holds a
+  ROS ``package.xml``, or example-robot-data's own folder for ``NAME = example-robot-data``
+  (never a folder beside these: a URDF does not read its neighbours' files);
 * a relative path resolves against the URDF's folder, which is then its ``ROOT``;
 * an absolute path or ``file://`` URL must lie inside the URDF's folder or one of the
   ``package_dirs`` given;
@@ -88,7 +90,11 @@ def make_roots(urdf_path: Path, package_dirs: Iterable[str | os.PathLike] = ()) 
     urdf_dir = _real(urdf_path).parent
     given = [Path(d) for d in package_dirs]
     dirs = tuple((d, _real(d)) for d in [*given, *map(Path, _ros_dirs())])
-    ancestors = (urdf_dir, *list(urdf_dir.parents)[:_ANCESTOR_DEPTH - 1])
+    # The URDF's folder and its parent may be its package (NAME/robot.urdf,
+    # NAME/urdf/robot.urdf); a folder further up only if it says so with a package.xml.
+    ancestors = tuple(folder for depth, folder in
+                      enumerate([urdf_dir, *urdf_dir.parents][:_ANCESTOR_DEPTH])
+                      if depth < 2 or (folder / "package.xml").is_file())
     try:
         from .robots import example_robot_data_dir
 
@@ -147,7 +153,8 @@ def resolve_mesh(filename: str, roots: Roots) -> tuple[Path, Path]:
 
 
 def _resolve_package(filename: str, roots: Roots) -> tuple[Path, Path]:
-    name, _, relative = filename[len(_PACKAGE):].partition("/")
+    # package:///NAME/PATH (a slash too many) is read by Pinocchio as package://NAME/PATH
+    name, _, relative = filename[len(_PACKAGE):].lstrip("/").partition("/")
     if name in ("", ".", "..") or not relative:
         raise UnsafeMeshPathError(f"mesh path {filename!r} is refused: package:// needs a "
                                   "package name and a path inside it (package://NAME/PATH)")

@@ -87,8 +87,9 @@ def load_model(
             effort, velocity, damping or friction; a joint that moves no mass (a singular
             mass matrix at the neutral configuration); a mimic joint left unlocked.
         UnsupportedModelError: a floating or planar base, or no actuated joint left.
-        InvalidInputError: a bad ``lock_joints`` (type, unknown or fixed joint, the
-            universe, a value outside the limits), or a bad gravity vector.
+        InvalidInputError: a ``path`` that is not a str or os.PathLike, a bad
+            ``lock_joints`` (type, unknown or fixed joint, the universe, a value outside
+            the limits), or a bad gravity vector.
     """
     if floating_base:
         raise UnsupportedModelError(
@@ -96,7 +97,7 @@ def load_model(
             "manipulators whose every joint is actuated; load the URDF with its base "
             "fixed to the world (floating_base=False)"
         )
-    path = Path(path)
+    path = _as_path(path)
     locks = lock_spec(lock_joints)
     model, description = load_unlocked(path, allow_nonphysical_inertia)
     if locks:
@@ -126,7 +127,7 @@ def load_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = Fal
         As :func:`load_model`, except for the checks made after locking (mimic joints, no
         actuated joint, a singular mass matrix).
     """
-    path = Path(path)
+    path = _as_path(path)
     xml_text = _read_urdf_text(path)
     description = urdf_checks.read_description(xml_text)
 
@@ -139,6 +140,15 @@ def load_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = Fal
                                   allow_nonphysical_inertia=allow_nonphysical_inertia)
     _check_fixed_base(model, path)
     return model, description
+
+
+def _as_path(path) -> Path:
+    if isinstance(path, bytes):
+        path = os.fsdecode(path)
+    if not isinstance(path, str | os.PathLike):
+        raise InvalidInputError(f"the URDF path must be a str or os.PathLike; got {path!r} "
+                                f"({type(path).__name__})")
+    return Path(path)
 
 
 def _read_urdf_text(path: Path) -> str:
@@ -240,19 +250,29 @@ def _captured_native_stderr():
     the buffer too, and is passed on afterwards.
     """
     captured = _Captured()
-    with _STDERR_LOCK, tempfile.TemporaryFile(mode="w+b") as sink:
-        sys.stderr.flush()
-        saved = os.dup(2)
+    with _STDERR_LOCK:
+        with contextlib.suppress(Exception):  # a replaced sys.stderr may not flush
+            sys.stderr.flush()
         try:
-            os.dup2(sink.fileno(), 2)
-            try:
-                yield captured
-            finally:
-                os.dup2(saved, 2)
+            saved = os.dup(2)
+        except OSError:  # no fd 2 (a daemon closed it): capture anyway, then close it again
+            saved = None
+        try:
+            with tempfile.TemporaryFile(mode="w+b") as sink:  # may itself get fd 2 if free
+                if sink.fileno() != 2:
+                    os.dup2(sink.fileno(), 2)
+                try:
+                    yield captured
+                finally:
+                    if saved is not None:
+                        os.dup2(saved, 2)
+                    elif sink.fileno() != 2:
+                        os.close(2)
+                    sink.seek(0)
+                    captured.text = sink.read().decode("utf-8", errors="replace")
         finally:
-            os.close(saved)
-            sink.seek(0)
-            captured.text = sink.read().decode("utf-8", errors="replace")
+            if saved is not None:
+                os.close(saved)
 
 
 def _check_fixed_base(model: pin.Model, path: Path) -> None:

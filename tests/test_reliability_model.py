@@ -460,3 +460,34 @@ def test_damping_dissipates_the_energy_it_should():
     dissipated = np.concatenate([[0.0], np.cumsum((power[1:] + power[:-1]) / 2 * result.dt)])
     assert dissipated[-1] < -0.01  # a real loss
     np.testing.assert_allclose(energy - energy[0], dissipated, atol=1e-6)
+
+
+@pytest.mark.parametrize("path", [5, None, ["a.urdf"]], ids=["int", "None", "list"])
+def test_path_of_the_wrong_type(path):
+    with pytest.raises(InvalidInputError, match=r"the URDF path must be a str or os.PathLike"):
+        nf.load_model(path)
+
+
+CLOSED_FD2_SCRIPT = textwrap.dedent("""
+    import os, sys
+    import nftsmc_pin as nf
+    os.close(2)
+    try:
+        nf.load_model(sys.argv[1])
+        print("loaded")
+    except nf.NftsmcError as exc:
+        print("is not a float" in str(exc))
+    try:
+        os.fstat(2)
+        print("fd 2 open")
+    except OSError:
+        print("fd 2 closed")
+""")
+
+
+def test_urdfdom_reason_is_kept_even_without_fd_2(tmp_path):
+    """A daemon without stderr: the reason is still captured, and fd 2 stays closed."""
+    path = write(tmp_path, two(link("b", mass="nan")))
+    done = subprocess.run([sys.executable, "-c", CLOSED_FD2_SCRIPT, str(path)],
+                          capture_output=True, text=True, timeout=120, check=True)
+    assert done.stdout.split("\n")[:2] == ["True", "fd 2 closed"]

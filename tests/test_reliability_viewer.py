@@ -126,8 +126,9 @@ def escapes(root: Path) -> list[tuple[str, str, str]]:
          r"outside its package folder"),
         ("package name dot-dot", "package://../outside/secret.stl",
          r"package:// needs a package name"),
-        ("empty package name", f"package:///{secret}", r"package:// needs a package name"),
-        ("ancestor package dot-dot", "package://ws/../outside/secret.stl",
+        ("empty package name", "package:///../outside/secret.stl",
+         r"package:// needs a package name"),
+        ("ancestor package dot-dot", "package://pkg/urdf/../../../outside/secret.stl",
          r"outside its package folder"),
         ("absolute path", str(secret), r"outside the URDF's folder and the package_dirs"),
         ("file URL", secret.as_uri(), r"outside the URDF's folder"),
@@ -208,6 +209,28 @@ def test_a_sibling_folder_is_not_a_package_of_the_robot(tree):
     watch = OpenWatch(*secrets(tree))
     try:
         with pytest.raises(URDFModelError, match=r"no package folder 'other' found"):
+            viewer.load_visual(urdf)
+        assert watch.events() == 0
+    finally:
+        watch.close()
+
+
+def test_folders_further_up_are_packages_only_with_a_package_xml(tree):
+    """package://ws/... names the URDF's grandparent only if it holds a package.xml."""
+    urdf = tree / "ws" / "pkg" / "urdf" / "r.urdf"
+    urdf.write_text(urdf_with_meshes("package://ws/pkg/meshes/ok.stl"))
+    with pytest.raises(URDFModelError, match=r"no package folder 'ws' found"):
+        viewer.load_visual(urdf)
+    (tree / "ws" / "package.xml").write_text("<package/>")
+    assert viewer.load_visual(urdf)[2].ngeoms == 1
+    urdf.write_text(urdf_with_meshes("package://ws/../outside/secret.stl"))
+    with pytest.raises(UnsafeMeshPathError, match="outside its package folder"):
+        viewer.load_visual(urdf)
+    # an absolute path after package:/// is a package name, as Pinocchio reads it
+    urdf.write_text(urdf_with_meshes(f"package:///{tree / 'outside' / 'secret.stl'}"))
+    watch = OpenWatch(*secrets(tree))
+    try:
+        with pytest.raises(URDFModelError, match=r"no package folder '[^']+' found"):
             viewer.load_visual(urdf)
         assert watch.events() == 0
     finally:
