@@ -48,6 +48,9 @@ INERTIA_ATOL = 1e-12
 #: largest diagonal entry is singular.
 MASS_MATRIX_RTOL = 1e-12
 
+#: A joint axis shorter than this cannot be normalised (its squared norm underflows).
+AXIS_MIN_NORM = 1e-12
+
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
 
@@ -65,6 +68,8 @@ class JointSpec:
     damping: float | None = None
     friction: float | None = None
     mimic: dict | None = None
+    parent: str | None = None
+    child: str | None = None
 
 
 @dataclass
@@ -116,6 +121,10 @@ def read_description(xml_text: str) -> Description:
         description.links[link.get("name")] = values
     for joint in root.findall("joint"):
         spec = JointSpec(name=joint.get("name"), kind=joint.get("type"))
+        for key in ("parent", "child"):
+            element = joint.find(key)
+            if element is not None:
+                setattr(spec, key, element.get("link"))
         axis = joint.find("axis")
         if axis is not None:
             spec.axis = _vector(axis.get("xyz"))
@@ -199,10 +208,14 @@ def check_description(description: Description, source: str | os.PathLike, *,
                                  "allow_nonphysical_inertia=True)")
     for spec in description.joints.values():
         where = f"{source}: joint {spec.name!r}"
+        if spec.parent is not None and spec.parent == spec.child:
+            raise URDFModelError(f"{where} connects link {spec.child!r} to itself")
         if (spec.kind in ("revolute", "continuous", "prismatic") and spec.axis is not None
-                and len(spec.axis) == 3 and math.hypot(*spec.axis) == 0.0):
-            raise URDFModelError(f"{where} has a zero axis (<axis xyz=\"0 0 0\">): a "
-                                 f"{spec.kind} joint needs a direction to move along")
+                and len(spec.axis) == 3 and sum(a * a for a in spec.axis) < AXIS_MIN_NORM ** 2):
+            shown = " ".join(f"{a:g}" for a in spec.axis)
+            raise URDFModelError(f"{where} has a zero axis (<axis xyz=\"{shown}\">, norm < "
+                                 f"{AXIS_MIN_NORM:g}): a {spec.kind} joint needs a direction "
+                                 "to move along")
         if (spec.kind in ("revolute", "prismatic") and spec.lower is not None
                 and spec.upper is not None and spec.lower > spec.upper):
             raise URDFModelError(f"{where} has an inverted position range: lower = "

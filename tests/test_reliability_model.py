@@ -108,6 +108,10 @@ NON_PHYSICAL = [
     ("base link non-physical", robot(link("a", mass="-2"), link("b"), joint()),
      r"link 'a': its mass is negative \(-2 kg\)"),
     ("zero joint axis", two(link("b"), axis="0 0 0"), r"joint 'j1' has a zero axis"),
+    ("vanishing joint axis", two(link("b"), axis="1e-300 0 0"),
+     r"joint 'j1' has a zero axis \(<axis xyz=\"1e-300 0 0\">, norm < 1e-12\)"),
+    ("joint from a link to itself", robot(link("a"), link("b"), joint(parent="b", child="b")),
+     r"joint 'j1' connects link 'b' to itself"),
     ("zero prismatic axis", two(link("b"), kind="prismatic", axis="0 0 0"),
      r"joint 'j1' has a zero axis .* prismatic joint"),
     ("inverted position range", two(link("b"), limit='<limit lower="1" upper="-1" effort="10" '
