@@ -213,6 +213,11 @@ def _build_model(xml_text: str, path: Path, explain=None) -> pin.Model:
         else:
             failure = None
     messages = _urdfdom_messages(captured.text)
+    other = _other_output(captured.text)
+    if other:  # urdfdom's warnings, or what other threads wrote meanwhile: pass them on
+        with contextlib.suppress(Exception):
+            sys.stderr.write(other)
+            sys.stderr.flush()
     if failure is not None:
         if not messages and explain is not None:
             explain()  # e.g. Pinocchio's "min_effort > max_effort" names no joint
@@ -221,9 +226,22 @@ def _build_model(xml_text: str, path: Path, explain=None) -> pin.Model:
     if messages:  # urdfdom dropped an element it could not read (a mass of nan: mass 0)
         raise URDFModelError(f"{path}: urdfdom rejected part of the robot description (it "
                              f"would load without it): {'; '.join(messages)}")
-    if captured.text.strip():  # warnings from urdfdom on success: pass them on
-        sys.stderr.write(captured.text)
     return model
+
+
+def _other_output(text: str) -> str:
+    """The captured text without urdfdom's ``Error:`` lines and their location lines."""
+    kept, after_error = [], False
+    for line in text.splitlines(keepends=True):
+        stripped = line.strip()
+        if stripped.startswith("Error:"):
+            after_error = True
+            continue
+        if after_error and stripped.startswith("at line "):
+            continue
+        after_error = False
+        kept.append(line)
+    return "".join(kept)
 
 
 def _urdfdom_messages(text: str) -> list[str]:

@@ -4,6 +4,7 @@ lock_joints takes names, loading is thread-safe, and the plant honours <dynamics
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import textwrap
@@ -495,3 +496,20 @@ def test_urdfdom_reason_is_kept_even_without_fd_2(tmp_path):
     done = subprocess.run([sys.executable, "-c", CLOSED_FD2_SCRIPT, str(path)],
                           capture_output=True, text=True, timeout=120, check=True)
     assert done.stdout.split("\n")[:2] == ["True", "fd 2 closed"]
+
+
+def test_other_output_on_fd_2_during_a_load_is_passed_on(tmp_path, capfd, monkeypatch):
+    """What is not urdfdom's reason (another thread's output) reaches stderr afterwards."""
+    import nftsmc_pin.model as model_module
+
+    build = pin.buildModelFromXML
+
+    def noisy(text):
+        os.write(2, b"another thread's line\n")
+        return build(text)
+
+    monkeypatch.setattr(model_module.pin, "buildModelFromXML", noisy)
+    with pytest.raises(URDFModelError, match=r"mass \[nan\]"):
+        nf.load_model(write(tmp_path, two(link("b", mass="nan"))))
+    err = capfd.readouterr().err
+    assert "another thread's line" in err and "Error:" not in err and "at line" not in err
