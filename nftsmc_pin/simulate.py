@@ -192,7 +192,7 @@ def plant_friction_rows(plant: pin.Model, friction: Friction | None,
         InvalidInputError: as :func:`friction_rows`, or a plant whose damping or friction
             is negative or not finite.
     """
-    if not isinstance(joint_dynamics, bool):
+    if not isinstance(joint_dynamics, bool | np.bool_):
         raise InvalidInputError(f"joint_dynamics must be True or False; got {joint_dynamics!r}")
     nv = plant.nv
     rows = friction_rows(friction, nv)
