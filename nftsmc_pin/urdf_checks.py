@@ -249,7 +249,7 @@ def check_mimic(description: Description, model: pin.Model, source: str | os.Pat
             "ABA does not support them) and will not treat it as an independent actuated "
             f"joint. Lock it: load_model(path, lock_joints=[{spec.name!r}]) (held at its "
             f"neutral position) or lock_joints={{{spec.name!r}: value}}"
-            f" (nftsmc-pin info --lock {spec.name})")
+            f" (on the command line: --lock {spec.name})")
 
 
 def check_mass_matrix(model: pin.Model, source: str | os.PathLike) -> None:
