@@ -332,3 +332,48 @@ def test_export_html_skip_mode_embeds_nothing_from_outside(tree, tmp_path):
     content = page_bytes(out.read_text())
     assert b"SAFE-MARKER" in content  # the search does find embedded mesh bytes
     assert b"SECRET-SENTINEL" not in content
+
+
+def test_ros_package_path_is_a_package_folder(tree, tmp_path_factory, monkeypatch):
+    elsewhere = tmp_path_factory.mktemp("elsewhere") / "r.urdf"
+    elsewhere.write_text(urdf_with_meshes("package://pkg/meshes/ok.stl"))
+    with pytest.raises(URDFModelError, match="no package folder 'pkg' found"):
+        viewer.load_visual(elsewhere)
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(tree / "ws"))
+    assert viewer.load_visual(elsewhere)[2].ngeoms == 1
+    elsewhere.write_text(urdf_with_meshes("package://pkg/../../outside/secret.stl"))
+    with pytest.raises(UnsafeMeshPathError, match="outside its package folder"):
+        viewer.load_visual(elsewhere)
+
+
+def test_references_inside_the_package_are_accepted(tree):
+    from nftsmc_pin.mesh_paths import check_references, referenced_files
+
+    meshes = tree / "ws" / "pkg" / "meshes"
+    (tree / "ws" / "pkg" / "textures").mkdir()
+    (tree / "ws" / "pkg" / "textures" / "t.png").write_bytes(b"png")
+    (meshes / "in.dae").write_text(collada("../textures/t.png"))
+    (meshes / "in.obj").write_text("mtllib in.mtl\nv 0 0 0\n")
+    assert referenced_files(meshes / "in.dae") == ["../textures/t.png"]
+    assert referenced_files(meshes / "in.obj") == ["in.mtl"]
+    root = (tree / "ws" / "pkg").resolve()
+    check_references("in.dae", (meshes / "in.dae").resolve(), root)
+    check_references("in.obj", (meshes / "in.obj").resolve(), root)
+    with pytest.raises(UnsafeMeshPathError, match="outside its folder"):
+        check_references("in.dae", (meshes / "in.dae").resolve(), meshes.resolve())
+
+
+def test_collada_with_a_dtd_is_refused(tree):
+    meshes = tree / "ws" / "pkg" / "meshes"
+    (meshes / "dtd.dae").write_text('<?xml version="1.0"?><!DOCTYPE c [<!ENTITY x SYSTEM '
+                                    f'"{(tree / "outside" / "secret.png").as_uri()}">]>'
+                                    '<COLLADA>&x;</COLLADA>')
+    urdf = tree / "ws" / "pkg" / "urdf" / "r.urdf"
+    urdf.write_text(urdf_with_meshes("package://pkg/meshes/dtd.dae"))
+    watch = OpenWatch(*secrets(tree))
+    try:
+        with pytest.raises(URDFModelError, match="document type declaration"):
+            viewer.load_visual(urdf)
+        assert watch.events() == 0
+    finally:
+        watch.close()
