@@ -72,7 +72,25 @@ def model_summary(model: pin.Model) -> str:
                  f"fixed base {base:g} kg; total {moving + base:g} kg")
     lines.append("velocity in rad/s or m/s, effort in N m or N; 'unlimited' where the URDF "
                  "gives no limit (urdfdom reports 0)")
+    lines.extend(_joint_dynamics_lines(model))
     return "\n".join(lines)
+
+
+def _joint_dynamics_lines(model: pin.Model) -> list[str]:
+    """The URDF's <dynamics> per joint, and whether the plant applies them (it does)."""
+    damping, friction = np.asarray(model.damping), np.asarray(model.friction)
+    if not ((damping != 0).any() or (friction != 0).any()):
+        return ["joint dynamics (URDF <dynamics> damping, friction): none declared"]
+    lines = ["joint dynamics (URDF <dynamics>), applied by the simulated plant by default "
+             "(simulate(..., joint_dynamics=False) leaves them out):"]
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        dofs = range(joint.idx_v, joint.idx_v + joint.nv)
+        lines.append(f"  {model.names[joint_id]}: damping "
+                     f"{', '.join(f'{damping[i]:g}' for i in dofs)} N m s/rad (or N s/m), "
+                     f"Coulomb friction {', '.join(f'{friction[i]:g}' for i in dofs)} N m "
+                     "(or N)")
+    return lines
 
 
 def _info(args: argparse.Namespace) -> int:

@@ -23,6 +23,7 @@ from nftsmc_pin.exceptions import (
     URDFNotFoundError,
     URDFParseError,
 )
+from nftsmc_pin.model import load_unlocked
 
 LINK = '<link name="{name}"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" ' \
        'iyy="1" iyz="0" izz="1"/></inertial></link>'
@@ -153,7 +154,7 @@ def test_gravity_override():
 
 def test_lock_panda_fingers_by_name_and_by_value():
     path = nf.example_robot_urdf("panda")
-    full = nf.load_model(path)
+    full, _ = load_unlocked(path)  # the fingers unlocked (load_model refuses the mimic one)
     fingers = ("panda_finger_joint1", "panda_finger_joint2")
     locked = nf.load_model(path, lock_joints=fingers)
     assert (full.nv, locked.nv) == (9, 7)
