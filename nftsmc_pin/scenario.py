@@ -33,6 +33,10 @@ scenario names only what differs. Example TOML (every key optional but ``urdf``)
 from __future__ import annotations
 
 import dataclasses
+import inspect
+import math
+import numbers
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,6 +76,98 @@ CONTROLLERS = {
 }
 
 _SECTIONS = {"reference", "plant", "disturbance", "friction", "noise", "gains"}
+
+#: Keys of the sections whose values are not numbers (or lists of numbers), and their kind.
+_TEXT_KEYS = {("reference", "kind"), ("plant", "payload_frame")}
+#: Keys that take one number, not one per joint.
+_SCALAR_KEYS = {("plant", "payload"), ("disturbance", "step_time")}
+#: Keys that take a non-negative integer (seeds of random generators).
+_SEED_KEYS = {("disturbance", "random_seed"), ("noise", "seed")}
+#: Gains that take an integer (the sign function's order j; None is the exact sign).
+_INTEGER_GAINS = {"j"}
+
+
+def _kind(value) -> str:
+    return f"{value!r} ({type(value).__name__})"
+
+
+def _is_number(value) -> bool:
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and not isinstance(value, np.bool_))
+
+
+def _is_numbers(value) -> bool:
+    """A number, or a non-empty list (or 1-D array) of numbers."""
+    if isinstance(value, np.ndarray):
+        return value.ndim <= 1 and value.size > 0 and np.issubdtype(value.dtype, np.number)
+    if isinstance(value, (list, tuple)):
+        return bool(value) and all(_is_number(item) for item in value)
+    return _is_number(value)
+
+
+def _integral(value) -> bool:
+    return _is_number(value) and math.isfinite(value) and float(value).is_integer()
+
+
+def check_scenario_values(values: dict) -> None:
+    """Check the types of a scenario's values, naming the key of the first wrong one.
+
+    Numbers are real numbers or lists of them (one per joint); text keys are strings; seeds
+    are non-negative integers (2.7 is refused, not truncated); ``j`` is an integer or None.
+
+    Raises:
+        InvalidInputError: a value of the wrong type, e.g. ``urdf = 5`` or
+            ``payload = "heavy"``.
+    """
+    def fail(key: str, wanted: str, value) -> None:
+        raise InvalidInputError(f"scenario {key} must be {wanted}; got {_kind(value)}")
+
+    if "urdf" in values and not isinstance(values["urdf"], (str, os.PathLike)):
+        fail("'urdf'", "the path of a URDF file (a string)", values["urdf"])
+    if "controller" in values and not isinstance(values["controller"], str):
+        fail("'controller'", f"one of {sorted(CONTROLLERS)}", values["controller"])
+    locked = values.get("lock_joints", [])
+    if not (isinstance(locked, str) or (isinstance(locked, (list, tuple))
+                                        and all(isinstance(n, str) for n in locked))):
+        fail("'lock_joints'", "a list of joint names", locked)
+    for key in ("duration", "dt"):
+        if key in values and not (_is_number(values[key]) and math.isfinite(values[key])
+                                  and values[key] > 0):
+            fail(f"'{key}'", "a positive number [s]", values[key])
+    if "substeps" in values and not (_integral(values["substeps"]) and values["substeps"] >= 1):
+        fail("'substeps'", "an integer >= 1", values["substeps"])
+    if "initial_error" in values and not _is_numbers(values["initial_error"]):
+        fail("'initial_error'", "a number or a list of numbers [rad]", values["initial_error"])
+    limit = values.get("actuator_limit")
+    if not (limit is None or limit == "urdf" or _is_numbers(limit)):
+        fail("'actuator_limit'", "'urdf', a number or a list of numbers [N m]", limit)
+    for section in _SECTIONS & set(values):
+        table = values[section]
+        if not isinstance(table, dict):
+            fail(f"[{section}]", "a table of keys", table)
+        for key, value in table.items():
+            name = f"[{section}] {key}"
+            if (section, key) in _TEXT_KEYS:
+                if not isinstance(value, str):
+                    fail(name, "a string", value)
+            elif (section, key) in _SEED_KEYS:
+                if not (_integral(value) and value >= 0):
+                    fail(name, "a non-negative integer (a seed)", value)
+            elif (section, key) in _SCALAR_KEYS:
+                if not _is_number(value):
+                    fail(name, "a number", value)
+            elif section == "gains" and key in _INTEGER_GAINS:
+                if not (value is None or _integral(value)):
+                    fail(name, "an integer (or none: the exact sign)", value)
+            elif section == "gains" and value is None:
+                continue  # e.g. torque_limit = none; the controller checks its own gains
+            elif not _is_numbers(value):
+                fail(name, "a number or a list of numbers", value)
+
+
+def gain_names(cls) -> list[str]:
+    """The gains a controller class takes (its keyword arguments but the model)."""
+    return [name for name in inspect.signature(cls).parameters if name != "model"]
 
 
 @dataclass
@@ -114,7 +210,10 @@ class Scenario:
     actuator_limit: object = None
 
     def __post_init__(self):
+        check_scenario_values(vars(self))
         self.urdf = str(self.urdf)  # a Path is welcome; plain data is what studies store
+        if isinstance(self.lock_joints, str):  # one name is one joint
+            self.lock_joints = [self.lock_joints]
 
     @classmethod
     def from_dict(cls, values: dict, base: Path | None = None) -> Scenario:
@@ -129,9 +228,7 @@ class Scenario:
             raise InvalidInputError(f"unknown scenario key(s) {unknown}; known: {sorted(known)}")
         if "urdf" not in values:
             raise InvalidInputError("a scenario needs 'urdf', the path of the robot's URDF")
-        for section in _SECTIONS & set(values):
-            if not isinstance(values[section], dict):
-                raise InvalidInputError(f"scenario [{section}] must be a table of keys")
+        check_scenario_values(values)
         values = dict(values)
         if base is not None and not Path(values["urdf"]).is_absolute():
             candidate = base / values["urdf"]
@@ -165,6 +262,11 @@ class Scenario:
             raise InvalidInputError(f"unknown controller {self.controller!r}; choose from "
                                     f"{sorted(CONTROLLERS)}")
         cls, defaults = CONTROLLERS[self.controller]
+        known = gain_names(cls)
+        unknown = sorted(set(self.gains) - set(known))
+        if unknown:
+            raise InvalidInputError(f"unknown gain(s) {unknown} for {cls.__name__}; its gains: "
+                                    f"{', '.join(known)}")
         return cls(nominal, **{**defaults, **self.gains})
 
     def make_reference(self):
@@ -197,6 +299,9 @@ class Scenario:
             parts.append(SinusoidTorque(spec.pop("sine"), spec.pop("sine_frequency", 1.0)))
         if "random" in spec:
             parts.append(RandomTorque(spec.pop("random"), seed=int(spec.pop("random_seed", 0))))
+        elif "random_seed" in spec:
+            raise InvalidInputError("[disturbance] random_seed is the seed of 'random', which "
+                                    "is not set")
         if spec:
             raise InvalidInputError(f"unknown [disturbance] key(s) {sorted(spec)}")
         return SumTorque(parts) if parts else None
@@ -244,11 +349,24 @@ class Prepared:
 
 
 def read_toml(path: str | Path, what: str) -> dict:
-    """The tables of a TOML file; a missing or malformed file is an InvalidInputError."""
+    """The tables of a TOML file.
+
+    Raises:
+        InvalidInputError: the file is missing, a folder, unreadable, not text (UTF-8) or
+            not valid TOML.
+    """
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
         raise InvalidInputError(f"{what} file not found: {path}") from exc
+    except IsADirectoryError as exc:
+        raise InvalidInputError(f"{what} file {path} is a folder, not a TOML file") from exc
+    except UnicodeDecodeError as exc:
+        raise InvalidInputError(f"{what} file {path} is not a text (UTF-8) TOML file: "
+                                f"byte {exc.start} is {exc.object[exc.start:exc.start + 1]!r}"
+                                ) from exc
+    except OSError as exc:
+        raise InvalidInputError(f"{what} file {path} cannot be read: {exc.strerror}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError(f"{path}: not valid TOML: {exc}") from exc
