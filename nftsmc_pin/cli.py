@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import re
 import sys
 import time
 import warnings
@@ -16,7 +18,12 @@ import pinocchio as pin
 
 from . import __version__
 from ._validation import jsonable
-from .exceptions import InvalidInputError, NftsmcError
+from .exceptions import (
+    InvalidInputError,
+    NftsmcError,
+    RunFailedError,
+    SimulationDivergedError,
+)
 from .model import load_model
 
 #: Pinocchio joint types by the URDF type they come from.
@@ -75,8 +82,20 @@ def model_summary(model: pin.Model) -> str:
     return "\n".join(lines)
 
 
+def _urdf_path(text: str) -> str:
+    """A URDF argument: a path, or the name of an example-robot-data robot (``ur5``)."""
+    from .robots import EXAMPLE_ROBOTS, example_robot_urdf
+
+    if text in EXAMPLE_ROBOTS and not Path(text).exists():
+        return str(example_robot_urdf(text))
+    return text
+
+
 def _info(args: argparse.Namespace) -> int:
-    model = load_model(args.urdf, lock_joints=args.lock)
+    path = _urdf_path(args.urdf)
+    model = load_model(path, lock_joints=args.lock)
+    if path != args.urdf:
+        print(f"{args.urdf}: {path}")
     print(model_summary(model))
     return 0
 
@@ -104,6 +123,81 @@ class _Progress:
 def _write_json(path: Path, value) -> Path:
     path.write_text(json.dumps(value, indent=2, allow_nan=False) + "\n")
     return path
+
+
+def _output_folder(text: str, option: str = "--out") -> Path:
+    """Create (if needed) and check the output folder before any work is done.
+
+    Raises:
+        InvalidInputError: it is a file, or it cannot be created or written to.
+    """
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise InvalidInputError(f"{option} {text}: is a file, not a folder; give a folder "
+                                "for the results")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidInputError(f"{option} {text}: cannot create the folder: "
+                                f"{exc.strerror or exc}") from exc
+    _check_writable(path, option, text)
+    return path
+
+
+def _check_writable(folder: Path, option: str, text: str) -> None:
+    try:  # os.access misses read-only mounts and is wrong for root: try a real file
+        probe = folder / f".nftsmc-pin-probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise InvalidInputError(f"{option} {text}: cannot write in {folder}: "
+                                f"{exc.strerror or exc}") from exc
+
+
+def _output_file(text: str, option: str) -> Path:
+    """Check a file to be written (``--html``) before the work: its folder made, writable."""
+    path = Path(text)
+    if path.is_dir():
+        raise InvalidInputError(f"{option} {text}: is a folder; give a file name (e.g. "
+                                f"{Path(text) / 'run.html'})")
+    folder = path.parent
+    if folder.exists() and not folder.is_dir():
+        raise InvalidInputError(f"{option} {text}: {folder} is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidInputError(f"{option} {text}: cannot create {folder}: "
+                                f"{exc.strerror or exc}") from exc
+    if path.exists() and not os.access(path, os.W_OK):
+        raise InvalidInputError(f"{option} {text}: the file exists and is not writable")
+    _check_writable(folder, option, text)
+    return path
+
+
+def _check_viewer_outputs(args: argparse.Namespace, html_files: list[Path]) -> None:
+    """``--html``/``--meshcat`` need meshcat: say so before the run, not after it."""
+    if not (html_files or getattr(args, "meshcat", False)):
+        return
+    from .viewer import _import_meshcat
+
+    _import_meshcat()  # MissingExtraError: pip install "nftsmc-pin[viz]"
+
+
+def _written(out: Path, paths: list[Path]) -> str:
+    """``written to OUT/: a, b`` with the full path of every file outside ``out``."""
+    inside = [p.name for p in paths if Path(p).resolve().parent == out.resolve()]
+    outside = [str(p) for p in paths if Path(p).resolve().parent != out.resolve()]
+    text = f"written to {out}/: " + ", ".join(inside)
+    return text + ("; and " + ", ".join(outside) if outside else "")
+
+
+def _diverged(exc: SimulationDivergedError, out: Path, stem: str) -> RunFailedError:
+    """Save the run a divergence stopped (``OUT/<stem>.npz`` and ``.csv``); say where."""
+    if exc.result is None or not len(exc.result.t):
+        return RunFailedError(f"{exc} (nothing was recorded before it)")
+    written = [exc.result.save(out / f"{stem}.npz"), exc.result.to_csv(out / f"{stem}.csv")]
+    return RunFailedError(f"{exc}; the run up to that instant is in "
+                          + " and ".join(map(str, written)))
 
 
 def _html_path(path: str, name: str, count: int) -> Path:
@@ -153,12 +247,9 @@ def _view(args: argparse.Namespace) -> int:
 
 def _paper(args: argparse.Namespace) -> int:
     from .plots import paper_figures
-    from .reproduction import format_table, run_paper, summarise
+    from .reproduction import PAPER_CONTROLLERS, format_table, run_paper, summarise
+    from .scenario import gain_names
 
-    progress = _Progress(enabled=not args.quiet)
-    if not args.quiet:
-        print(f"nftsmc-pin paper: NFTSMC, TSMC, SMC on the paper's arm, {args.duration:g} s at "
-              f"dt = {args.dt:g} s ({args.substeps} RK4 step(s) per period)", file=sys.stderr)
     gains: dict[str, dict] = {}
     for item in args.gain:
         name, sep, pair = item.partition(":")
@@ -166,12 +257,29 @@ def _paper(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--gain takes CONTROLLER:NAME=VALUE with CONTROLLER one of "
                                     f"NFTSMC, TSMC, SMC; got {item!r}")
         gains.setdefault(name, {}).update(_key_values([pair], "--gain"))
-    results = run_paper(dt=args.dt, substeps=args.substeps, duration=args.duration,
-                        arm=args.arm, gains=gains, controllers=tuple(args.controllers),
-                        progress=progress)
+        known = gain_names(PAPER_CONTROLLERS[name][0])
+        unknown = sorted(set(gains[name]) - set(known))
+        if unknown:
+            raise InvalidInputError(f"--gain {item}: {name} has no gain {unknown[0]!r}; its "
+                                    f"gains: {', '.join(known)}")
+    out = _output_folder(args.out)
+    html = ([] if not args.html else
+            [_output_file(str(_html_path(args.html, name, len(args.controllers))), "--html")
+             for name in args.controllers])
+    _check_viewer_outputs(args, html)
+    progress = _Progress(enabled=not args.quiet)
+    if not args.quiet:
+        print(f"nftsmc-pin paper: {', '.join(args.controllers)} on the paper's arm, "
+              f"{args.duration:g} s at dt = {args.dt:g} s ({args.substeps} RK4 step(s) per "
+              "period)", file=sys.stderr)
+    try:
+        results = run_paper(dt=args.dt, substeps=args.substeps, duration=args.duration,
+                            arm=args.arm, gains=gains, controllers=tuple(args.controllers),
+                            progress=progress)
+    except SimulationDivergedError as exc:
+        name = exc.result.settings.get("controller", "run") if exc.result else "run"
+        raise _diverged(exc, out, f"{name.lower()}_diverged") from exc
     summary = summarise(results)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     written = [_write_json(out / "summary.json", summary)]
     for name, result in results.items():
         written.append(result.save(out / f"{name.lower()}.npz"))
@@ -181,9 +289,8 @@ def _paper(args: argparse.Namespace) -> int:
         from .paper import paper_urdf
         from .viewer import export_html
 
-        for name, result in results.items():
-            written.append(export_html(result, _html_path(args.html, name, len(results)),
-                                       paper_urdf()))
+        for path, result in zip(html, results.values(), strict=True):
+            written.append(export_html(result, path, paper_urdf()))
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
@@ -192,7 +299,7 @@ def _paper(args: argparse.Namespace) -> int:
         guard = summary["controllers"].get("TSMC", {}).get("guard_share")
         if guard is not None:
             print(f"TSMC singularity guard acted on {100 * guard:.3f} % of joint-steps")
-        print(f"written to {out}/: " + ", ".join(p.name for p in written))
+        print(_written(out, written))
     if args.meshcat:
         from .paper import paper_urdf
 
@@ -219,8 +326,30 @@ def _key_values(pairs: list[str], option: str) -> dict:
             raise InvalidInputError(f"{option} takes NAME=VALUE (VALUE a number or a comma "
                                     f"list); got {pair!r}")
         value = _parse_values(text)
-        values[key] = int(value) if key in {"j", "seed", "random_seed"} and value else value
+        if key in _INTEGER_KEYS and value is not None:
+            if not (isinstance(value, float) and value.is_integer()):
+                raise InvalidInputError(f"{option} {pair}: {key} must be an integer (not "
+                                        "rounded or truncated)")
+            value = int(value)
+        values[key] = value
     return values
+
+
+#: Keys whose values are integers: the sign function's order and random seeds.
+_INTEGER_KEYS = {"j", "seed", "random_seed"}
+
+
+def _scenario_values(path: str, quiet: bool) -> dict:
+    """A scenario file's values; a study file's ``[sample]`` ranges are set aside (one note)."""
+    from .scenario import Scenario, read_toml
+
+    values = read_toml(path, "scenario")
+    if "sample" in values:
+        values.pop("sample")
+        if not quiet:
+            print(f"nftsmc-pin simulate: {path} is a study file: running its base scenario "
+                  "(the [sample] ranges are for montecarlo and tune)", file=sys.stderr)
+    return dict(vars(Scenario.from_dict(values, base=Path(path).parent)))
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -228,10 +357,9 @@ def _simulate(args: argparse.Namespace) -> int:
     from .plots import paper_figures
     from .scenario import Scenario
 
-    values = {}
-    if args.scenario:
-        scenario = Scenario.from_toml(args.scenario)
-        values = {k: v for k, v in vars(scenario).items()}
+    values = _scenario_values(args.scenario, args.quiet) if args.scenario else {}
+    if args.urdf is not None:
+        args.urdf = _urdf_path(args.urdf)
     cli = {"urdf": args.urdf, "controller": args.controller, "duration": args.duration,
            "dt": args.dt, "substeps": args.substeps, "lock_joints": args.lock or None,
            "initial_error": args.initial_error, "actuator_limit": args.actuator_limit}
@@ -244,63 +372,125 @@ def _simulate(args: argparse.Namespace) -> int:
     if "urdf" not in values:
         raise InvalidInputError("simulate needs --urdf or a --scenario file naming one")
     scenario = Scenario.from_dict(values)
+    out = _output_folder(args.out)
+    html = [_output_file(args.html, "--html")] if args.html else []
+    _check_viewer_outputs(args, html)
+    nominal = scenario.nominal_model()
     progress = _Progress(enabled=not args.quiet)
-    result = scenario.run(progress=lambda k, n: progress(scenario.controller, k, n))
-    summary = jsonable({"settings": result.settings, "metrics": metrics(result).to_dict()})
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        result = scenario.run(progress=lambda k, n: progress(scenario.controller, k, n),
+                              nominal=nominal)
+    except SimulationDivergedError as exc:
+        raise _diverged(exc, out, "result") from exc
+    run_metrics = metrics(result)
+    summary = jsonable({"settings": result.settings, "metrics": run_metrics.to_dict()})
     written = [_write_json(out / "summary.json", summary), result.save(out / "result.npz"),
                result.to_csv(out / "result.csv")]
     if not args.no_figures:
         written += paper_figures({scenario.controller: result}, out)
-    if args.html:
+    if html:
         from .viewer import export_html
 
-        written.append(export_html(result, args.html, scenario.urdf,
+        written.append(export_html(result, html[0], scenario.urdf,
                                    lock_joints=scenario.lock_joints))
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
-        m = summary["metrics"]
-        print(f"{scenario.controller} on {Path(scenario.urdf).name}, {scenario.duration:g} s at "
-              f"dt = {scenario.dt:g} s")
-        for key in ("iae", "effort", "peak_torque", "convergence_time"):
-            print(f"  {key:<17} {m[key]}")
-        print(f"written to {out}/: " + ", ".join(p.name for p in written))
+        print(f"{result.settings['controller']} on {Path(scenario.urdf).name}: "
+              f"{scenario.duration:g} s at dt = {scenario.dt:g} s "
+              f"({result.settings['steps']} steps)")
+        print(_metrics_table(nominal, run_metrics))
+        print(_written(out, written))
     if args.meshcat:
         _replay_live({scenario.controller: result}, scenario.urdf, scenario.lock_joints)
     return 0
 
 
-def _tqdm_progress(label: str, quiet: bool):
-    """A progress bar on stderr (tqdm) fed as ``update(done, total)``."""
-    if quiet:
-        return None
-    from tqdm import tqdm
+def _dof_names(model: pin.Model) -> list[str]:
+    """One name per velocity coordinate: the joint's, numbered when a joint has several."""
+    names = []
+    for joint_id in range(1, model.njoints):
+        nv = model.joints[joint_id].nv
+        base = model.names[joint_id]
+        names += [base] if nv == 1 else [f"{base}[{i}]" for i in range(nv)]
+    return names
 
-    bar = None
 
-    def update(done: int, total: int) -> None:
-        nonlocal bar
-        if bar is None:
-            bar = tqdm(total=total, initial=done - 1, desc=label, file=sys.stderr, leave=True)
-        bar.update(done - bar.n)
+def _metrics_table(model: pin.Model, m) -> str:
+    """Per-joint IAE, effort, peak torque and convergence time, with units and a sum row."""
+    header = ("joint", "IAE [rad s]", "effort [N^2 m^2 s]", "peak |tau| [N m]",
+              f"|e| < {m.tolerance:g} rad from [s]")
+    rows = []
+    for i, name in enumerate(_dof_names(model)):
+        converged = m.convergence_time[i]
+        rows.append((name, f"{m.iae[i]:.4g}", f"{m.effort[i]:.4g}", f"{m.peak_torque[i]:.4g}",
+                     f"{converged:.3g}" if math.isfinite(converged) else "not reached"))
+    rows.append(("sum over joints", f"{m.iae.sum():.4g}", f"{m.effort.sum():.4g}", "", ""))
+    widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
+    lines = ["  ".join([row[0].ljust(widths[0])]
+                       + [cell.rjust(w) for cell, w in zip(row[1:], widths[1:], strict=True)])
+             .rstrip() for row in [header, *rows]]
+    if any(model.joints[j].shortname().startswith("JointModelP")
+           for j in range(1, model.njoints)):
+        lines.append("prismatic joints: m for rad, N for N m")
+    return "\n".join(lines)
+
+
+class _Bar:
+    """A progress bar on stderr (tqdm) fed as ``bar(done, total)``; warnings go above it."""
+
+    active: _Bar | None = None  # the bar on screen, for the warnings' printer
+
+    def __init__(self, label: str):
+        self.label, self.bar = label, None
+
+    def __call__(self, done: int, total: int) -> None:
+        from tqdm import tqdm
+
+        if self.bar is None:
+            self.bar = tqdm(total=total, initial=max(done - 1, 0), desc=self.label,
+                            file=sys.stderr, leave=True)
+            _Bar.active = self
+        self.bar.update(done - self.bar.n)
         if done >= total:
-            bar.close()
+            self.close()
 
-    return update
+    def write(self, text: str) -> None:
+        self.bar.write(text, file=sys.stderr)
+
+    def close(self, stopped_early: bool = False) -> None:
+        """Finish the bar; ``stopped_early``: the work ended before ``total`` (say so)."""
+        if self.bar is None:
+            return
+        if stopped_early and self.bar.n < self.bar.total:
+            self.bar.set_postfix_str("stopped early: converged", refresh=False)
+            self.bar.total = self.bar.n
+            self.bar.refresh()
+        self.bar.close()
+        self.bar = None
+        if _Bar.active is self:
+            _Bar.active = None
+
+
+def _tqdm_progress(label: str, quiet: bool):
+    """A :class:`_Bar` on stderr fed as ``update(done, total)``, or None when quiet."""
+    return None if quiet else _Bar(label)
 
 
 def _montecarlo(args: argparse.Namespace) -> int:
     from .plots import plot_study_distributions
     from .study import monte_carlo
 
-    out = Path(args.out)
-    table = monte_carlo(args.scenario, controllers=args.controllers, n=args.runs,
-                        seed=args.seed, engine=args.engine, workers=args.workers,
-                        address=args.address, batch_size=args.batch_size, out=out,
-                        resume=args.resume,
-                        progress=_tqdm_progress(f"{args.engine} runs", args.quiet))
+    out = _output_folder(args.out)
+    bar = _tqdm_progress(f"{args.engine} runs", args.quiet)
+    try:
+        table = monte_carlo(args.scenario, controllers=args.controllers, n=args.runs,
+                            seed=args.seed, engine=args.engine, workers=args.workers,
+                            address=args.address, batch_size=args.batch_size, out=out,
+                            resume=args.resume, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
     summary = {"runs": args.runs, "seed": args.seed, "engine": args.engine,
                "controllers": table.summary()}
     written = [_write_json(out / "summary.json", summary), table.to_csv(out / "table.csv"),
@@ -310,15 +500,28 @@ def _montecarlo(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
+        print(f"{args.runs} samples (seed {args.seed}); IAE and effort are sums over the "
+              "joints, over the runs that finished (ok)")
         print(f"{'controller':<16} {'ok':>5} {'div.':>5} {'err.':>5} {'IAE median':>12} "
-              f"{'IAE p90':>10} {'effort median':>14}")
+              f"{'IAE p90':>10} {'effort median':>16}")
+        print(f"{'':<16} {'runs':>5} {'runs':>5} {'runs':>5} {'[rad s]':>12} {'[rad s]':>10} "
+              f"{'[N^2 m^2 s]':>16}")
         for name, entry in summary["controllers"].items():
             iae, effort = entry.get("iae", {}), entry.get("effort", {})
             print(f"{name:<16} {entry['ok']:>5} {entry['diverged']:>5} {entry['error']:>5} "
-                  f"{iae.get('median', math.nan):>12.4g} {iae.get('p90', math.nan):>10.4g} "
-                  f"{effort.get('median', math.nan):>14.4g}")
-        print(f"written to {out}/: " + ", ".join(p.name for p in written))
+                  f"{_cell(iae.get('median'), 12)} {_cell(iae.get('p90'), 10)} "
+                  f"{_cell(effort.get('median'), 16)}")
+        print(_written(out, written))
+    if table.rows and not any(row["status"] == "ok" for row in table.rows):
+        errors = [row.get("error") for row in table.rows if row.get("error")]
+        raise RunFailedError(f"every one of the {len(table.rows)} runs failed (the table in "
+                             f"{out} says why; the first: {errors[0] if errors else 'no message'})")
     return 0
+
+
+def _cell(value, width: int) -> str:
+    """A table cell: 4 significant digits, or a dash where there is no value."""
+    return f"{'-':>{width}}" if value is None else f"{value:>{width}.4g}"
 
 
 def _tune(args: argparse.Namespace) -> int:
@@ -330,24 +533,29 @@ def _tune(args: argparse.Namespace) -> int:
         name, sep, text = item.partition("=")
         parts = text.split(",")
         try:
+            if not (sep and name and len(parts) == 2):
+                raise ValueError(item)
             bounds[name] = (float(parts[0]), float(parts[1]))
-            assert sep and len(parts) == 2
-        except (ValueError, IndexError, AssertionError):
+        except ValueError:
             raise InvalidInputError(f"--bound takes NAME=LOW,HIGH; got {item!r}") from None
-    bar = None if args.quiet else _tqdm_progress("generations", False)
-    result = tune(args.controller, args.scenario, bounds,
-                  cost=Cost(iae=1.0, effort=args.weight_effort,
-                            chattering=args.weight_chattering),
-                  n_scenarios=args.scenarios, seed=args.seed, maxiter=args.maxiter,
-                  popsize=args.popsize, engine=args.engine, workers=args.workers,
-                  address=args.address,
-                  callback=None if bar is None else lambda g, c: bar(g, args.maxiter))
+    cost = Cost(iae=1.0, effort=args.weight_effort, chattering=args.weight_chattering)
+    out = _output_folder(args.out)
+    bar = _tqdm_progress("generations", args.quiet)
+    try:
+        result = tune(args.controller, args.scenario, bounds, cost=cost,
+                      n_scenarios=args.scenarios, seed=args.seed, maxiter=args.maxiter,
+                      popsize=args.popsize, engine=args.engine, workers=args.workers,
+                      address=args.address,
+                      callback=None if bar is None else lambda g, c: bar(g, args.maxiter))
+    finally:
+        if bar is not None:  # differential evolution may stop before maxiter
+            bar.close(stopped_early=True)
     report = {"controller": args.controller, "bounds": bounds, "gains": result.gains,
               "cost": result.cost, "baseline_gains": result.baseline_gains,
               "baseline_cost": result.baseline_cost, "history": result.history,
-              "evaluations": result.evaluations, "message": result.message}
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+              "evaluations": result.evaluations, "generations": result.generations,
+              "runs": result.runs, "failed_runs": result.failed_runs,
+              "first_error": result.first_error, "message": result.message}
     written = [_write_json(out / "tune.json", jsonable(report))]
     if not args.no_figures and result.history:
         written.append(plot_tuning_history(result.history, result.baseline_cost,
@@ -355,10 +563,18 @@ def _tune(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(jsonable(report), allow_nan=False))
     else:
-        tuned = {k: result.gains[k] for k in bounds}
-        print(f"{args.controller}: cost {result.baseline_cost:.6g} with the starting gains -> "
-              f"{result.cost:.6g} with {tuned} ({result.evaluations} evaluations)")
-        print(f"written to {out}/: " + ", ".join(p.name for p in written))
+        tuned = ", ".join(f"{k} = {result.gains[k]:.4g}" for k in bounds)
+        print(f"{args.controller}: cost J = sum IAE [rad s] + {args.weight_effort:g} sum effort "
+              f"[N^2 m^2 s] + {args.weight_chattering:g} sum TV [N m/s], mean over "
+              f"{args.scenarios} scenario(s)")
+        print(f"  starting gains  J = {result.baseline_cost:.6g}")
+        print(f"  tuned gains     J = {result.cost:.6g} with {tuned}")
+        print(f"  {result.evaluations} evaluations over {result.generations} generation(s) "
+              f"(of at most {args.maxiter}): {result.message}")
+        if result.failed_runs:
+            print(f"  {result.failed_runs} of {result.runs} runs failed and cost "
+                  f"1e6 each; the first: {result.first_error}")
+        print(_written(out, written))
     return 0
 
 
@@ -367,11 +583,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="nftsmc-pin",
         description="Robust sliding-mode torque control (NFTSMC, TSMC, SMC) on Pinocchio.",
+        epilog="Exit codes: 0 done, 1 the work failed (a run diverged, every run failed), "
+               "2 invalid input or usage, 130 interrupted (Ctrl-C).",
+        formatter_class=_HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND",
+                                     parser_class=_parser_class())
     info = commands.add_parser("info", help="show a URDF model's joints, limits and masses")
-    info.add_argument("urdf", help="path of the URDF file")
+    info.add_argument("urdf", help="path of the URDF file, or the name of an "
+                                   "example-robot-data robot: ur5, panda, double_pendulum")
     info.add_argument("--lock", action="append", default=[], metavar="JOINT",
                       help="lock this joint at its neutral position (repeatable)")
     info.set_defaults(handler=_info)
@@ -394,7 +615,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override one of the paper's gains, e.g. NFTSMC:K=0.4 (repeatable; "
                             "for sensitivity studies)")
     paper.add_argument("--controllers", nargs="+", default=["NFTSMC", "TSMC", "SMC"],
-                       choices=["NFTSMC", "TSMC", "SMC"], help="which controllers to run")
+                       choices=["NFTSMC", "TSMC", "SMC"],
+                       help="which controllers to run (default: all three)")
     _add_run_outputs(paper, "results/paper", "the runs",
                      " (FILE_<controller>.html each with several controllers)")
     paper.set_defaults(handler=_paper)
@@ -404,10 +626,15 @@ def build_parser() -> argparse.ArgumentParser:
         description="Closed-loop run of one controller on any URDF, from options and/or a "
                     "TOML scenario (options win). Sections take NAME=VALUE pairs, VALUE a "
                     "number or a comma list (one per joint).")
-    sim.add_argument("--scenario", help="TOML file (see nftsmc_pin.scenario)")
-    sim.add_argument("--urdf", help="robot URDF")
-    sim.add_argument("--lock", action="append", metavar="JOINT", help="lock a joint (repeatable)")
-    sim.add_argument("--controller", choices=["nftsmc", "smc", "tsmc", "computed_torque"])
+    sim.add_argument("--scenario", help="TOML scenario file (see nftsmc_pin.scenario), or a "
+                                        "study file, whose base scenario runs (default: none)")
+    sim.add_argument("--urdf", help="robot URDF, or an example-robot-data name (ur5, panda, "
+                                    "double_pendulum); required without --scenario")
+    sim.add_argument("--lock", action="append", metavar="JOINT",
+                     help="lock a joint at its neutral position (repeatable; default: none)")
+    sim.add_argument("--controller", choices=["nftsmc", "smc", "tsmc", "computed_torque"],
+                     help="the control law, with the paper's gains unless --gain (default "
+                          "nftsmc)")
     sim.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
                      help="controller gain, e.g. --gain K=0.5 --gain k1=5,4")
     sim.add_argument("--reference", action="append", default=[], metavar="KEY=VALUE",
@@ -424,7 +651,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="q_std= [rad], v_std= [rad/s], seed=")
     sim.add_argument("--initial-error", type=_parse_values,
                      help="q0 = q_ref(0) + this [rad] (default 0.1)")
-    sim.add_argument("--actuator-limit", type=_parse_values, help="'urdf' or limits [N m]")
+    sim.add_argument("--actuator-limit", type=_parse_values,
+                     help="'urdf' (the URDF's effort limits) or limits [N m] (default: none)")
     sim.add_argument("--duration", type=_positive, help="simulated time [s] (default 5)")
     sim.add_argument("--dt", type=_positive, help="control period [s] (default 1e-3)")
     sim.add_argument("--substeps", type=_positive_int, help="RK4 steps per period (default 1)")
@@ -443,7 +671,8 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--host", default="127.0.0.1",
                       help="address the viewer listens on (default 127.0.0.1: this machine "
                            "only; 0.0.0.0: every interface)")
-    view.add_argument("--open", action="store_true", help="open it in the default browser")
+    view.add_argument("--open", action="store_true",
+                      help="open it in the default browser (default: only print its address)")
     view.set_defaults(handler=_view)
 
     from .study.engines import ENGINES
@@ -453,19 +682,24 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run each controller on N samples of a study file (a scenario plus "
                     "[sample] ranges); each finished run is appended to OUT/runs.jsonl, so an "
                     "interrupted study continues with --resume.")
-    mc.add_argument("--scenario", required=True, help="study TOML file")
+    mc.add_argument("--scenario", required=True, help="study TOML file (required)")
     mc.add_argument("--runs", type=_positive_int, default=100, help="samples (default 100)")
-    mc.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
+    mc.add_argument("--seed", type=_seed, default=0, help="seed of the samples (default 0)")
     mc.add_argument("--controllers", nargs="+", default=["nftsmc", "tsmc", "smc"],
-                    choices=["nftsmc", "smc", "tsmc", "computed_torque"])
-    mc.add_argument("--engine", choices=ENGINES, default="serial")
-    mc.add_argument("--workers", type=_positive_int, help="processes / Dask workers")
+                    choices=["nftsmc", "smc", "tsmc", "computed_torque"],
+                    help="controllers run on every sample (default: nftsmc tsmc smc)")
+    mc.add_argument("--engine", choices=ENGINES, default="serial",
+                    help="where the runs are computed (default serial)")
+    mc.add_argument("--workers", type=_positive_int,
+                    help="processes / Dask workers (default: one per core)")
     mc.add_argument("--address", help="Dask scheduler address (engine dask); default: a "
                                       "LocalCluster on this machine")
     mc.add_argument("--batch-size", type=_positive_int, default=128,
                     help="runs advanced together by the batched engine (default 128)")
-    mc.add_argument("--resume", action="store_true", help="continue the study in --out")
-    mc.add_argument("--out", default="results/montecarlo", help="output folder")
+    mc.add_argument("--resume", action="store_true",
+                    help="continue the study in --out, running only its missing runs")
+    mc.add_argument("--out", default="results/montecarlo",
+                    help="output folder (default results/montecarlo)")
     mc.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
     mc.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
     mc.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -475,24 +709,35 @@ def build_parser() -> argparse.ArgumentParser:
         "tune", help="tune a controller's gains over sampled scenarios",
         description="Differential evolution over --bound ranges, minimising the mean over "
                     "--scenarios samples of sum IAE + w_e sum effort + w_c sum chattering.")
-    tn.add_argument("--scenario", required=True, help="study TOML file")
+    tn.add_argument("--scenario", required=True, help="study TOML file (required)")
     tn.add_argument("--controller", required=True,
-                    choices=["nftsmc", "smc", "tsmc", "computed_torque"])
+                    choices=["nftsmc", "smc", "tsmc", "computed_torque"],
+                    help="the controller whose gains are tuned (required)")
     tn.add_argument("--bound", action="append", required=True, metavar="NAME=LOW,HIGH",
-                    help="a tuned gain and its range (repeatable)")
-    tn.add_argument("--scenarios", type=_positive_int, default=4, help="samples (default 4)")
-    tn.add_argument("--seed", type=int, default=0)
-    tn.add_argument("--maxiter", type=_positive_int, default=20, help="generations")
-    tn.add_argument("--popsize", type=_positive_int, default=8, help="population factor")
-    tn.add_argument("--weight-effort", type=float, default=0.0, help="w_e (default 0)")
-    tn.add_argument("--weight-chattering", type=float, default=0.0, help="w_c (default 0)")
-    tn.add_argument("--engine", choices=ENGINES, default="serial")
-    tn.add_argument("--workers", type=_positive_int)
-    tn.add_argument("--address")
-    tn.add_argument("--out", default="results/tune", help="output folder")
+                    help="a tuned gain and its range (repeatable; at least one)")
+    tn.add_argument("--scenarios", type=_positive_int, default=4,
+                    help="samples the cost is averaged over (default 4)")
+    tn.add_argument("--seed", type=_seed, default=0,
+                    help="seed of the samples and of the optimiser (default 0)")
+    tn.add_argument("--maxiter", type=_positive_int, default=20,
+                    help="at most this many generations (default 20)")
+    tn.add_argument("--popsize", type=_positive_int, default=8,
+                    help="population factor: popsize x tuned gains per generation (default 8)")
+    tn.add_argument("--weight-effort", type=_weight, default=0.0,
+                    help="w_e >= 0, per N^2 m^2 s of effort (default 0)")
+    tn.add_argument("--weight-chattering", type=_weight, default=0.0,
+                    help="w_c >= 0, per N m/s of torque variation (default 0)")
+    tn.add_argument("--engine", choices=ENGINES, default="serial",
+                    help="where each generation's runs are computed (default serial)")
+    tn.add_argument("--workers", type=_positive_int,
+                    help="processes / Dask workers (default: one per core)")
+    tn.add_argument("--address", help="Dask scheduler address (engine dask); default: a "
+                                      "LocalCluster on this machine")
+    tn.add_argument("--out", default="results/tune", help="output folder (default results/tune)")
     tn.add_argument("--json", action="store_true", help="print only a JSON object on stdout")
-    tn.add_argument("--no-figures", action="store_true")
-    tn.add_argument("--quiet", action="store_true")
+    tn.add_argument("--no-figures", action="store_true",
+                    help="skip the PNG figure of the cost history")
+    tn.add_argument("--quiet", action="store_true", help="no progress bar")
     tn.set_defaults(handler=_tune)
     return parser
 
@@ -521,6 +766,52 @@ def _positive(text: str) -> float:
     return value
 
 
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a seed is an integer >= 0; got {text!r}")
+    return value
+
+
+def _weight(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"a weight is a finite number >= 0; got {text!r}")
+    return value
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless the text already gives it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" in text or action.default in (None, False, argparse.SUPPRESS)
+                or action.option_strings == [] or isinstance(action.default, bool)):
+            return text
+        if isinstance(action.default, list):
+            default = " ".join(map(str, action.default)) or "none"
+        else:
+            default = action.default
+        return f"{text} (default {default})"
+
+
+def _parser_class():
+    """Subcommand parsers with the same help formatter as the main one."""
+
+    class Parser(argparse.ArgumentParser):
+        def __init__(self, *args, **kwargs):
+            kwargs.setdefault("formatter_class", _HelpFormatter)
+            super().__init__(*args, **kwargs)
+
+    return Parser
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -531,24 +822,82 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _show_warning(message, category, *_args, **_kwargs) -> None:
-    print(f"nftsmc-pin: {category.__name__}: {message}", file=sys.stderr)
+class _WarningPrinter:
+    """Warnings as one line each (``nftsmc-pin: Category: message``), once per cause.
+
+    The cause is the category and the message with its numbers left out, so the same
+    warning about other gains (``tune``'s population) prints once; the count of the
+    repeats is printed at the end. While a progress bar is on screen the line goes above it.
+    """
+
+    def __init__(self):
+        self.seen: dict[tuple[str, str], int] = {}
+
+    def __call__(self, message, category, *_args, **_kwargs) -> None:
+        cause = (category.__name__, re.sub(r"[-+]?\d[\d.e+-]*", "#", str(message)))
+        self.seen[cause] = self.seen.get(cause, 0) + 1
+        if self.seen[cause] > 1:
+            return
+        line = f"nftsmc-pin: {category.__name__}: {message}".replace("\n", " ")
+        if _Bar.active is not None:
+            _Bar.active.write(line)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+    def repeats(self) -> None:
+        for (name, _), count in self.seen.items():
+            if count > 1:
+                print(f"nftsmc-pin: {name}: the warning above came {count - 1} more time(s), "
+                      "for other values", file=sys.stderr)
+
+
+#: Exit codes of :func:`main`.
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: parse ``argv``, run the subcommand, map library errors to exit code 2."""
+    """Entry point: parse ``argv`` and run the subcommand; every error is one line on stderr.
+
+    Returns:
+        0 when done; 1 when the work failed (a run diverged, every run of a study failed);
+        2 for invalid input or an output that cannot be written; 130 on Ctrl-C.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
-        return 0
+        return EXIT_OK
+    printer = _WarningPrinter()
+    prefix = f"nftsmc-pin {args.command}"
     try:
         with warnings.catch_warnings():
-            warnings.showwarning = _show_warning  # one plain line, without source paths
-            return args.handler(args)
+            warnings.simplefilter("always")  # the printer keeps one per cause
+            warnings.showwarning = printer
+            try:
+                return args.handler(args)
+            finally:
+                printer.repeats()
+    except KeyboardInterrupt:
+        hint = (f"; the finished runs are in {args.out}/runs.jsonl: continue with --resume"
+                if args.command == "montecarlo" else "")
+        print(f"\n{prefix}: interrupted (Ctrl-C){hint}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (RunFailedError, SimulationDivergedError) as exc:
+        print(f"{prefix}: failed: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILED
     except NftsmcError as exc:
-        print(f"nftsmc-pin {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"{prefix}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:  # writing an output: full disk, permissions, a vanished folder
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"{prefix}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        _Bar.active = None
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":

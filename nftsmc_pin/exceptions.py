@@ -68,5 +68,12 @@ class SimulationDivergedError(NumericalError):
         self.time, self.joint, self.q, self.v, self.result = time, joint, q, v, result
 
 
+class RunFailedError(NftsmcError, RuntimeError):
+    """The inputs were valid but the work failed: a run diverged, every run of a study failed.
+
+    The command line exits with code 1 on it (2 for invalid inputs).
+    """
+
+
 class DiscretizationWarning(UserWarning):
     """A controller is sampled too slowly for its own dynamics (e.g. an unstable boundary layer)."""

@@ -142,7 +142,7 @@ def test_simulate_on_continuous_joints_draws_angles(capsys, tmp_path):
     urdf = str(nf.example_robot_urdf("double_pendulum"))
     assert main(["simulate", "--urdf", urdf, "--duration", "0.5", "--quiet",
                  "--out", str(tmp_path)]) == 0
-    assert "iae" in capsys.readouterr().out
+    assert "IAE [rad s]" in capsys.readouterr().out
     assert (tmp_path / "fig1_joint_angles.png").exists()
 
 

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from ..exceptions import InvalidInputError, NftsmcError
+from ..exceptions import InvalidInputError, NftsmcError, RunFailedError
 from ..metrics import Metrics
 from ..scenario import CONTROLLERS, Scenario
 from .engines import make_engine
@@ -38,6 +38,14 @@ class Cost:
     iae: float = 1.0
     effort: float = 0.0
     chattering: float = 0.0
+
+    def __post_init__(self):
+        for name in ("iae", "effort", "chattering"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.integer, np.floating))
+                    and not isinstance(value, bool) and math.isfinite(value) and value >= 0):
+                raise InvalidInputError(f"Cost: the weight {name} must be a finite number "
+                                        f">= 0; got {value!r}")
 
     def __call__(self, m: Metrics) -> float:
         """The cost of one run's metrics."""
@@ -56,6 +64,11 @@ class TuneResult:
         history: the best cost after each generation.
         evaluations: how many gain vectors were evaluated.
         message: the optimiser's closing message.
+        runs: how many runs the evaluations made (evaluations x scenarios).
+        failed_runs: how many of them failed (each cost ``failure_cost``).
+        first_error: the message of the first failed run ("" if none failed).
+        generations: how many generations the optimiser ran (it may stop before
+            ``maxiter`` once the population has converged).
     """
 
     gains: dict
@@ -65,6 +78,10 @@ class TuneResult:
     history: list = field(default_factory=list)
     evaluations: int = 0
     message: str = ""
+    runs: int = 0
+    failed_runs: int = 0
+    first_error: str = ""
+    generations: int = 0
 
 
 class Objective:
@@ -83,18 +100,25 @@ class Objective:
 
     def __call__(self, x) -> float:
         """Mean cost over the samples (``failure_cost`` for a failing run or bad gains)."""
+        return self.outcome(x)[0]
+
+    def outcome(self, x) -> tuple[float, int, str]:
+        """The mean cost, the number of failed runs and the first failure's message."""
         from ..metrics import metrics
 
-        base = Scenario(**{**self.scenario, "controller": self.controller,
-                           "gains": self.gains(x)})
-        total = 0.0
+        total, failed, first = 0.0, 0, ""
         for sample in self.samples:
             try:
+                base = Scenario(**{**self.scenario, "controller": self.controller,
+                                   "gains": self.gains(x)})
                 value = self.cost(metrics(apply_sample(base, sample).run()))
-            except NftsmcError:
-                value = self.failure_cost
-            total += value if math.isfinite(value) else self.failure_cost
-        return total / len(self.samples)
+                if not math.isfinite(value):
+                    raise NftsmcError(f"the cost is {value}")
+            except NftsmcError as exc:
+                value, failed = self.failure_cost, failed + 1
+                first = first or str(exc)
+            total += value
+        return total / len(self.samples), failed, first
 
 
 def tune(
@@ -168,7 +192,8 @@ def tune(
     start = np.array([float(np.mean(fixed[n])) if n in fixed else np.mean(limits[i])
                       for i, n in enumerate(names)])
     inside = all(lo <= x <= hi for x, (lo, hi) in zip(start, limits, strict=True))
-    baseline_cost = objective(start)
+    baseline_cost, failed, first_error = objective.outcome(start)
+    tally = {"runs": len(samples), "failed": failed, "first": first_error}
     history: list[float] = []
 
     def record(intermediate_result):  # scipy passes the new-style result by this name
@@ -179,19 +204,38 @@ def tune(
     engine = make_engine(engine, workers=workers, address=address)
     try:
         parallel = engine.name in ("processes", "dask")
+        base_map = engine.map if parallel else map
+
+        def evaluate(_func, population):
+            # differential evolution hands us its wrapper of ``objective`` (no extra args);
+            # evaluating ``objective.outcome`` instead counts the failed runs as well.
+            outcomes = list(base_map(objective.outcome, population))
+            for _, failed, first in outcomes:
+                tally["runs"] += len(samples)
+                tally["failed"] += failed
+                tally["first"] = tally["first"] or first
+            return [cost for cost, _, _ in outcomes]
+
         # "deferred" updating on every engine: the same seed then gives the same search
         # whether the population is evaluated here or on workers.
         result = differential_evolution(
             objective, limits, maxiter=maxiter, popsize=popsize, seed=seed, polish=False,
-            x0=start if inside else None, callback=record,
-            workers=engine.map if parallel else map, updating="deferred")
+            x0=start if inside else None, callback=record, workers=evaluate,
+            updating="deferred")
     finally:
         engine.close()
+    if tally["failed"] == tally["runs"]:
+        raise RunFailedError(
+            f"tune: every one of the {tally['runs']} runs failed ({int(result.nfev) + 1} gain "
+            f"vectors x {len(samples)} scenarios), so no gains were found; the first failure: "
+            f"{tally['first']}")
     best = objective.gains(result.x)
-    if baseline_cost <= result.fun:  # never report worse than where we started
+    if inside and baseline_cost <= result.fun:  # never report worse than where we started
         best, best_cost = objective.gains(start), baseline_cost
-    else:
+    else:  # (a start outside the bounds is not a candidate: the result stays inside them)
         best_cost = float(result.fun)
     return TuneResult(gains=best, cost=best_cost, baseline_gains=objective.gains(start),
                       baseline_cost=baseline_cost, history=history,
-                      evaluations=int(result.nfev), message=str(result.message))
+                      evaluations=int(result.nfev), message=str(result.message),
+                      runs=tally["runs"], failed_runs=tally["failed"],
+                      first_error=tally["first"], generations=int(result.nit))
