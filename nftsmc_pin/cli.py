@@ -340,16 +340,22 @@ _INTEGER_KEYS = {"j", "seed", "random_seed"}
 
 
 def _scenario_values(path: str, quiet: bool) -> dict:
-    """A scenario file's values; a study file's ``[sample]`` ranges are set aside (one note)."""
+    """A scenario file's values; a study file runs with each range at its midpoint (one note)."""
     from .scenario import Scenario, read_toml
 
     values = read_toml(path, "scenario")
-    if "sample" in values:
-        values.pop("sample")
-        if not quiet:
-            print(f"nftsmc-pin simulate: {path} is a study file: running its base scenario "
-                  "(the [sample] ranges are for montecarlo and tune)", file=sys.stderr)
-    return dict(vars(Scenario.from_dict(values, base=Path(path).parent)))
+    if "sample" not in values:
+        return dict(vars(Scenario.from_dict(values, base=Path(path).parent)))
+    from .study import Study
+    from .study.samples import apply_sample
+
+    study = Study.from_dict(values, base=Path(path).parent)
+    middle = {name: (low + high) / 2 for name, (low, high) in study.ranges.items()}
+    if not quiet:
+        print(f"nftsmc-pin simulate: {path} is a study file: running its scenario with each "
+              "[sample] range at its midpoint ("
+              + ", ".join(f"{k} = {v:g}" for k, v in middle.items()) + ")", file=sys.stderr)
+    return dict(vars(apply_sample(study.scenario, {"sample": 0, "seed": 0, **middle})))
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -364,11 +370,12 @@ def _simulate(args: argparse.Namespace) -> int:
            "dt": args.dt, "substeps": args.substeps, "lock_joints": args.lock or None,
            "initial_error": args.initial_error, "actuator_limit": args.actuator_limit}
     values.update({k: v for k, v in cli.items() if v is not None})
-    for section, pairs in (("gains", args.gain), ("reference", args.reference),
-                           ("plant", args.plant), ("disturbance", args.disturbance),
-                           ("friction", args.friction), ("noise", args.noise)):
+    for section, option, pairs in (
+            ("gains", "--gain", args.gain), ("reference", "--reference", args.reference),
+            ("plant", "--plant", args.plant), ("disturbance", "--disturbance", args.disturbance),
+            ("friction", "--friction", args.friction), ("noise", "--noise", args.noise)):
         if pairs:
-            values[section] = {**values.get(section, {}), **_key_values(pairs, f"--{section}")}
+            values[section] = {**values.get(section, {}), **_key_values(pairs, option)}
     if "urdf" not in values:
         raise InvalidInputError("simulate needs --urdf or a --scenario file naming one")
     scenario = Scenario.from_dict(values)
@@ -449,7 +456,8 @@ class _Bar:
 
         if self.bar is None:
             self.bar = tqdm(total=total, initial=max(done - 1, 0), desc=self.label,
-                            file=sys.stderr, leave=True)
+                            file=sys.stderr, leave=True,
+                            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
             _Bar.active = self
         self.bar.update(done - self.bar.n)
         if done >= total:
@@ -463,9 +471,9 @@ class _Bar:
         if self.bar is None:
             return
         if stopped_early and self.bar.n < self.bar.total:
-            self.bar.set_postfix_str("stopped early: converged", refresh=False)
+            self.bar.set_postfix_str(f"stopped after {self.bar.n} of {self.bar.total}",
+                                     refresh=False)
             self.bar.total = self.bar.n
-            self.bar.refresh()
         self.bar.close()
         self.bar = None
         if _Bar.active is self:
@@ -483,6 +491,8 @@ def _montecarlo(args: argparse.Namespace) -> int:
 
     out = _output_folder(args.out)
     bar = _tqdm_progress(f"{args.engine} runs", args.quiet)
+    if bar is not None:  # on screen from the start, so that warnings print above it
+        bar(0, args.runs * len(args.controllers))
     try:
         table = monte_carlo(args.scenario, controllers=args.controllers, n=args.runs,
                             seed=args.seed, engine=args.engine, workers=args.workers,
@@ -541,6 +551,8 @@ def _tune(args: argparse.Namespace) -> int:
     cost = Cost(iae=1.0, effort=args.weight_effort, chattering=args.weight_chattering)
     out = _output_folder(args.out)
     bar = _tqdm_progress("generations", args.quiet)
+    if bar is not None:
+        bar(0, args.maxiter)
     try:
         result = tune(args.controller, args.scenario, bounds, cost=cost,
                       n_scenarios=args.scenarios, seed=args.seed, maxiter=args.maxiter,

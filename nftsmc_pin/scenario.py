@@ -60,6 +60,7 @@ from .model import load_model
 from .paper import NFTSMC_GAINS, SMC_GAINS, TSMC_GAINS
 from .plant import add_payload, scale_inertias
 from .reference import QuinticReference, SinusoidReference
+from .robots import EXAMPLE_ROBOTS, example_robot_urdf
 from .simulate import Result, simulate
 
 if sys.version_info >= (3, 11):
@@ -220,7 +221,8 @@ class Scenario:
         """Build a scenario from plain data (a parsed TOML file), checking the keys.
 
         A relative ``urdf`` is taken relative to ``base`` (the TOML file's folder) when it
-        exists there.
+        exists there; a name of :data:`nftsmc_pin.robots.EXAMPLE_ROBOTS` that is not a file
+        (``urdf = "ur5"``) is that robot of example-robot-data.
         """
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
@@ -234,6 +236,8 @@ class Scenario:
             candidate = base / values["urdf"]
             if candidate.exists():
                 values["urdf"] = str(candidate)
+        if values["urdf"] in EXAMPLE_ROBOTS and not Path(values["urdf"]).exists():
+            values["urdf"] = str(example_robot_urdf(values["urdf"]))
         return cls(**values)
 
     @classmethod
@@ -299,9 +303,11 @@ class Scenario:
             parts.append(SinusoidTorque(spec.pop("sine"), spec.pop("sine_frequency", 1.0)))
         if "random" in spec:
             parts.append(RandomTorque(spec.pop("random"), seed=int(spec.pop("random_seed", 0))))
-        elif "random_seed" in spec:
-            raise InvalidInputError("[disturbance] random_seed is the seed of 'random', which "
-                                    "is not set")
+        for key, owner in (("random_seed", "random"), ("sine_frequency", "sine"),
+                           ("step_time", "step")):
+            if key in spec:
+                raise InvalidInputError(f"[disturbance] {key} belongs to '{owner}', which is "
+                                        "not set")
         if spec:
             raise InvalidInputError(f"unknown [disturbance] key(s) {sorted(spec)}")
         return SumTorque(parts) if parts else None

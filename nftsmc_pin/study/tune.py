@@ -192,8 +192,8 @@ def tune(
     start = np.array([float(np.mean(fixed[n])) if n in fixed else np.mean(limits[i])
                       for i, n in enumerate(names)])
     inside = all(lo <= x <= hi for x, (lo, hi) in zip(start, limits, strict=True))
-    baseline_cost, failed, first_error = objective.outcome(start)
-    tally = {"runs": len(samples), "failed": failed, "first": first_error}
+    baseline_cost, baseline_failed, first_error = objective.outcome(start)
+    tally = {"runs": 0, "failed": 0, "first": ""}  # of the candidates inside the bounds
     history: list[float] = []
 
     def record(intermediate_result):  # scipy passes the new-style result by this name
@@ -224,11 +224,15 @@ def tune(
             updating="deferred")
     finally:
         engine.close()
+    if inside:  # the starting gains are a candidate too
+        tally["runs"] += len(samples)
+        tally["failed"] += baseline_failed
+        tally["first"] = first_error or tally["first"]
     if tally["failed"] == tally["runs"]:
         raise RunFailedError(
-            f"tune: every one of the {tally['runs']} runs failed ({int(result.nfev) + 1} gain "
-            f"vectors x {len(samples)} scenarios), so no gains were found; the first failure: "
-            f"{tally['first']}")
+            f"every one of the {tally['runs']} runs inside the bounds failed "
+            f"({tally['runs'] // len(samples)} gain vectors x {len(samples)} scenarios), so no "
+            f"gains were found; the first failure: {tally['first']}")
     best = objective.gains(result.x)
     if inside and baseline_cost <= result.fun:  # never report worse than where we started
         best, best_cost = objective.gains(start), baseline_cost
