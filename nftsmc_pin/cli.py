@@ -238,7 +238,7 @@ def _view(args: argparse.Namespace) -> int:
     from .viewer import show
 
     q = None if args.q is None else np.atleast_1d(args.q)  # show() checks size and type
-    with show(args.urdf, q, lock_joints=args.lock, host=args.host,
+    with show(_urdf_path(args.urdf), q, lock_joints=args.lock, host=args.host,
               open_browser=args.open) as view:
         print(f"meshcat viewer at {view.url} (Ctrl-C to stop)", flush=True)
         _serve_until_interrupted()
@@ -675,7 +675,8 @@ def build_parser() -> argparse.ArgumentParser:
         "view", help="show a URDF's robot in a live 3-D viewer (meshcat)",
         description="Serve a meshcat scene of the robot at a configuration (neutral by "
                     "default) until Ctrl-C. Needs the extra nftsmc-pin[viz].")
-    view.add_argument("urdf", help="path of the URDF file")
+    view.add_argument("urdf", help="path of the URDF file, or an example-robot-data name (ur5, "
+                                   "panda, double_pendulum)")
     view.add_argument("--q", type=_parse_values, metavar="Q1,Q2,...",
                       help="the configuration, one value per nq [rad or m] (default: neutral)")
     view.add_argument("--lock", action="append", default=[], metavar="JOINT",
