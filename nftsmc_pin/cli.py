@@ -154,10 +154,13 @@ def _check_writable(folder: Path, option: str, text: str) -> None:
                                 f"{exc.strerror or exc}") from exc
 
 
-def _output_file(text: str, option: str) -> Path:
-    """Check a file to be written (``--html``) before the work: its folder made, writable."""
-    path = Path(text)
-    if path.is_dir():
+def _output_file(text: str, option: str, given: str | None = None) -> Path:
+    """Check a file to be written (``--html``) before the work: its folder made, writable.
+
+    ``given`` is what the user typed when ``text`` is derived from it (``FILE_<name>.html``).
+    """
+    path, text = Path(text), text if given is None else given
+    if Path(text).is_dir():
         raise InvalidInputError(f"{option} {text}: is a folder; give a file name (e.g. "
                                 f"{Path(text) / 'run.html'})")
     folder = path.parent
@@ -264,8 +267,8 @@ def _paper(args: argparse.Namespace) -> int:
                                     f"gains: {', '.join(known)}")
     out = _output_folder(args.out)
     html = ([] if not args.html else
-            [_output_file(str(_html_path(args.html, name, len(args.controllers))), "--html")
-             for name in args.controllers])
+            [_output_file(str(_html_path(args.html, name, len(args.controllers))), "--html",
+                          args.html) for name in args.controllers])
     _check_viewer_outputs(args, html)
     progress = _Progress(enabled=not args.quiet)
     if not args.quiet:
@@ -804,9 +807,11 @@ class _HelpFormatter(argparse.HelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if ("default" in text or action.default in (None, False, argparse.SUPPRESS)
-                or action.option_strings == [] or isinstance(action.default, bool)):
+        if ("default" in text or action.default is argparse.SUPPRESS or action.nargs == 0
+                or not action.option_strings or action.required):
             return text
+        if action.default is None:
+            return f"{text} (default: none)"
         if isinstance(action.default, list):
             default = " ".join(map(str, action.default)) or "none"
         else:
@@ -884,8 +889,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     prefix = f"nftsmc-pin {args.command}"
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("always")  # the printer keeps one per cause
-            warnings.showwarning = printer
+            warnings.simplefilter("ignore", ResourceWarning)  # for developers, not users
+            warnings.showwarning = printer  # one line, once per cause
             try:
                 return args.handler(args)
             finally:

@@ -215,6 +215,7 @@ class Scenario:
         self.urdf = str(self.urdf)  # a Path is welcome; plain data is what studies store
         if isinstance(self.lock_joints, str):  # one name is one joint
             self.lock_joints = [self.lock_joints]
+        self._check_gain_names()
 
     @classmethod
     def from_dict(cls, values: dict, base: Path | None = None) -> Scenario:
@@ -266,12 +267,18 @@ class Scenario:
             raise InvalidInputError(f"unknown controller {self.controller!r}; choose from "
                                     f"{sorted(CONTROLLERS)}")
         cls, defaults = CONTROLLERS[self.controller]
+        self._check_gain_names()
+        return cls(nominal, **{**defaults, **self.gains})
+
+    def _check_gain_names(self) -> None:
+        if self.controller not in CONTROLLERS:
+            return  # make_controller names the known controllers
+        cls = CONTROLLERS[self.controller][0]
         known = gain_names(cls)
         unknown = sorted(set(self.gains) - set(known))
         if unknown:
             raise InvalidInputError(f"unknown gain(s) {unknown} for {cls.__name__}; its gains: "
                                     f"{', '.join(known)}")
-        return cls(nominal, **{**defaults, **self.gains})
 
     def make_reference(self):
         """The reference trajectory object of :mod:`nftsmc_pin.reference`."""
