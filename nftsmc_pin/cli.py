@@ -850,6 +850,7 @@ class _WarningPrinter:
 
     def __init__(self):
         self.seen: dict[tuple[str, str], int] = {}
+        self.pid = os.getpid()  # forked workers (engine "processes") inherit the printer
 
     def __call__(self, message, category, *_args, **_kwargs) -> None:
         cause = (category.__name__, re.sub(r"[-+]?\d[\d.e+-]*", "#", str(message)))
@@ -857,7 +858,9 @@ class _WarningPrinter:
         if self.seen[cause] > 1:
             return
         line = f"nftsmc-pin: {category.__name__}: {message}".replace("\n", " ")
-        if _Bar.active is not None:
+        if os.getpid() != self.pid:  # a worker: its copy of the bar is stale, print plainly
+            print(f"\r{line}", file=sys.stderr, flush=True)
+        elif _Bar.active is not None:
             _Bar.active.write(line)
         else:
             print(line, file=sys.stderr, flush=True)
