@@ -23,6 +23,7 @@ from .exceptions import (
     NftsmcError,
     RunFailedError,
     SimulationDivergedError,
+    URDFNotFoundError,
 )
 from .model import load_model
 
@@ -86,8 +87,13 @@ def _urdf_path(text: str) -> str:
     """A URDF argument: a path, or the name of an example-robot-data robot (``ur5``)."""
     from .robots import EXAMPLE_ROBOTS, example_robot_urdf
 
-    if text in EXAMPLE_ROBOTS and not Path(text).exists():
+    if Path(text).exists():
+        return text
+    if text in EXAMPLE_ROBOTS:
         return str(example_robot_urdf(text))
+    if "/" not in text and "." not in text:  # a name, not a path: say which names work
+        raise URDFNotFoundError(f"URDF file not found: {text}, nor is it an "
+                                f"example-robot-data name ({', '.join(EXAMPLE_ROBOTS)})")
     return text
 
 
@@ -595,7 +601,7 @@ def _tune(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``nftsmc-pin`` and its subcommands."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="nftsmc-pin",
         description="Robust sliding-mode torque control (NFTSMC, TSMC, SMC) on Pinocchio.",
         epilog="Exit codes: 0 done, 1 the work failed (a run diverged, every run failed), "
@@ -819,15 +825,20 @@ class _HelpFormatter(argparse.HelpFormatter):
         return f"{text} (default {default})"
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (and exit code 2)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser_class():
-    """Subcommand parsers with the same help formatter as the main one."""
-
-    class Parser(argparse.ArgumentParser):
-        def __init__(self, *args, **kwargs):
-            kwargs.setdefault("formatter_class", _HelpFormatter)
-            super().__init__(*args, **kwargs)
-
-    return Parser
+    """Subcommand parsers with the same help formatter and one-line errors."""
+    return _Parser
 
 
 def _positive_int(text: str) -> int:

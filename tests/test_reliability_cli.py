@@ -152,6 +152,16 @@ def test_a_negative_seed_option_is_a_usage_error(capsys, tmp_path):
     assert "a seed is an integer >= 0; got '-1'" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("args", [["simulate", "--dt", "-1"], ["paper", "--bogus"],
+                                  ["montecarlo"], ["nosuchcommand"]])
+def test_usage_errors_are_one_line(capsys, args):
+    with pytest.raises(SystemExit) as caught:
+        main(args)
+    assert caught.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and ": error: " in err and "--help)" in err
+
+
 # ----------------------------------------------------------------- outputs
 
 @pytest.mark.parametrize("command", ["simulate", "paper", "montecarlo", "tune"])
@@ -298,6 +308,7 @@ def test_tune_whose_every_evaluation_fails_exits_1(capsys, tmp_path):
     assert "terminated successfully" not in err
 
 
+@pytest.mark.filterwarnings("ignore::nftsmc_pin.exceptions.DiscretizationWarning")
 def test_tune_reports_gains_inside_the_bounds_and_its_failures(tmp_path):
     """The paper's SMC K = 10 lies outside [20, 30]: the answer must not fall back to it."""
     result = tune("smc", small_study(tmp_path), {"K": (20.0, 30.0)}, n_scenarios=1,
@@ -387,7 +398,7 @@ def test_info_resolves_example_robot_names(capsys):
     assert out.splitlines()[0] == f"ur5: {nf.example_robot_urdf('ur5')}"
     assert "shoulder_pan_joint" in out
     err = one_line_error(capsys, ["info", "ur6"])
-    assert "URDF file not found: ur6" in err
+    assert "URDF file not found: ur6, nor is it an example-robot-data name (ur5, " in err
 
 
 def test_simulate_prints_a_table_with_units(capsys, tmp_path):
