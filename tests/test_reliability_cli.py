@@ -137,11 +137,13 @@ def test_scenario_type_checks_also_guard_the_api():
     (lambda d: d, "is a folder, not a TOML file"),
     (lambda d: CHECKOUT / "docs" / "images" / "paper_fig2_tracking_errors.png",
      "is not a text (UTF-8) TOML file"),
-    (lambda d: d / "missing.toml", "scenario file not found"),
+    (lambda d: d / "missing.toml", "file not found: "),
 ])
-def test_a_scenario_that_is_not_a_toml_file(capsys, tmp_path, make, message):
-    err = one_line_error(capsys, ["simulate", "--scenario", str(make(tmp_path)), "--out",
-                                  str(tmp_path / "out"), *FAST])
+@pytest.mark.parametrize("command", [["simulate"], ["montecarlo"],
+                                     ["tune", "--controller", "smc", "--bound", "K=1,2"]])
+def test_a_scenario_that_is_not_a_toml_file(capsys, tmp_path, make, message, command):
+    err = one_line_error(capsys, [*command, "--scenario", str(make(tmp_path)), "--out",
+                                  str(tmp_path / "out"), "--quiet"])
     assert message in err
 
 
