@@ -278,3 +278,27 @@ def test_benchmark_shown_runs(command, tmp_path, full_size):
                             capture_output=True, text=True, cwd=tmp_path, timeout=900)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip()
+
+
+def test_readme_simulate_gains_work_where_the_papers_fail(tmp_path, capsys):
+    """The README's claim, at its full 5 s: its gains track; the paper's leave a wrist away."""
+    import numpy as np
+
+    from nftsmc_pin.simulate import Result
+
+    shown = next(c for page, c in SHOWN if page == "README.md" and " simulate --urdf ur5" in c)
+    tokens = shlex.split(shown)[1:]
+    paper = [t for i, t in enumerate(tokens)
+             if t != "--gain" and (i == 0 or tokens[i - 1] != "--gain")]
+    final, iae = {}, {}
+    for name, args in (("shown", tokens), ("paper", paper)):
+        out = tmp_path / name
+        assert cli.main([*args, "--quiet", "--no-figures", "--out", str(out)]) == 0
+        run = Result.load(out / "result.npz")
+        final[name] = np.abs(run.e[run.t >= run.t[-1] - 1.0]).max(axis=0)  # the last second
+        iae[name] = nf.metrics(run).iae.sum()
+    capsys.readouterr()
+    assert final["shown"].max() < 0.025  # README: within 0.022 rad
+    assert final["paper"][-1] > 5.0  # README: wrist 3 6.8 rad away
+    assert iae["shown"] == pytest.approx(0.47, abs=0.01)
+    assert iae["paper"] == pytest.approx(46, abs=1)
