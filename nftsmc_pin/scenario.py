@@ -2,7 +2,10 @@
 
 A :class:`Scenario` is what ``nftsmc-pin simulate`` runs, read from a TOML file and/or
 command-line options, and what studies will sample. Every field has a default, so a
-scenario names only what differs. Example TOML (every key optional but ``urdf``)::
+scenario names only what differs. Every value is checked on construction: a value of the
+wrong type (``urdf = 5``, ``payload = "heavy"``, a seed of -1 or 2.7, an unknown gain) is an
+:class:`~nftsmc_pin.exceptions.InvalidInputError` naming the key. Example TOML (every key
+optional but ``urdf``, a path or an example-robot-data name such as ``"ur5"``)::
 
     urdf = "urdf/two_link.urdf"
     controller = "nftsmc"              # nftsmc | smc | tsmc | computed_torque
