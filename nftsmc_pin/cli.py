@@ -1,4 +1,11 @@
-"""The ``nftsmc-pin`` command line."""
+"""The ``nftsmc-pin`` command line.
+
+Every error is one line on stderr, ``nftsmc-pin COMMAND: error: ...``, and an exit code:
+0 done; 1 the work failed (a run diverged: its record up to then is written to ``--out``;
+every run of a study or of a tuning failed); 2 invalid input, or an output that cannot be
+written (``--out`` and ``--html`` are checked before the work starts); 130 Ctrl-C. Warnings
+print as one line each, once per cause.
+"""
 
 from __future__ import annotations
 
