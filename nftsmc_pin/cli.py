@@ -12,8 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import re
 import sys
 import time
 import warnings
@@ -24,6 +22,19 @@ import numpy as np
 import pinocchio as pin
 
 from . import __version__
+from ._cli_output import (
+    Bar,
+    WarningPrinter,
+    cell,
+    check_viewer_outputs,
+    diverged,
+    metrics_table,
+    one_line,
+    output_file,
+    output_folder,
+    tqdm_progress,
+    written_line,
+)
 from ._validation import jsonable
 from .exceptions import (
     InvalidInputError,
@@ -138,84 +149,6 @@ def _write_json(path: Path, value) -> Path:
     return path
 
 
-def _output_folder(text: str, option: str = "--out") -> Path:
-    """Create (if needed) and check the output folder before any work is done.
-
-    Raises:
-        InvalidInputError: it is a file, or it cannot be created or written to.
-    """
-    path = Path(text)
-    if path.exists() and not path.is_dir():
-        raise InvalidInputError(f"{option} {text}: is a file, not a folder; give a folder "
-                                "for the results")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InvalidInputError(f"{option} {text}: cannot create the folder: "
-                                f"{exc.strerror or exc}") from exc
-    _check_writable(path, option, text)
-    return path
-
-
-def _check_writable(folder: Path, option: str, text: str) -> None:
-    try:  # os.access misses read-only mounts and is wrong for root: try a real file
-        probe = folder / f".nftsmc-pin-probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise InvalidInputError(f"{option} {text}: cannot write in {folder}: "
-                                f"{exc.strerror or exc}") from exc
-
-
-def _output_file(text: str, option: str, given: str | None = None) -> Path:
-    """Check a file to be written (``--html``) before the work: its folder made, writable.
-
-    ``given`` is what the user typed when ``text`` is derived from it (``FILE_<name>.html``).
-    """
-    path, text = Path(text), text if given is None else given
-    if Path(text).is_dir():
-        raise InvalidInputError(f"{option} {text}: is a folder; give a file name (e.g. "
-                                f"{Path(text) / 'run.html'})")
-    folder = path.parent
-    if folder.exists() and not folder.is_dir():
-        raise InvalidInputError(f"{option} {text}: {folder} is a file, not a folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InvalidInputError(f"{option} {text}: cannot create {folder}: "
-                                f"{exc.strerror or exc}") from exc
-    if path.exists() and not os.access(path, os.W_OK):
-        raise InvalidInputError(f"{option} {text}: the file exists and is not writable")
-    _check_writable(folder, option, text)
-    return path
-
-
-def _check_viewer_outputs(args: argparse.Namespace, html_files: list[Path]) -> None:
-    """``--html``/``--meshcat`` need meshcat: say so before the run, not after it."""
-    if not (html_files or getattr(args, "meshcat", False)):
-        return
-    from .viewer import _import_meshcat
-
-    _import_meshcat()  # MissingExtraError: pip install "nftsmc-pin[viz]"
-
-
-def _written(out: Path, paths: list[Path]) -> str:
-    """``written to OUT/: a, b`` with the full path of every file outside ``out``."""
-    inside = [p.name for p in paths if Path(p).resolve().parent == out.resolve()]
-    outside = [str(p) for p in paths if Path(p).resolve().parent != out.resolve()]
-    text = f"written to {out}/: " + ", ".join(inside)
-    return text + ("; and " + ", ".join(outside) if outside else "")
-
-
-def _diverged(exc: SimulationDivergedError, out: Path, stem: str) -> RunFailedError:
-    """Save the run a divergence stopped (``OUT/<stem>.npz`` and ``.csv``); say where."""
-    if exc.result is None or not len(exc.result.t):
-        return RunFailedError(f"{exc} (nothing was recorded before it)")
-    written = [exc.result.save(out / f"{stem}.npz"), exc.result.to_csv(out / f"{stem}.csv")]
-    return RunFailedError(f"{exc}; the run up to that instant is in "
-                          + " and ".join(map(str, written)))
-
-
 def _html_path(path: str, name: str, count: int) -> Path:
     """``--html FILE`` for one run; ``FILE_<controller>.html`` for each of several."""
     path = Path(path)
@@ -278,11 +211,11 @@ def _paper(args: argparse.Namespace) -> int:
         if unknown:
             raise InvalidInputError(f"--gain {item}: {name} has no gain {unknown[0]!r}; its "
                                     f"gains: {', '.join(known)}")
-    out = _output_folder(args.out)
+    out = output_folder(args.out)
     html = ([] if not args.html else
-            [_output_file(str(_html_path(args.html, name, len(args.controllers))), "--html",
+            [output_file(str(_html_path(args.html, name, len(args.controllers))), "--html",
                           args.html) for name in args.controllers])
-    _check_viewer_outputs(args, html)
+    check_viewer_outputs(args, html)
     progress = _Progress(enabled=not args.quiet)
     if not args.quiet:
         print(f"nftsmc-pin paper: {', '.join(args.controllers)} on the paper's arm, "
@@ -294,7 +227,7 @@ def _paper(args: argparse.Namespace) -> int:
                             progress=progress)
     except SimulationDivergedError as exc:
         name = exc.result.settings.get("controller", "run") if exc.result else "run"
-        raise _diverged(exc, out, f"{name.lower()}_diverged") from exc
+        raise diverged(exc, out, f"{name.lower()}_diverged") from exc
     summary = summarise(results)
     written = [_write_json(out / "summary.json", summary)]
     for name, result in results.items():
@@ -315,7 +248,7 @@ def _paper(args: argparse.Namespace) -> int:
         guard = summary["controllers"].get("TSMC", {}).get("guard_share")
         if guard is not None:
             print(f"TSMC singularity guard acted on {100 * guard:.3f} % of joint-steps")
-        print(_written(out, written))
+        print(written_line(out, written))
     if args.meshcat:
         from .paper import paper_urdf
 
@@ -395,16 +328,16 @@ def _simulate(args: argparse.Namespace) -> int:
     if "urdf" not in values:
         raise InvalidInputError("simulate needs --urdf or a --scenario file naming one")
     scenario = Scenario.from_dict(values)
-    out = _output_folder(args.out)
-    html = [_output_file(args.html, "--html")] if args.html else []
-    _check_viewer_outputs(args, html)
+    out = output_folder(args.out)
+    html = [output_file(args.html, "--html")] if args.html else []
+    check_viewer_outputs(args, html)
     nominal = scenario.nominal_model()
     progress = _Progress(enabled=not args.quiet)
     try:
         result = scenario.run(progress=lambda k, n: progress(scenario.controller, k, n),
                               nominal=nominal)
     except SimulationDivergedError as exc:
-        raise _diverged(exc, out, "result") from exc
+        raise diverged(exc, out, "result") from exc
     run_metrics = metrics(result)
     summary = jsonable({"settings": result.settings, "metrics": run_metrics.to_dict()})
     written = [_write_json(out / "summary.json", summary), result.save(out / "result.npz"),
@@ -422,91 +355,19 @@ def _simulate(args: argparse.Namespace) -> int:
         print(f"{result.settings['controller']} on {Path(scenario.urdf).name}: "
               f"{scenario.duration:g} s at dt = {scenario.dt:g} s "
               f"({result.settings['steps']} steps)")
-        print(_metrics_table(nominal, run_metrics))
-        print(_written(out, written))
+        print(metrics_table(nominal, run_metrics))
+        print(written_line(out, written))
     if args.meshcat:
         _replay_live({scenario.controller: result}, scenario.urdf, scenario.lock_joints)
     return 0
-
-
-def _dof_names(model: pin.Model) -> list[str]:
-    """One name per velocity coordinate: the joint's, numbered when a joint has several."""
-    names = []
-    for joint_id in range(1, model.njoints):
-        nv = model.joints[joint_id].nv
-        base = model.names[joint_id]
-        names += [base] if nv == 1 else [f"{base}[{i}]" for i in range(nv)]
-    return names
-
-
-def _metrics_table(model: pin.Model, m) -> str:
-    """Per-joint IAE, effort, peak torque and convergence time, with units and a sum row."""
-    header = ("joint", "IAE [rad s]", "effort [N^2 m^2 s]", "peak |tau| [N m]",
-              f"|e| < {m.tolerance:g} rad from [s]")
-    rows = []
-    for i, name in enumerate(_dof_names(model)):
-        converged = m.convergence_time[i]
-        rows.append((name, f"{m.iae[i]:.4g}", f"{m.effort[i]:.4g}", f"{m.peak_torque[i]:.4g}",
-                     f"{converged:.3g}" if math.isfinite(converged) else "not reached"))
-    rows.append(("sum over joints", f"{m.iae.sum():.4g}", f"{m.effort.sum():.4g}", "", ""))
-    widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
-    lines = ["  ".join([row[0].ljust(widths[0])]
-                       + [cell.rjust(w) for cell, w in zip(row[1:], widths[1:], strict=True)])
-             .rstrip() for row in [header, *rows]]
-    if any(model.joints[j].shortname().startswith("JointModelP")
-           for j in range(1, model.njoints)):
-        lines.append("prismatic joints: m for rad, N for N m")
-    return "\n".join(lines)
-
-
-class _Bar:
-    """A progress bar on stderr (tqdm) fed as ``bar(done, total)``; warnings go above it."""
-
-    active: _Bar | None = None  # the bar on screen, for the warnings' printer
-
-    def __init__(self, label: str):
-        self.label, self.bar = label, None
-
-    def __call__(self, done: int, total: int) -> None:
-        from tqdm import tqdm
-
-        if self.bar is None:
-            self.bar = tqdm(total=total, initial=max(done - 1, 0), desc=self.label,
-                            file=sys.stderr, leave=True,
-                            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
-            _Bar.active = self
-        self.bar.update(done - self.bar.n)
-        if done >= total:
-            self.close()
-
-    def write(self, text: str) -> None:
-        self.bar.write(text, file=sys.stderr)
-
-    def close(self, stopped_early: bool = False) -> None:
-        """Finish the bar; ``stopped_early``: the work ended before ``total`` (say so)."""
-        if self.bar is None:
-            return
-        if stopped_early and self.bar.n < self.bar.total:
-            self.bar.set_postfix_str(f"stopped after {self.bar.n} of {self.bar.total}",
-                                     refresh=False)
-            self.bar.total = self.bar.n
-        self.bar.close()
-        self.bar = None
-        if _Bar.active is self:
-            _Bar.active = None
-
-
-def _tqdm_progress(label: str, quiet: bool):
-    """A :class:`_Bar` on stderr fed as ``update(done, total)``, or None when quiet."""
-    return None if quiet else _Bar(label)
 
 
 def _montecarlo(args: argparse.Namespace) -> int:
     from .plots import plot_study_distributions
     from .study import monte_carlo
 
-    out = _output_folder(args.out)
-    bar = _tqdm_progress(f"{args.engine} runs", args.quiet)
+    out = output_folder(args.out)
+    bar = tqdm_progress(f"{args.engine} runs", args.quiet)
     if bar is not None:  # on screen from the start, so that warnings print above it
         bar(0, args.runs * len(args.controllers))
     try:
@@ -535,19 +396,14 @@ def _montecarlo(args: argparse.Namespace) -> int:
         for name, entry in summary["controllers"].items():
             iae, effort = entry.get("iae", {}), entry.get("effort", {})
             print(f"{name:<16} {entry['ok']:>5} {entry['diverged']:>5} {entry['error']:>5} "
-                  f"{_cell(iae.get('median'), 12)} {_cell(iae.get('p90'), 10)} "
-                  f"{_cell(effort.get('median'), 16)}")
-        print(_written(out, written))
+                  f"{cell(iae.get('median'), 12)} {cell(iae.get('p90'), 10)} "
+                  f"{cell(effort.get('median'), 16)}")
+        print(written_line(out, written))
     if table.rows and not any(row["status"] == "ok" for row in table.rows):
         errors = [row.get("error") for row in table.rows if row.get("error")]
         raise RunFailedError(f"every one of the {len(table.rows)} runs failed (the table in "
                              f"{out} says why; the first: {errors[0] if errors else 'no message'})")
     return 0
-
-
-def _cell(value, width: int) -> str:
-    """A table cell: 4 significant digits, or a dash where there is no value."""
-    return f"{'-':>{width}}" if value is None else f"{value:>{width}.4g}"
 
 
 def _tune(args: argparse.Namespace) -> int:
@@ -565,8 +421,8 @@ def _tune(args: argparse.Namespace) -> int:
         except ValueError:
             raise InvalidInputError(f"--bound takes NAME=LOW,HIGH; got {item!r}") from None
     cost = Cost(iae=1.0, effort=args.weight_effort, chattering=args.weight_chattering)
-    out = _output_folder(args.out)
-    bar = _tqdm_progress("generations", args.quiet)
+    out = output_folder(args.out)
+    bar = tqdm_progress("generations", args.quiet)
     if bar is not None:
         bar(0, args.maxiter)
     try:
@@ -602,7 +458,7 @@ def _tune(args: argparse.Namespace) -> int:
         if result.failed_runs:
             print(f"  {result.failed_runs} of {result.runs} runs failed and cost "
                   f"1e6 each; the first: {result.first_error}")
-        print(_written(out, written))
+        print(written_line(out, written))
     return 0
 
 
@@ -858,38 +714,6 @@ def _positive_int(text: str) -> int:
     return value
 
 
-class _WarningPrinter:
-    """Warnings as one line each (``nftsmc-pin: Category: message``), once per cause.
-
-    The cause is the category and the message with its numbers left out, so the same
-    warning about other gains (``tune``'s population) prints once; the count of the
-    repeats is printed at the end. While a progress bar is on screen the line goes above it.
-    """
-
-    def __init__(self):
-        self.seen: dict[tuple[str, str], int] = {}
-        self.pid = os.getpid()  # forked workers (engine "processes") inherit the printer
-
-    def __call__(self, message, category, *_args, **_kwargs) -> None:
-        cause = (category.__name__, re.sub(r"[-+]?\d[\d.e+-]*", "#", str(message)))
-        self.seen[cause] = self.seen.get(cause, 0) + 1
-        if self.seen[cause] > 1:
-            return
-        line = f"nftsmc-pin: {category.__name__}: {message}".replace("\n", " ")
-        if os.getpid() != self.pid:  # a worker: its copy of the bar is stale, print plainly
-            print(f"\r{line}", file=sys.stderr, flush=True)
-        elif _Bar.active is not None:
-            _Bar.active.write(line)
-        else:
-            print(line, file=sys.stderr, flush=True)
-
-    def repeats(self) -> None:
-        for (name, _), count in self.seen.items():
-            if count > 1:
-                print(f"nftsmc-pin: {name}: the warning above came {count - 1} more time(s), "
-                      "for other values", file=sys.stderr)
-
-
 #: Exit codes of :func:`main`.
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -906,7 +730,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_OK
-    printer = _WarningPrinter()
+    printer = WarningPrinter()
     prefix = f"nftsmc-pin {args.command}"
     try:
         with warnings.catch_warnings():
@@ -922,21 +746,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"\n{prefix}: interrupted (Ctrl-C){hint}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except (RunFailedError, SimulationDivergedError) as exc:
-        print(f"{prefix}: failed: {_one_line(exc)}", file=sys.stderr)
+        print(f"{prefix}: failed: {one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except NftsmcError as exc:
-        print(f"{prefix}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"{prefix}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:  # writing an output: full disk, permissions, a vanished folder
         where = f": {exc.filename}" if exc.filename else ""
         print(f"{prefix}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_USAGE
     finally:
-        _Bar.active = None
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+        Bar.active = None
 
 
 if __name__ == "__main__":
