@@ -743,7 +743,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         hint = (f"; the finished runs are in {args.out}/runs.jsonl: continue with --resume"
                 if args.command == "montecarlo" else "")
-        print(f"\n{prefix}: interrupted (Ctrl-C){hint}", file=sys.stderr)
+        start = "\n" if sys.stderr.isatty() else ""  # off the ^C and the progress line
+        print(f"{start}{prefix}: interrupted (Ctrl-C){hint}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except (RunFailedError, SimulationDivergedError) as exc:
         print(f"{prefix}: failed: {one_line(exc)}", file=sys.stderr)

@@ -336,7 +336,7 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path):
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130
-    lines = [line for line in err.splitlines() if line.strip() and "% of" not in line]
+    lines = [line for line in err.splitlines() if "% of" not in line]
     assert lines == ["nftsmc-pin simulate: interrupted (Ctrl-C)"], err
 
 
