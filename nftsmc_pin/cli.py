@@ -576,7 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--engine", choices=ENGINES, default="serial",
                     help="where the runs are computed (default serial)")
     mc.add_argument("--workers", type=_positive_int,
-                    help="processes / Dask workers (default: one per core)")
+                    help="processes / Dask workers (default: the cores this process may use)")
     mc.add_argument("--address", help="Dask scheduler address (engine dask); default: a "
                                       "LocalCluster on this machine")
     mc.add_argument("--batch-size", type=_positive_int, default=128,
@@ -615,7 +615,7 @@ def build_parser() -> argparse.ArgumentParser:
     tn.add_argument("--engine", choices=ENGINES, default="serial",
                     help="where each generation's runs are computed (default serial)")
     tn.add_argument("--workers", type=_positive_int,
-                    help="processes / Dask workers (default: one per core)")
+                    help="processes / Dask workers (default: the cores this process may use)")
     tn.add_argument("--address", help="Dask scheduler address (engine dask); default: a "
                                       "LocalCluster on this machine")
     tn.add_argument("--out", default="results/tune", help="output folder (default results/tune)")
