@@ -3,6 +3,12 @@
 The paper's Figs. 1-3 are joint angles, absolute tracking errors and torques of the three
 controllers; :func:`paper_figures` draws those and a fourth, the sliding variables, for
 any set of runs on the same robot (one panel per joint).
+
+Every curve is drawn from the samples its pixels can show (:mod:`nftsmc_pin.decimation`:
+per pixel column, the first, last, smallest and largest sample), so a 10 kHz run draws in
+a fraction of a second and a chattering band keeps its full height. A run whose curve
+chatters (switches faster than a pixel column can show) is drawn as a shaded band, from
+its minimum to its maximum in each pixel column, under the smooth curves.
 """
 
 from __future__ import annotations
@@ -11,8 +17,25 @@ from pathlib import Path
 
 import numpy as np
 
+from .decimation import column_envelope, decimate
 from .exceptions import InvalidInputError
 from .simulate import Result
+
+#: Resolution of the PNG files [dots per inch].
+DPI = 120
+
+#: The unit of each library controller's sliding variable s: NFTSMC's s = e + ... is an
+#: angle (eq. 8); SMC's s = ė + λe, TSMC's s = ė + α|e|^β sign(e) and ComputedTorque's
+#: ė are angular rates (lengths, and their rates, for prismatic joints).
+SLIDING_UNITS = {"NFTSMC": "rad", "SMC": "rad/s", "TSMC": "rad/s", "ComputedTorque": "rad/s"}
+
+#: A curve "chatters" when its median range within one pixel column exceeds this share
+#: of the range (5th to 95th percentile) of its column means; a smooth curve: a few parts
+#: in a thousand, a band switching around a slowly varying mean: more than one.
+CHATTER_SHARE = 0.1
+
+#: Windows of the torque figure's moving mean and band: this many across the run.
+TORQUE_WINDOWS = 400
 
 
 def _pyplot():
@@ -24,36 +47,103 @@ def _pyplot():
     return plt
 
 
+def _columns(figure) -> int:
+    """Pixel columns of the figure: an upper bound on any of its axes' widths."""
+    return max(round(figure.get_figwidth() * DPI), 1)
+
+
+def chatters(t, y, columns: int) -> bool:
+    """True when ``y(t)`` drawn ``columns`` wide is a band rather than a line.
+
+    The median over the columns of (max − min) within a column is compared with the range
+    of the column means from their 5th to their 95th percentile (:data:`CHATTER_SHARE`),
+    which a short transient (the first instants of a run) does not stretch. A constant
+    curve does not chatter.
+    """
+    _, low, high, mean = column_envelope(t, y, columns)
+    if low.size < 3:
+        return False
+    band = float(np.median(high - low))
+    low_mean, high_mean = np.percentile(mean, [5, 95])
+    return band > 0 and band > CHATTER_SHARE * float(high_mean - low_mean)
+
+
+def _draw(ax, t, y, columns: int, colour, label, band: bool, **line) -> None:
+    """A decimated line, or (``band``) the min-max envelope per column as a shaded band."""
+    if band:
+        t_mid, low, high, _ = column_envelope(t, y, columns)
+        ax.fill_between(t_mid, low, high, color=colour, alpha=0.35, lw=0, label=label,
+                        zorder=1)
+    else:
+        td, yd = decimate(t, y, columns)
+        ax.plot(td, yd, color=colour, label=label, zorder=3, **{"lw": 1.0, **line})
+
+
+def _colours(plt, names) -> dict:
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    return {name: cycle[i % len(cycle)] for i, name in enumerate(names)}
+
+
+def _nv(results: dict[str, Result]) -> int:
+    if not results:
+        raise InvalidInputError("figures need at least one run; got an empty dict of results")
+    return next(iter(results.values())).v.shape[1]
+
+
+def _panel_size(nv: int, columns: int = 1) -> tuple[float, float]:
+    """(width, height) [inch] of a figure of ``nv`` rows and ``columns`` columns of panels."""
+    width = 8.0 if columns == 1 else 3.4 * columns + 4.6
+    return width, 1.9 * nv + 1.3
+
+
+def _legend(figure, axes) -> None:
+    """One legend for the figure, under the panels, in one row: never on the data."""
+    handles = {}
+    for ax in np.ravel(axes):
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    if handles:
+        figure.legend(list(handles.values()), list(handles), loc="outside lower center",
+                      ncols=min(len(handles), 5), fontsize=9, frameon=False)
+
+
 def _joint_panels(results: dict[str, Result], path, title: str, ylabel: str, series,
-                  yscale: dict | None = None, reference=None) -> Path:
+                  yscale: dict | None = None, reference=None, labels=None) -> Path:
     """One panel per joint, one curve per run: ``series(result)`` gives the (N, nv) values.
 
     ``ylabel`` is formatted with the joint number ``j``; ``yscale`` holds the keyword
-    arguments of ``Axes.set_yscale``; ``reference`` adds a dashed black curve (N, nv).
+    arguments of ``Axes.set_yscale``; ``reference`` adds a dashed black curve (N, nv);
+    ``labels`` maps a run's name to its legend entry. Chattering curves are drawn first, as
+    bands, so that the smooth ones stay visible on top of them.
     """
     plt = _pyplot()
+    nv = _nv(results)
     first = next(iter(results.values()))
-    nv = first.v.shape[1]
-    figure, axes = plt.subplots(nv, 1, figsize=(8, 2.4 * nv + 0.6), sharex=True, squeeze=False)
+    figure, axes = plt.subplots(nv, 1, figsize=_panel_size(nv), sharex=True, squeeze=False,
+                                layout="constrained")
     figure.suptitle(title)
+    columns = _columns(figure)
+    colours = _colours(plt, results)
     for j, ax in enumerate(axes[:, 0]):
         for name, result in results.items():
-            ax.plot(result.t, series(result)[:, j], label=name, lw=1.0)
+            y = series(result)[:, j]
+            _draw(ax, result.t, y, columns, colours[name],
+                  (labels or {}).get(name, name), chatters(result.t, y, columns))
         if reference is not None:
-            ax.plot(first.t, reference[:, j], "k--", lw=1.0, label="reference")
+            _draw(ax, first.t, reference[:, j], columns, "k", "reference", False, ls="--")
         ax.set_ylabel(ylabel.format(j=j + 1))
         if yscale:
             ax.set_yscale(**yscale)
-        ax.grid(alpha=0.3, which="both")
-    axes[0, 0].legend(loc="best", fontsize=8)
+        ax.grid(alpha=0.3, which="major")
+        ax.margins(x=0)
     axes[-1, 0].set_xlabel("t [s]")
+    _legend(figure, axes)
     return _save(figure, Path(path))
 
 
 def _save(figure, path: Path) -> Path:
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    figure.clf()
+    figure.savefig(path, dpi=DPI)
+    _pyplot().close(figure)
     return path
 
 
@@ -68,7 +158,7 @@ def _angles(q: np.ndarray, nv: int) -> np.ndarray:
 
 def plot_joint_angles(results: dict[str, Result], path) -> Path:
     """Joint angles of each run and the reference (the paper's Fig. 1)."""
-    nv = next(iter(results.values())).v.shape[1]
+    nv = _nv(results)
     reference = _angles(next(iter(results.values())).q_ref, nv)
     return _joint_panels(results, path, "Joint angles", "q{j} [rad]",
                          lambda r: _angles(r.q, nv), reference=reference)
@@ -81,34 +171,64 @@ def plot_tracking_errors(results: dict[str, Result], path) -> Path:
 
 
 def plot_torques(results: dict[str, Result], path) -> Path:
-    """Applied torques (the paper's Fig. 3), one column per run.
+    """Applied torques (the paper's Fig. 3), one panel per joint.
 
-    Separate columns, each with its own scale, so that a chattering run (hundreds of N m
-    switching every period) does not flatten the smooth ones.
+    Where no run chatters, the torques are drawn as they are. Where one does (a torque
+    switching sign every period fills its panel as a solid block, tens of times taller than
+    the others' torques), each joint gets two panels side by side: on the left, every run's
+    moving mean over windows of 1/:data:`TORQUE_WINDOWS` of the run, on one scale, so the
+    torques the runs actually deliver on average compare; on the right, the band, shaded
+    from the minimum to the maximum of τ in each window, with the smooth runs drawn on top.
     """
     plt = _pyplot()
+    nv = _nv(results)
+    names = list(results)
+    colours = _colours(plt, names)
+    banded = {name: [chatters(r.t, r.tau[:, j], TORQUE_WINDOWS) for j in range(nv)]
+              for name, r in results.items()}
+    if not any(any(flags) for flags in banded.values()):
+        return _joint_panels(results, path, "Control torques", "τ{j} [N m]", lambda r: r.tau)
+    figure, axes = plt.subplots(nv, 2, figsize=_panel_size(nv, 2), sharex=True, squeeze=False,
+                                layout="constrained")
     first = next(iter(results.values()))
-    nv, columns = first.v.shape[1], len(results)
-    figure, axes = plt.subplots(nv, columns, figsize=(3.2 * columns + 1.5, 2.4 * nv + 0.6),
-                                sharex=True, squeeze=False)
-    figure.suptitle("Control torques")
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for c, (name, result) in enumerate(results.items()):
-        for j in range(nv):
-            ax = axes[j, c]
-            ax.plot(result.t, result.tau[:, j], lw=0.8, color=colours[c % len(colours)])
+    window = (first.t[-1] - first.t[0]) / TORQUE_WINDOWS
+    chattering = ", ".join(n for n in names if any(banded[n]))
+    figure.suptitle(f"Control torques ({chattering} chatters: its band is shaded)")
+    columns = _columns(figure)
+    for j in range(nv):
+        mean_ax, band_ax = axes[j]
+        for name, result in results.items():
+            t_mid, _, _, mean = column_envelope(result.t, result.tau[:, j], TORQUE_WINDOWS)
+            mean_ax.plot(t_mid, mean, color=colours[name], lw=1.0, label=name)
+            _draw(band_ax, result.t, result.tau[:, j], columns, colours[name], name,
+                  banded[name][j])
+        for ax in (mean_ax, band_ax):
             ax.grid(alpha=0.3)
-            if c == 0:
-                ax.set_ylabel(f"τ{j + 1} [N m]")
-        axes[0, c].set_title(name)
-        axes[-1, c].set_xlabel("t [s]")
+            ax.margins(x=0)
+        mean_ax.set_ylabel(f"τ{j + 1} [N m]")
+    axes[0, 0].set_title(f"moving mean over {1e3 * window:.3g} ms", fontsize=10)
+    axes[0, 1].set_title("band: min to max of τ in each pixel column", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    _legend(figure, axes)
     return _save(figure, Path(path))
 
 
 def plot_sliding_variables(results: dict[str, Result], path) -> Path:
-    """Each controller's sliding variable s (its own surface, so scales differ)."""
-    return _joint_panels(results, path, "Sliding variables", "s{j}", lambda r: r.s,
-                         yscale={"value": "symlog", "linthresh": 1e-3})
+    """Each controller's sliding variable s (its own surface, so scales and units differ)."""
+    labels, units = {}, set()
+    for name, result in results.items():
+        unit = SLIDING_UNITS.get(str(result.settings.get("controller", name)))
+        units.add(unit)
+        labels[name] = name if unit is None else f"{name}: s [{unit}]"
+    single = units.pop() if len(units) == 1 else None
+    ylabel = "s{j}" + (f" [{single}]" if single else " (units: legend)" if None not in units
+                       else "")
+    if single:
+        labels = {}
+    return _joint_panels(results, path, "Sliding variables (symmetric log scale)", ylabel,
+                         lambda r: r.s, yscale={"value": "symlog", "linthresh": 1e-3},
+                         labels=labels)
 
 
 def paper_figures(results: dict[str, Result], out_dir) -> list[Path]:
@@ -126,7 +246,7 @@ def paper_figures(results: dict[str, Result], out_dir) -> list[Path]:
 def plot_study_distributions(table, path) -> Path:
     """Box plots of each controller's IAE and control effort (summed over joints) in a study."""
     plt = _pyplot()
-    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
     for ax, (column, label) in zip(axes, (("iae", "IAE, Σ joints [rad s]"),
                                           ("effort", "effort ∫τ² dt, Σ joints [N² m² s]")),
                                    strict=True):
@@ -141,15 +261,24 @@ def plot_study_distributions(table, path) -> Path:
     return _save(figure, Path(path))
 
 
-def plot_tuning_history(history, baseline_cost: float, path) -> Path:
+def plot_tuning_history(history, baseline_cost: float, path, *,
+                        title: str = "Gain tuning: best cost per generation") -> Path:
     """The best cost per generation of a tuning run, against the starting gains' cost."""
+    from matplotlib.ticker import LogFormatterSciNotation, MaxNLocator
+
     plt = _pyplot()
-    figure, ax = plt.subplots(figsize=(7, 4))
+    figure, ax = plt.subplots(figsize=(7, 4), layout="constrained")
     ax.plot(range(1, len(history) + 1), history, "o-", label="best so far")
     ax.axhline(baseline_cost, color="k", ls="--", label="starting gains")
     ax.set_xlabel("generation")
-    ax.set_ylabel("cost")
+    ax.set_ylabel("cost (weighted IAE, effort, chattering)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_yscale("log")
+    values = [v for v in (*history, baseline_cost) if v > 0]
+    if values and max(values) / min(values) < 100:  # under two decades: label the minor ticks
+        ax.yaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False,
+                                                             minor_thresholds=(2, 0.5)))
     ax.grid(alpha=0.3, which="both")
     ax.legend()
+    ax.set_title(title)
     return _save(figure, Path(path))
