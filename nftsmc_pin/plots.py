@@ -52,31 +52,49 @@ def _columns(figure) -> int:
     return max(round(figure.get_figwidth() * DPI), 1)
 
 
-def chatters(t, y, columns: int) -> bool:
-    """True when ``y(t)`` drawn ``columns`` wide is a band rather than a line.
+def roughness(t, y, columns: int) -> float:
+    """How much of ``y(t)``, drawn ``columns`` wide, is band rather than line.
 
-    The median over the columns of (max − min) within a column is compared with the range
-    of the column means from their 5th to their 95th percentile (:data:`CHATTER_SHARE`),
-    which a short transient (the first instants of a run) does not stretch. A constant
-    curve does not chatter.
+    The median over the columns of (max − min) within a column, divided by the range of the
+    column means from their 5th to their 95th percentile (which a short transient, such as
+    the first instants of a run, does not stretch). 0 for a constant curve, a few
+    thousandths for a smooth one, more than 1 for a band switching around a slow mean.
     """
     _, low, high, mean = column_envelope(t, y, columns)
     if low.size < 3:
-        return False
+        return 0.0
     band = float(np.median(high - low))
     low_mean, high_mean = np.percentile(mean, [5, 95])
-    return band > 0 and band > CHATTER_SHARE * float(high_mean - low_mean)
+    spread = float(high_mean - low_mean)
+    if band <= 0:
+        return 0.0
+    return band / spread if spread > 0 else np.inf
 
 
-def _draw(ax, t, y, columns: int, colour, label, band: bool, **line) -> None:
-    """A decimated line, or (``band``) the min-max envelope per column as a shaded band."""
-    if band:
+def chatters(t, y, columns: int) -> bool:
+    """True when ``y(t)`` drawn ``columns`` wide is a band rather than a line.
+
+    That is, its :func:`roughness` exceeds :data:`CHATTER_SHARE`.
+    """
+    return roughness(t, y, columns) > CHATTER_SHARE
+
+
+def _draw(ax, t, y, columns: int, colour, label, rough: float | None = None,
+          **line) -> None:
+    """``y(t)`` decimated to ``columns``; a chattering curve as its shaded min-max band.
+
+    ``rough`` is the curve's :func:`roughness` (computed when None): a band is drawn under
+    every line, and rougher lines under smoother ones, so the smooth curves stay visible.
+    """
+    rough = roughness(t, y, columns) if rough is None else rough
+    if rough > CHATTER_SHARE:
         t_mid, low, high, _ = column_envelope(t, y, columns)
         ax.fill_between(t_mid, low, high, color=colour, alpha=0.35, lw=0, label=label,
                         zorder=1)
     else:
         td, yd = decimate(t, y, columns)
-        ax.plot(td, yd, color=colour, label=label, zorder=3, **{"lw": 1.0, **line})
+        ax.plot(td, yd, color=colour, label=label, zorder=3 - rough / CHATTER_SHARE,
+                **{"lw": 1.0, **line})
 
 
 def _colours(plt, names) -> dict:
@@ -126,11 +144,10 @@ def _joint_panels(results: dict[str, Result], path, title: str, ylabel: str, ser
     colours = _colours(plt, results)
     for j, ax in enumerate(axes[:, 0]):
         for name, result in results.items():
-            y = series(result)[:, j]
-            _draw(ax, result.t, y, columns, colours[name],
-                  (labels or {}).get(name, name), chatters(result.t, y, columns))
+            _draw(ax, result.t, series(result)[:, j], columns, colours[name],
+                  (labels or {}).get(name, name))
         if reference is not None:
-            _draw(ax, first.t, reference[:, j], columns, "k", "reference", False, ls="--")
+            _draw(ax, first.t, reference[:, j], columns, "k", "reference", 0.0, ls="--")
         ax.set_ylabel(ylabel.format(j=j + 1))
         if yscale:
             ax.set_yscale(**yscale)
@@ -200,8 +217,7 @@ def plot_torques(results: dict[str, Result], path) -> Path:
         for name, result in results.items():
             t_mid, _, _, mean = column_envelope(result.t, result.tau[:, j], TORQUE_WINDOWS)
             mean_ax.plot(t_mid, mean, color=colours[name], lw=1.0, label=name)
-            _draw(band_ax, result.t, result.tau[:, j], columns, colours[name], name,
-                  banded[name][j])
+            _draw(band_ax, result.t, result.tau[:, j], columns, colours[name], name)
         for ax in (mean_ax, band_ax):
             ax.grid(alpha=0.3)
             ax.margins(x=0)
@@ -257,14 +273,16 @@ def plot_study_distributions(table, path) -> Path:
         ax.set_yscale("log")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, which="both")
-    figure.suptitle(f"Monte Carlo: {len({r['sample'] for r in table.rows})} samples")
+    figure.suptitle(f"Monte Carlo: {len({r['sample'] for r in table.rows})} samples (boxes: "
+                    "quartiles and median; whiskers: 1.5 × the interquartile range; circles: "
+                    "runs beyond)", fontsize=10)
     return _save(figure, Path(path))
 
 
 def plot_tuning_history(history, baseline_cost: float, path, *,
                         title: str = "Gain tuning: best cost per generation") -> Path:
     """The best cost per generation of a tuning run, against the starting gains' cost."""
-    from matplotlib.ticker import LogFormatterSciNotation, MaxNLocator
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
     plt = _pyplot()
     figure, ax = plt.subplots(figsize=(7, 4), layout="constrained")
@@ -274,10 +292,14 @@ def plot_tuning_history(history, baseline_cost: float, path, *,
     ax.set_ylabel("cost (weighted IAE, effort, chattering)")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_yscale("log")
+    plain = FuncFormatter(lambda value, _: f"{value:.3g}")  # 0.5, 2, 1e+04: no 10^x
+    ax.yaxis.set_major_formatter(plain)
     values = [v for v in (*history, baseline_cost) if v > 0]
-    if values and max(values) / min(values) < 100:  # under two decades: label the minor ticks
-        ax.yaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False,
-                                                             minor_thresholds=(2, 0.5)))
+    if values and max(values) / min(values) < 30:  # one decade or two: label 2 and 5 too
+        ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+        ax.yaxis.set_minor_formatter(plain)
+    else:
+        ax.yaxis.set_minor_formatter(NullFormatter())
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     ax.set_title(title)
