@@ -1,7 +1,9 @@
 """The 3-D viewer: exported HTML rendered by a real browser, the live viewer, no meshcat.
 
 The browser tests run Debian's ``chromium`` headless (``.ci/install-chromium`` installs
-it) with name resolution disabled, so the pages must render offline. Screenshots are
+it) with name resolution disabled, so the pages must render offline. Without a ``chromium``
+on PATH they are skipped, with a one-line reason saying how to get it, except under CI
+(``CI=true``), where a missing browser fails them. Screenshots are
 kept under ``results/viewer/`` (CI keeps them as artifacts).
 """
 
@@ -56,12 +58,24 @@ UR5_GOAL = np.array([1.4, -0.6, 0.8, -1.5, -1.5, 0.8])
 # --------------------------------------------------------------------------- helpers
 
 
+#: Why a browser test did not run, and how to get the browser (the README says it too).
+NO_BROWSER = ("no `chromium` on PATH for the browser tests: install it "
+              "(`sudo apt-get install chromium` on Debian/Ubuntu, or `.ci/install-chromium`)")
+
+
+def _in_ci() -> bool:
+    """True under CI (``CI=true``, as CI runners set it, and ``.ci/run`` too)."""
+    return os.environ.get("CI", "").strip().lower() in {"1", "true", "yes"}
+
+
 @pytest.fixture(scope="module")
 def chromium() -> str:
+    """The browser: skipped without one, except under CI, where the tests are required."""
     path = shutil.which("chromium")
     if path is None:
-        pytest.fail("Debian's chromium is not on PATH: run .ci/install-chromium (CI does) to "
-                    "render the exported HTML in a real browser")
+        if _in_ci():
+            pytest.fail(f"{NO_BROWSER}; CI=true requires them")
+        pytest.skip(NO_BROWSER)
     return path
 
 
