@@ -145,14 +145,20 @@ def _site_without_this_package(target: Path) -> Path:
 
 
 _PYTHON3_SHIM = """#!/usr/bin/env bash
-# python3 for the README's commands: "python3 -m venv DIR" also makes DIR see SITE's packages
-# (so that nothing is downloaded); everything else goes to the real interpreter.
+# python3 for the README's commands. "python3 -m venv DIR" makes DIR see SITE's packages, so
+# that nothing is downloaded, and gives it SITE's pip instead of a fresh copy (ensurepip
+# takes seconds); everything else goes to the real interpreter.
 set -euo pipefail
 if [ "${1:-}" = "-m" ] && [ "${2:-}" = "venv" ]; then
-    "$REAL_PYTHON" -m venv "${@:3}"
+    "$REAL_PYTHON" -m venv --without-pip "${@:3}"
     dir="${!#}"
     purelib="$("$dir/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
     printf 'import site; site.addsitedir(%s)\\n' "$SITE_LITERAL" > "$purelib/zz_test_site.pth"
+    for pip in pip pip3; do
+        printf '#!/bin/sh\\nexec "%s/bin/python" -m pip "$@"\\n' "$(cd "$dir" && pwd)" \\
+            > "$dir/bin/$pip"
+        chmod +x "$dir/bin/$pip"
+    done
     exit 0
 fi
 exec "$REAL_PYTHON" "$@"
