@@ -192,10 +192,11 @@ def plot_torques(results: dict[str, Result], path) -> Path:
 
     Where no run chatters, the torques are drawn as they are. Where one does (a torque
     switching sign every period fills its panel as a solid block, tens of times taller than
-    the others' torques), each joint gets two panels side by side: on the left, every run's
-    moving mean over windows of 1/:data:`TORQUE_WINDOWS` of the run, on one scale, so the
-    torques the runs actually deliver on average compare; on the right, the band, shaded
-    from the minimum to the maximum of τ in each window, with the smooth runs drawn on top.
+    the others' torques), each joint gets two panels side by side. On the left, every run's
+    mean torque over consecutive windows of 1/:data:`TORQUE_WINDOWS` of the run (a moving
+    mean), on one scale, so that the torques the runs deliver on average compare. On the
+    right, the chattering band, shaded from the minimum to the maximum of τ in each window,
+    with the smooth runs drawn on top.
     """
     plt = _pyplot()
     nv = _nv(results)
@@ -211,19 +212,19 @@ def plot_torques(results: dict[str, Result], path) -> Path:
     window = (first.t[-1] - first.t[0]) / TORQUE_WINDOWS
     chattering = ", ".join(n for n in names if any(banded[n]))
     figure.suptitle(f"Control torques ({chattering} chatters: its band is shaded)")
-    columns = _columns(figure)
     for j in range(nv):
         mean_ax, band_ax = axes[j]
         for name, result in results.items():
             t_mid, _, _, mean = column_envelope(result.t, result.tau[:, j], TORQUE_WINDOWS)
             mean_ax.plot(t_mid, mean, color=colours[name], lw=1.0, label=name)
-            _draw(band_ax, result.t, result.tau[:, j], columns, colours[name], name)
+            _draw(band_ax, result.t, result.tau[:, j], TORQUE_WINDOWS, colours[name], name)
         for ax in (mean_ax, band_ax):
             ax.grid(alpha=0.3)
             ax.margins(x=0)
         mean_ax.set_ylabel(f"τ{j + 1} [N m]")
-    axes[0, 0].set_title(f"moving mean over {1e3 * window:.3g} ms", fontsize=10)
-    axes[0, 1].set_title("band: min to max of τ in each pixel column", fontsize=10)
+    axes[0, 0].set_title(f"mean of τ over each {1e3 * window:.3g} ms window", fontsize=10)
+    axes[0, 1].set_title(f"shaded band: min to max of τ in each {1e3 * window:.3g} ms window",
+                         fontsize=10)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     _legend(figure, axes)
@@ -272,7 +273,7 @@ def plot_study_distributions(table, path) -> Path:
         ax.set_xticks(range(1, len(names) + 1), [f"{n}\n(n={len(totals[n])})" for n in names])
         ax.set_yscale("log")
         ax.set_ylabel(label)
-        ax.grid(alpha=0.3, which="both")
+        ax.grid(alpha=0.3, which="major")
     figure.suptitle(f"Monte Carlo: {len({r['sample'] for r in table.rows})} samples (boxes: "
                     "quartiles and median; whiskers: 1.5 × the interquartile range; circles: "
                     "runs beyond)", fontsize=10)

@@ -193,7 +193,7 @@ def test_paper_figures_show_band_mean_units_and_keep_legends_off_the_data(tmp_pa
     torques = figures["fig3_torques.png"]
     mean_ax, band_ax = torques.axes[0], torques.axes[1]
     assert len(torques.axes) == 4  # two joints, mean and band side by side
-    assert "moving mean" in mean_ax.get_title() and "band" in band_ax.get_title()
+    assert "mean of τ" in mean_ax.get_title() and "band" in band_ax.get_title()
     assert "TSMC" in torques._suptitle.get_text()
     # the means compare on one scale (the smooth torques peak at 10-20 N m, TSMC's band at
     # ±1000 N m): the mean panel is not stretched by the band, the band panel shows it all
