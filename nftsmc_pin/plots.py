@@ -59,7 +59,11 @@ def roughness(t, y, columns: int) -> float:
     column means from their 5th to their 95th percentile (which a short transient, such as
     the first instants of a run, does not stretch). 0 for a constant curve, a few
     thousandths for a smooth one, more than 1 for a band switching around a slow mean.
+    A curve with a non-finite value (a diverged run's tail) counts as 0: it is drawn as a
+    line, as it is.
     """
+    if not np.isfinite(y).all():
+        return 0.0
     _, low, high, mean = column_envelope(t, y, columns)
     if low.size < 3:
         return 0.0
@@ -215,8 +219,12 @@ def plot_torques(results: dict[str, Result], path) -> Path:
     for j in range(nv):
         mean_ax, band_ax = axes[j]
         for name, result in results.items():
-            t_mid, _, _, mean = column_envelope(result.t, result.tau[:, j], TORQUE_WINDOWS)
-            mean_ax.plot(t_mid, mean, color=colours[name], lw=1.0, label=name)
+            tau = result.tau[:, j]
+            if np.isfinite(tau).all():
+                t_mid, _, _, mean = column_envelope(result.t, tau, TORQUE_WINDOWS)
+                mean_ax.plot(t_mid, mean, color=colours[name], lw=1.0, label=name)
+            else:  # a diverged run's tail: drawn as it is
+                _draw(mean_ax, result.t, tau, TORQUE_WINDOWS, colours[name], name, 0.0)
             _draw(band_ax, result.t, result.tau[:, j], TORQUE_WINDOWS, colours[name], name)
         for ax in (mean_ax, band_ax):
             ax.grid(alpha=0.3)

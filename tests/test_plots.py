@@ -238,6 +238,15 @@ def test_tuning_history_has_whole_generations_a_title_and_plain_labels(tmp_path,
     assert all(math.isfinite(float(s)) for s in labels)
 
 
+def test_a_run_with_non_finite_values_is_still_drawn(tmp_path):
+    run = _result("TSMC", 2, 20_001, True)
+    run.tau[15_000:] = np.nan  # a diverged run's tail
+    run.s[15_000:] = np.inf
+    assert len(plots.paper_figures({"TSMC": run}, tmp_path)) == 4
+    other = _result("NFTSMC", 2, 20_001, True, 1)  # a chattering run beside it
+    assert len(plots.paper_figures({"TSMC": run, "NFTSMC": other}, tmp_path)) == 4
+
+
 def test_no_runs_is_an_error(tmp_path):
     with pytest.raises(InvalidInputError, match="at least one run"):
         plots.paper_figures({}, tmp_path)
