@@ -89,8 +89,8 @@ def _viewer_tests_without_browser(tmp_path: Path, ci: str | None):
 def test_browser_tests_skip_without_chromium_and_say_how_to_get_it(tmp_path):
     run = _viewer_tests_without_browser(tmp_path, ci=None)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    assert re.search(r"\b3 skipped\b", run.stdout), run.stdout[-3000:]
-    assert "failed" not in run.stdout and "error" not in run.stdout.lower()
+    assert re.search(r"\b3 skipped\b", run.stdout), run.stdout[-3000:]  # two robots, one live
+    assert not re.search(r"\b(passed|failed|errors?)\b", run.stdout), run.stdout[-3000:]
     reasons = [line for line in run.stdout.splitlines() if line.startswith("SKIPPED")]
     assert reasons and all("no `chromium` on PATH" in line and "apt-get install chromium" in line
                            for line in reasons), reasons
