@@ -70,3 +70,7 @@ class SimulationDivergedError(NumericalError):
 
 class DiscretizationWarning(UserWarning):
     """A controller is sampled too slowly for its own dynamics (e.g. an unstable boundary layer)."""
+
+
+class DesignError(NftsmcError, ValueError):
+    """A robust design is impossible on this budget (the message says which condition failed)."""

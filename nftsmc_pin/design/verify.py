@@ -1,0 +1,259 @@
+r"""Monte Carlo check of a design's guarantee on plants drawn inside its budget.
+
+``verify(design, n, seed)`` runs ``n`` closed loops on the design's reference: first the
+budget's vertices (extreme masses and payload, the highest friction, the external torque
+at a corner of its box held constant, the initial error at a corner), then plants drawn
+uniformly inside the budget with a bounded constant-plus-sine external torque. Per joint
+it reports the worst |s| after the predicted reaching time against s*, the worst |e| after
+the predicted settling time against the |e| bound, the worst |e| at any time against the
+invariant region, the peak torque against the effort limits, the largest |Δu| measured in
+closed loop against Δ̄ (the bound's conservatism is Δ̄ ÷ that), and divergences.
+
+Δu is measured exactly at each control instant: with the logged state (q_k, v_k) and
+torque τ_k, Δu_k = ABA_plant(q_k, v_k, τ_k + τ_ext(t_k) + τ_f(v_k)) − ABA_nominal(q_k, v_k, τ_k),
+since a_cmd = M̂⁻¹(τ − n̂) is the nominal model's forward dynamics of τ.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .._validation import jsonable
+from ..disturbance import ConstantTorque, Friction, MeasurementNoise, SinusoidTorque, SumTorque
+from ..exceptions import InvalidInputError, SimulationDivergedError
+from ..simulate import simulate
+from ..study.engines import ProcessEngine, SerialEngine, default_workers
+
+_CURRENT = {}  # the design a forked worker runs (set before the workers start)
+
+
+@dataclass
+class VerifyReport:
+    """What ``verify`` found, per joint (arrays of length nv) and overall.
+
+    Attributes:
+        runs, diverged: runs made, and how many diverged.
+        worst_s: the largest |s| after the reaching time, over the runs.
+        s_ultimate: the design's bound on it.
+        worst_e: the largest |e| after the settling time, over the runs [rad].
+        e_ultimate: the design's bound on it [rad].
+        worst_e_any: the largest |e| at any time [rad], against ``e_region``.
+        peak_torque: the largest |τ| [N m], against ``effort_limit``.
+        max_delta_u: the largest |Δu| measured in closed loop [rad/s^2], against ``delta_u``.
+        region_exits: runs whose state left the region the bound was computed on.
+        checked: the run was long enough to check s (and e) after their times.
+        failures: the reasons the verification failed (empty: passed).
+        worst_runs: per joint, the index of the run with the largest |s| after reaching.
+        rows: one summary per run (parameters and worst values).
+    """
+
+    runs: int
+    diverged: int
+    worst_s: np.ndarray
+    s_ultimate: np.ndarray
+    worst_e: np.ndarray
+    e_ultimate: np.ndarray
+    worst_e_any: np.ndarray
+    e_region: np.ndarray
+    peak_torque: np.ndarray
+    effort_limit: np.ndarray
+    max_delta_u: np.ndarray
+    delta_u: np.ndarray
+    region_exits: int
+    checked: np.ndarray
+    worst_runs: np.ndarray
+    failures: list = field(default_factory=list)
+    rows: list = field(default_factory=list, repr=False)
+
+    @property
+    def passed(self) -> bool:
+        """True when no run broke the guarantee."""
+        return not self.failures
+
+    @property
+    def conservatism(self) -> np.ndarray:
+        """Δ̄ ÷ the largest |Δu| measured, per joint (>= 1 when the bound held)."""
+        return self.delta_u / np.maximum(self.max_delta_u, 1e-300)
+
+    def to_dict(self) -> dict:
+        """JSON-able data (the ``verify`` entry of a design's JSON), without the run rows."""
+        names = [n for n in self.__dataclass_fields__ if n != "rows"]
+        return jsonable({**{n: getattr(self, n) for n in names}, "passed": self.passed,
+                         "conservatism": self.conservatism})
+
+    def summary(self) -> str:
+        """A few lines: worst values against bounds, and the verdict."""
+        def row(values, fmt="{:.4g}"):
+            return "[" + ", ".join(fmt.format(float(x)) for x in np.atleast_1d(values)) + "]"
+
+        lines = [f"verify: {self.runs} runs ({self.diverged} diverged, {self.region_exits} left "
+                 "the region)",
+                 f"  worst |s| after reaching {row(self.worst_s)}  vs s* {row(self.s_ultimate)}",
+                 f"  worst |e| after settling {row(self.worst_e)}  vs {row(self.e_ultimate)}",
+                 f"  worst |e| at any time    {row(self.worst_e_any)}  vs {row(self.e_region)}",
+                 f"  peak |τ| [N m]           {row(self.peak_torque, '{:.1f}')}",
+                 f"  max |Δu| measured        {row(self.max_delta_u)}  vs Δ̄ "
+                 f"{row(self.delta_u)} (Δ̄ ÷ max {row(self.conservatism, '{:.2f}')})"]
+        lines.append("  verdict: " + ("PASSED" if self.passed
+                                      else "FAILED: " + "; ".join(self.failures)))
+        return "\n".join(lines)
+
+
+def draw_runs(design, n: int, seed: int) -> list[dict]:
+    """The ``n`` run specifications: the budget's vertices first, then interior draws."""
+    budget, model = design.budget, design.model
+    nv = model.nv
+    rng = np.random.default_rng(seed)
+    d = budget.per_joint("disturbance", nv)
+    e0, ed0 = budget.per_joint("initial_error", nv), budget.per_joint("initial_rate", nv)
+    vertices = budget.vertices(model, rng)
+    specs = []
+    for index in range(n):
+        if index < len(vertices):
+            params = vertices[index]
+            viscous, coulomb = budget.sample_friction(nv, rng, vertex=True)
+            signs = rng.choice((-1.0, 1.0), size=(3, nv))
+            constant, amplitude, frequency = signs[0] * d, np.zeros(nv), np.ones(nv)
+            e_init, ed_init = signs[1] * e0, signs[2] * ed0
+            kind = "vertex"
+        else:
+            params = budget.sample_parameters(model, 1, rng)[0]
+            viscous, coulomb = budget.sample_friction(nv, rng)
+            share = rng.random(nv)
+            constant = share * d * rng.uniform(-1, 1, nv)
+            amplitude = (1 - share) * d * rng.uniform(-1, 1, nv)
+            frequency = rng.uniform(0.1, 5.0, nv)
+            e_init, ed_init = rng.uniform(-1, 1, nv) * e0, rng.uniform(-1, 1, nv) * ed0
+            kind = "interior"
+        specs.append({"index": index, "kind": kind, "parameters": params, "viscous": viscous,
+                      "coulomb": coulomb, "constant": constant, "amplitude": amplitude,
+                      "frequency": frequency, "e0": e_init, "ed0": ed_init,
+                      "noise_seed": int(rng.integers(2**31))})
+    return specs
+
+
+def run_one(spec: dict, design=None) -> dict:
+    """One closed loop of a verification, reduced to its worst values."""
+    design = design if design is not None else _CURRENT["design"]
+    model, budget, g = design.model, design.budget, design.guarantee
+    nv = model.nv
+    plant = budget.plant(model, spec["parameters"])
+    controller = design.controller()
+    disturbance = SumTorque([ConstantTorque(spec["constant"]),
+                             SinusoidTorque(spec["amplitude"], spec["frequency"])])
+    friction = Friction(viscous=spec["viscous"], coulomb=spec["coulomb"])
+    noise = (MeasurementNoise(budget.noise_q, budget.noise_v, spec["noise_seed"])
+             if budget.noise_q or budget.noise_v else None)
+    q_ref0, v_ref0, _ = design.reference.at(model, 0.0)
+    q0, v0 = q_ref0 + spec["e0"], v_ref0 + spec["ed0"]
+    row = {"index": spec["index"], "kind": spec["kind"],
+           "parameters": np.asarray(spec["parameters"]).tolist()}
+    try:
+        result = simulate(plant, controller, design.reference, q0, v0, design.duration,
+                          design.dt, disturbance=disturbance, friction=friction, noise=noise)
+    except SimulationDivergedError as exc:
+        return {**row, "diverged": True, "error": str(exc)}
+    t = result.t
+    s_abs, e_abs = np.abs(result.s), np.abs(result.e)
+    worst_s = np.array([s_abs[t >= g.reaching_time[i], i].max(initial=0.0) for i in range(nv)])
+    worst_e = np.array([e_abs[t >= g.e_time[i], i].max(initial=0.0) for i in range(nv)])
+    # Δu at each instant, exactly: plant forward dynamics minus the nominal one of τ.
+    ext = disturbance.torque(t, nv)
+    v = result.v
+    tau_f = -spec["viscous"] * v - spec["coulomb"] * np.tanh(v / friction.smoothing)
+    data_p, data_n = plant.createData(), model.createData()
+    delta = np.empty((len(t), nv))
+    for k in range(len(t)):
+        delta[k] = (pin.aba(plant, data_p, result.q[k], v[k], result.tau[k] + ext[k] + tau_f[k])
+                    - pin.aba(model, data_n, result.q[k], v[k], result.tau[k]))
+    region = ((result.q < g.q_low - 1e-9) | (result.q > g.q_high + 1e-9)
+              | (np.abs(v) > g.v_bound + 1e-9)).any()
+    return {**row, "diverged": False, "worst_s": worst_s, "worst_e": worst_e,
+            "worst_e_any": e_abs.max(axis=0), "peak_torque": np.abs(result.tau).max(axis=0),
+            "max_delta_u": np.abs(delta).max(axis=0), "left_region": bool(region)}
+
+
+def verify(design, n: int = 200, seed: int = 0, *, workers: int | None = None,
+           engine: str = "processes", progress=None) -> VerifyReport:
+    """Check ``design``'s guarantee on ``n`` plants inside its budget (vertices first).
+
+    Args:
+        design: a :class:`~nftsmc_pin.design.Design`.
+        n: runs (>= 1); the first are the budget's vertices.
+        seed: the draws' seed.
+        workers: processes (default: the usable cores); the plants differ, so runs are
+            spread over processes rather than batched.
+        engine: "processes" or "serial".
+        progress: called as ``progress(done, n)``.
+
+    Returns:
+        The :class:`VerifyReport`; ``passed`` is False when any run broke the guarantee.
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InvalidInputError(f"verify: n must be an integer >= 1; got {n!r}")
+    if engine not in ("processes", "serial"):
+        raise InvalidInputError(f"verify: engine must be 'processes' or 'serial'; got {engine!r}")
+    specs = draw_runs(design, n, seed)
+    workers = workers or default_workers()
+    use_processes = (engine == "processes" and workers > 1 and n > 1
+                     and "fork" in multiprocessing.get_all_start_methods())
+    _CURRENT["design"] = design
+    pool = ProcessEngine(workers) if use_processes else SerialEngine()
+    rows = []
+    try:
+        for row in pool.imap_unordered(run_one, specs):
+            rows.append(row)
+            if progress is not None:
+                progress(len(rows), n)
+    finally:
+        pool.close()
+        _CURRENT.clear()
+    rows.sort(key=lambda r: r["index"])
+    return _report(design, rows)
+
+
+def _report(design, rows: list[dict]) -> VerifyReport:
+    g = design.guarantee
+    nv = design.model.nv
+    done = [r for r in rows if not r["diverged"]]
+
+    def worst(key):
+        return (np.max([r[key] for r in done], axis=0) if done else np.full(nv, math.nan))
+
+    worst_s, worst_e = worst("worst_s"), worst("worst_e")
+    worst_runs = (np.array([done[i]["index"] for i in np.argmax([r["worst_s"] for r in done],
+                                                                 axis=0)])
+                  if done else np.full(nv, -1))
+    report = VerifyReport(
+        runs=len(rows), diverged=len(rows) - len(done), worst_s=worst_s,
+        s_ultimate=g.s_ultimate, worst_e=worst_e, e_ultimate=g.e_ultimate,
+        worst_e_any=worst("worst_e_any"), e_region=g.e_region, peak_torque=worst("peak_torque"),
+        effort_limit=g.effort_limit, max_delta_u=worst("max_delta_u"), delta_u=g.delta_u,
+        region_exits=sum(r.get("left_region", False) for r in done),
+        checked=(g.reaching_time < design.duration) & (g.e_time < design.duration),
+        worst_runs=worst_runs, rows=rows)
+    failures = report.failures
+    if report.diverged:
+        failures.append(f"{report.diverged} run(s) diverged")
+    if done:
+        for name, value, limit in (("|s| after reaching", worst_s, g.s_ultimate),
+                                   ("|e| after settling", worst_e, g.e_ultimate),
+                                   ("|e| at any time", report.worst_e_any, g.e_region),
+                                   ("|Δu| (the sampled bound)", report.max_delta_u, g.delta_u),
+                                   ("peak torque", report.peak_torque, g.effort_limit)):
+            bad = value > limit * (1 + 1e-9)
+            if bad.any():
+                failures.append(f"{name} exceeded on joints {np.flatnonzero(bad).tolist()} "
+                                f"(worst {np.round(value[bad], 6).tolist()} > "
+                                f"{np.round(limit[bad], 6).tolist()})")
+    if not report.checked.all():
+        failures.append("the run is shorter than the predicted reaching or settling time on "
+                        f"joints {np.flatnonzero(~report.checked).tolist()}: nothing checked")
+    if report.region_exits:
+        failures.append(f"{report.region_exits} run(s) left the region the bound covers")
+    return report
