@@ -39,8 +39,23 @@ from .budget import Uncertainty
 
 
 def _mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
-    mass = pin.crba(model, data, q)
-    return np.triu(mass) + np.triu(mass, 1).T
+    """The full (symmetric) mass matrix: Pinocchio's CRBA fills the upper triangle only."""
+    mass = pin.crba(model, data, q).copy()
+    lower = np.tril_indices(model.nv, -1)
+    mass[lower] = mass.T[lower]
+    return mass
+
+
+def _masses_and_effects(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray):
+    """M(q_s) (S, nv, nv) and n(q_s, v_s) (S, nv) for a batch of states."""
+    nv = model.nv
+    masses, effects = np.empty((len(q), nv, nv)), np.empty((len(q), nv))
+    for s, (qs, vs) in enumerate(zip(q, v, strict=True)):
+        masses[s] = pin.crba(model, data, qs)
+        effects[s] = pin.nonLinearEffects(model, data, qs, vs)
+    upper = np.triu(np.ones((nv, nv), dtype=bool), 1)
+    masses = np.where(upper[None], masses, np.swapaxes(masses, 1, 2))
+    return masses, effects
 
 
 @dataclass
@@ -50,6 +65,8 @@ class DeltaBound:
     Attributes:
         c: (N, nv) the a_cmd-free part c_i of each sample [rad/s^2].
         e_abs: (N, nv, nv) |E_ik| = |M⁻¹M̂ − I|_ik of each sample [-].
+        kappa: (N, nv) κ_i = (M⁻¹M̂)_ii = 1 + E_ii, signed: the plant's gain on joint i's
+            own commanded acceleration [-].
         tau_m: (S, nv, nv) |M̂_ik| at each sampled state [kg m^2].
         tau_n: (S, nv) |n̂_i| at each sampled state [N m].
         n_plants, n_states: how many plants and states were sampled.
@@ -59,6 +76,7 @@ class DeltaBound:
 
     c: np.ndarray
     e_abs: np.ndarray
+    kappa: np.ndarray
     tau_m: np.ndarray
     tau_n: np.ndarray
     n_plants: int
@@ -68,6 +86,27 @@ class DeltaBound:
     def value(self, a_bound: np.ndarray) -> np.ndarray:
         """Δ̄_i(A) = max over samples of c_i + Σ_k |E_ik| A_k [rad/s^2]."""
         return (self.c + self.e_abs @ np.asarray(a_bound, dtype=float)).max(axis=0)
+
+    def effective(self, b_bound: np.ndarray, switching: np.ndarray,
+                  extra: np.ndarray | float = 0.0) -> np.ndarray:
+        r"""The perturbation joint i's switching must dominate, per unit of its own gain.
+
+        Splitting a_cmd = b + u, |b_k| <= B_k and u_k = −σ_k w_k the switching term
+        (|w_k| <= 1, sign of s_k), joint i sees u_i + Δu_i = κ_i u_i + p_i with
+        κ_i = 1 + E_ii and |p_i| <= P_i = c_i + Σ_k |E_ik| B_k + Σ_{k≠i} |E_ik| σ_k (+ extra_i).
+        Returns max over samples of P_i / κ_i: the switching gain must exceed it.
+        """
+        b_bound = np.asarray(b_bound, dtype=float)
+        switching = np.asarray(switching, dtype=float)
+        if getattr(self, "_diag", None) is None or len(self._diag) != len(self.c):
+            self._diag = np.einsum("nii->ni", self.e_abs).copy()
+        off = self.e_abs @ switching - self._diag * switching
+        return ((self.c + self.e_abs @ b_bound + off + extra) / self.kappa).max(axis=0)
+
+    @property
+    def kappa_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """(min, max) of κ_i = 1 + E_ii over the samples, per joint."""
+        return self.kappa.min(axis=0), self.kappa.max(axis=0)
 
     def worst_sample(self, a_bound: np.ndarray) -> np.ndarray:
         """Index of the sample attaining Δ̄_i(A), per joint."""
@@ -99,7 +138,7 @@ class _Evaluator:
         inverse = np.linalg.inv(_mass(plant, data, q))
         w = inverse @ (nominal_n - pin.nonLinearEffects(plant, data, q, v))
         c = np.abs(w) + np.abs(inverse) @ (self.d + self.b * np.abs(v) + self.f)
-        e = np.abs(inverse @ nominal_mass - np.eye(len(q)))
+        e = inverse @ nominal_mass - np.eye(len(q))
         return c, e
 
 
@@ -121,11 +160,13 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     Args:
         model: the nominal model.
         budget: the uncertainty budget.
-        q_lo, q_hi: the joint-position box [rad].
+        q_lo: the joint-position box's lower corner [rad].
+        q_hi: its upper corner [rad].
         v_bound: |v_i| <= v_bound_i [rad/s].
         n_states: states drawn (fewer when plants are many: at most ``max_samples`` pairs).
         n_interior: plants drawn inside the parameter box besides its vertices.
         seed: the samples' seed.
+        max_samples: the cap on (plant, state) pairs.
 
     Returns:
         The :class:`DeltaBound` and the plants' parameter rows (vertices first).
@@ -136,19 +177,24 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     parameters = np.unique(parameters, axis=0)
     n_states = max(64, min(n_states, max_samples // len(parameters)))
     q, v = sample_states(q_lo, q_hi, np.asarray(v_bound, dtype=float), n_states, rng)
-    evaluator = _Evaluator(model, budget)
     nv = model.nv
-    nominal = [evaluator.nominal(qs, vs) for qs, vs in zip(q, v, strict=True)]
-    tau_m = np.abs(np.array([m for m, _ in nominal]))
-    tau_n = np.abs(np.array([n for _, n in nominal]))
+    nominal_mass, nominal_n = _masses_and_effects(model, model.createData(), q, v)
+    tau_m, tau_n = np.abs(nominal_mass), np.abs(nominal_n)
+    d = budget.per_joint("disturbance", nv)
+    b, f = budget.friction_high(nv)
+    outside = d + b * np.abs(v) + f  # (S, nv): the bound on |τ_ext + τ_f|
     c = np.empty((len(parameters), n_states, nv))
     e = np.empty((len(parameters), n_states, nv, nv))
     for p, row in enumerate(parameters):
         plant = budget.plant(model, row)
-        data = plant.createData()
-        for s in range(n_states):
-            c[p, s], e[p, s] = evaluator.parts(plant, data, q[s], v[s], *nominal[s])
-    bound = DeltaBound(c=c.reshape(-1, nv), e_abs=e.reshape(-1, nv, nv), tau_m=tau_m,
+        masses, effects = _masses_and_effects(plant, plant.createData(), q, v)
+        inverse = np.linalg.inv(masses)
+        w = np.einsum("sij,sj->si", inverse, nominal_n - effects)
+        c[p] = np.abs(w) + np.einsum("sij,sj->si", np.abs(inverse), outside)
+        e[p] = inverse @ nominal_mass - np.eye(nv)
+    e = e.reshape(-1, nv, nv)
+    bound = DeltaBound(c=c.reshape(-1, nv), e_abs=np.abs(e), kappa=1 + np.einsum("nii->ni", e),
+                       tau_m=tau_m,
                        tau_n=tau_n, n_plants=len(parameters), n_states=n_states)
     bound._states = (q, v)  # kept for the ascent
     bound._parameters = parameters
@@ -191,7 +237,7 @@ def local_ascent(model: pin.Model, budget: Uncertainty, bound: DeltaBound, a_bou
                                 v_bound)
                 mass, n_hat = evaluator.nominal(q_try, v_try)
                 c, e = evaluator.parts(plant, data, q_try, v_try, mass, n_hat)
-                value = c[joint] + e[joint] @ a_bound
+                value = c[joint] + np.abs(e[joint]) @ a_bound
                 new_c.append(c)
                 new_e.append(e)
                 new_m.append(np.abs(mass))
@@ -202,7 +248,9 @@ def local_ascent(model: pin.Model, budget: Uncertainty, bound: DeltaBound, a_bou
                     step *= 0.8
     if new_c:
         bound.c = np.vstack([bound.c, np.array(new_c)])
-        bound.e_abs = np.concatenate([bound.e_abs, np.array(new_e)])
+        new_e = np.array(new_e)
+        bound.e_abs = np.concatenate([bound.e_abs, np.abs(new_e)])
+        bound.kappa = np.vstack([bound.kappa, 1 + np.einsum("nii->ni", new_e)])
         bound.tau_m = np.concatenate([bound.tau_m, np.array(new_m)])
         bound.tau_n = np.vstack([bound.tau_n, np.array(new_n)])
     bound.ascent_gain = bound.value(a_bound) / np.maximum(before, 1e-300)

@@ -33,10 +33,12 @@ class Guarantee:
 
     Attributes:
         delta_u: Δ̄, the sampled bound on |Δu_i| over the budget and region [rad/s^2].
-        delta_u_sd: Δ̄ plus the sampled-data perturbation at dt [rad/s^2].
+        delta_u_sd: Δ_eff, what the switching gain must exceed on joint i: the largest
+            P_i / κ_i over the samples, where P_i bounds the part of Δu not proportional to
+            joint i's own switching (sampled-data perturbation at dt included) and
+            κ_i = (M⁻¹M̂)_ii the plant's gain on that switching [rad/s^2].
         switching: the switching gain the law applies (ρ+δ, or K) [rad/s^2].
-        reaching: the reaching condition holds (switching gain > delta_u_sd, and the law's
-            own conditions).
+        reaching: the reaching condition holds (switching gain > delta_u_sd).
         s_ultimate: the bound on |s| after ``reaching_time`` [the unit of s].
         reaching_time: when |s| <= s_ultimate is reached from the worst initial error [s].
         e_ultimate: the bound on |e| after ``e_time`` [rad].
@@ -147,7 +149,7 @@ class Design:
             else:
                 lines.append(f"  {name:<14} {value}")
         lines += [f"  Δ̄ [rad/s²]     {row(g.delta_u)}",
-                  f"  Δ̄ + sampling   {row(g.delta_u_sd)}",
+                  f"  Δ_eff to beat  {row(g.delta_u_sd)}",
                   f"  switching gain {row(g.switching)}",
                   f"  s* (|s| bound) {row(g.s_ultimate)}",
                   f"  reaching [s]   {row(g.reaching_time)}",
@@ -197,7 +199,8 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
             even order (the paper's smooth sign: the reaching analysis is then lost).
         tolerance: the ultimate bounds are approached, not reached: s* and |e| are stated
             (1 + tolerance) above their limits.
-        n_states, n_interior: the sampling of the bound (states, plants inside the box).
+        n_states: states sampled in the region for the bound.
+        n_interior: plants drawn inside the budget's box besides its vertices.
         seed: the sampling seed.
         strict: raise :class:`~nftsmc_pin.exceptions.DesignError` instead of returning a
             design whose guarantee is partly lost.
@@ -268,18 +271,26 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
         q_lo = np.maximum(box_lo, q_ref.min(axis=0) - e_region)
         q_hi = np.minimum(box_hi, q_ref.max(axis=0) + e_region)
         v_bound = ref_v + ed_region
-        new_region = np.concatenate([q_lo, q_hi, v_bound])
-        if region is None or np.abs(new_region - region).max() > 1e-9 * (1 + np.abs(region).max()):
-            region = new_region
+        inside = region is not None and ((q_lo >= region[0] - 1e-12).all()
+                                         and (q_hi <= region[1] + 1e-12).all()
+                                         and (v_bound <= region[2] + 1e-12).all())
+        if not inside:
+            if region is not None:  # the band grew: sample a region with room to spare
+                grow = 0.25 * e_region
+                q_lo = np.maximum(box_lo, q_lo - grow)
+                q_hi = np.minimum(box_hi, q_hi + grow)
+                v_bound = v_bound + 0.25 * ed_region
+            region = (q_lo, q_hi, v_bound)
             bound, _ = compute_bound(model, budget, q_lo, q_hi, v_bound, n_states=n_states,
                                      n_interior=n_interior, seed=seed)
             ascended = False
+        q_lo, q_hi, v_bound = region
         if law == "nftsmc":
             g_max = gains["k2"] * gains["beta"] * ed_region ** (gains["beta"] - 1)
             gains["K"] = np.minimum(bandwidth / (gains["k2"] * gains["beta"]), 0.5 / (g_max * dt))
             provisional = laws.CLASSES[law](model, **{**gains, "rho": 0.0, "delta": 0.0})
         else:
-            provisional = laws.CLASSES[law](model, **gains, K=0.0, phi=1.0)
+            provisional = laws.CLASSES[law](model, **{**gains, "K": 0.0, "phi": 1.0})
         a_fixed = laws.law_bound(law, provisional, e_region, ed_region, s_band)
         if law == "tsmc":
             e_floor = 0.1 * e_region if e_floor is None else e_floor
@@ -302,63 +313,70 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
                                     * (1 + k1 * gamma * e_region ** (gamma - 1))
                                     + ed_region ** (2 - beta) * k1 * gamma * hold_e) / (k2 * beta)
 
-        def fixed_point():
+        def fixed_point(a_fixed=a_fixed, bound=bound, sampled=sampled):
+            """σ = (1 + m) Δ_eff(σ): the switching gain over the perturbation it must beat."""
             switching = np.zeros(nv)
-            for _ in range(500):
+            for _ in range(1000):
                 a_law = a_fixed + switching
-                delta = bound.value(ref_a + a_law)
-                delta_sd = delta + sampled(a_law, delta)
-                new = (1 + margin) * delta_sd
+                delta = bound.value(ref_a + a_law)  # the bound on |Δu|
+                extra = sampled(a_law, delta)
+                effective = bound.effective(ref_a + a_fixed, switching, extra)
+                new = (1 + margin) * effective
                 if not np.isfinite(new).all() or new.max() > 1e9:
                     break
-                if np.abs(new - switching).max() <= 1e-10 * (1 + new.max()):
-                    return new, delta, delta_sd
+                if np.abs(new - switching).max() <= 1e-8 * (1 + new.max()):
+                    return new, delta, effective
                 switching = new
-            radius = float(np.abs(np.linalg.eigvals((1 + margin) * bound.e_sup)).max())
             raise DesignError(
-                f"design: no switching gain dominates this budget: the uncertainty "
-                f"proportional to a_cmd, (M⁻¹M̂ − I) a_cmd, grows faster than the gain "
-                f"(spectral radius of (1 + margin) |M⁻¹M̂ − I| = {radius:.3g}, needs < 1); "
-                "narrow the mass or payload range, or use a nominal model nearer the plant")
+                "design: no switching gain dominates this budget: the coupling of the joints' "
+                "switching terms through M⁻¹M̂ − I grows faster than the gains (spectral "
+                f"radius {_coupling_radius(bound, margin):.3g}, needs < 1); narrow the mass or "
+                "payload range, lower margin, or use a nominal model nearer the plant")
 
-        switching, delta, delta_sd = fixed_point()
+        if bound.kappa.min() <= 0:
+            raise DesignError("design: on some sampled plant (M⁻¹M̂)_ii <= 0: the plant turns "
+                              "a joint's own command around, no sliding-mode gain can help")
+        switching, delta, effective = fixed_point()
         if not ascended:
             local_ascent(model, budget, bound, ref_a + a_fixed + switching, q_lo, q_hi, v_bound,
                          seed=seed + 1)
             ascended = True
-            switching, delta, delta_sd = fixed_point()
+            switching, delta, effective = fixed_point()
+        kappa_lo, kappa_hi = bound.kappa_range
         a_law = a_fixed + switching
         a_total = ref_a + a_law
 
         # -- the law's gains and ultimate bounds ----------------------------------------------
         if law == "nftsmc":
-            gains["rho"], gains["delta"] = delta_sd.copy(), margin * delta_sd
+            gains["rho"], gains["delta"] = effective.copy(), margin * effective
             g_max = gains["k2"] * gains["beta"] * ed_region ** (gains["beta"] - 1)
-            sampling = g_max * dt * gains["K"]
+            sampling = g_max * dt * gains["K"] * kappa_hi
             sampling_ok = sampling <= 1.0
-            reaching = switching > delta_sd
+            reaching = switching > effective
             if j is None:
-                s_ultimate = g_max * dt * (switching + delta_sd)
+                s_ultimate = g_max * dt * kappa_hi * (switching + effective)
             else:
-                s_ultimate = _paper_model_band(switching, gains["K"], j, delta_sd)
+                s_ultimate = _paper_model_band(switching, gains["K"], j, effective)
             controller = laws.CLASSES[law](model, **gains)
-            reaching_time = _reaching_estimate(kernels, controller, e0, ed0, delta_sd,
+            reaching_time = _reaching_estimate(kernels, controller, e0, ed0, effective,
                                                s_ultimate, dt, duration)
         else:
             K = switching
             phi = dt * K / sampling_ratio
             gains["K"], gains["phi"] = K.copy(), phi
-            s_inf = phi * delta_sd / K
+            s_inf = phi * effective / K
             s_ultimate = (1 + tolerance) * s_inf
-            reaching = K > delta_sd
-            sampling = np.full(nv, sampling_ratio)
+            reaching = effective < K
+            sampling = sampling_ratio * kappa_hi  # the plant's dt κ K/φ, at its largest
             sampling_ok = sampling <= 1.0
-            t_out = np.maximum(0.0, s_initial - phi) / np.maximum(K - delta_sd, 1e-300)
+            rate = kappa_lo * np.maximum(K - effective, 1e-300)
+            t_out = np.maximum(0.0, s_initial - phi) / rate
+            contraction = 1 - kappa_lo * sampling_ratio
             inside = phi > s_ultimate
-            steps_in = np.where(
-                inside, np.ceil(np.log(tolerance * s_inf / np.maximum(phi - s_inf, 1e-300))
-                                / math.log(1 - sampling_ratio)) if sampling_ratio < 1 else 1.0,
-                0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                steps_in = np.where(
+                    inside, np.ceil(np.log(tolerance * s_inf / np.maximum(phi - s_inf, 1e-300))
+                                    / np.log(np.maximum(contraction, 1e-300))), 0.0)
             reaching_time = t_out + dt * (steps_in + 1)
         e_ultimate = (1 + tolerance) * laws.inverse(law, gains, s_ultimate, "e", nv)
         if law == "tsmc":
@@ -406,21 +424,28 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
         notes.append("the reaching time is an estimate (worst-case scalar simulation from the "
                      "corners of the initial error with Δu = Δ̄ sign(s)), not a bound")
     guarantee = Guarantee(
-        delta_u=delta, delta_u_sd=delta_sd, switching=switching, reaching=reaching,
+        delta_u=delta, delta_u_sd=effective, switching=switching, reaching=reaching,
         s_ultimate=s_ultimate, reaching_time=reaching_time, e_ultimate=e_ultimate,
         e_time=e_time, s_initial=s_initial, e_region=e_region, ed_region=ed_region,
         q_low=q_lo, q_high=q_hi, v_bound=v_bound, sampling=sampling, sampling_ok=sampling_ok,
         peak_torque=peak, effort_limit=effort, lost=lost, notes=notes)
     info.update({"plants": bound.n_plants, "states": bound.n_states,
                  "ascent_gain": bound.ascent_gain,
-                 "spectral_radius": float(np.abs(np.linalg.eigvals(
-                     (1 + margin) * bound.e_sup)).max()),
+                 "coupling_radius": _coupling_radius(bound, margin),
+                 "kappa_range": [kappa_lo, kappa_hi],
                  "a_cmd_bound": a_total, "seconds": time.perf_counter() - started})
     if strict and lost:
         raise DesignError("design: the guarantee is lost on this budget: " + "; ".join(lost))
     final = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in gains.items()}
     return Design(law=law, model=model, budget=budget, gains=final, guarantee=guarantee, dt=dt,
                   duration=duration, reference=reference, bound=bound, info=info)
+
+
+def _coupling_radius(bound: DeltaBound, margin: float) -> float:
+    """Spectral radius of (1 + m) max_samples |E_ik| / κ_i (k != i): the fixed point needs < 1."""
+    ratio = bound.e_abs / bound.kappa[:, :, None]
+    ratio[:, np.arange(ratio.shape[1]), np.arange(ratio.shape[1])] = 0.0
+    return float(np.abs(np.linalg.eigvals((1 + margin) * ratio.max(axis=0))).max())
 
 
 def _paper_model_band(switching, K, j, delta_sd) -> np.ndarray:

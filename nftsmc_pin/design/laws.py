@@ -42,7 +42,7 @@ def surface_parts(law: str, gains: dict, x: np.ndarray, part: str) -> np.ndarray
 
 
 def inverse(law: str, gains: dict, value: np.ndarray, part: str, nv: int) -> np.ndarray:
-    """x >= 0 with f(x) = value (or g), per joint, by bisection (f, g increasing on x >= 0)."""
+    """The x >= 0 with f(x) = value (or g), per joint, by bisection (f, g increasing on x >= 0)."""
     value = np.broadcast_to(np.asarray(value, dtype=float), (nv,)).copy()
     lo, hi = np.zeros(nv), np.ones(nv)
     for _ in range(200):  # grow the bracket
@@ -65,7 +65,7 @@ def increasing(law: str, gains: dict, limit: np.ndarray, part: str) -> bool:
 
 
 def law_bound(law: str, controller, e_bound, ed_bound, s_bound, points: int = 81) -> np.ndarray:
-    """sup |a_cmd − a_ref| per joint over |e| <= E, |ė| <= Ė, |s| <= S, by the compiled law.
+    """The sup of |a_cmd − a_ref| per joint over |e| <= E, |ė| <= Ė, |s| <= S, by the compiled law.
 
     The switching term is included with the controller's own gain; the grid has
     ``points`` values per axis, with the box's edges and corners on it.

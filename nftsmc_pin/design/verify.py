@@ -26,6 +26,7 @@ import pinocchio as pin
 from .._validation import jsonable
 from ..disturbance import ConstantTorque, Friction, MeasurementNoise, SinusoidTorque, SumTorque
 from ..exceptions import InvalidInputError, SimulationDivergedError
+from ..metrics import metrics
 from ..simulate import simulate
 from ..study.engines import ProcessEngine, SerialEngine, default_workers
 
@@ -49,7 +50,9 @@ class VerifyReport:
         checked: the run was long enough to check s (and e) after their times.
         failures: the reasons the verification failed (empty: passed).
         worst_runs: per joint, the index of the run with the largest |s| after reaching.
-        rows: one summary per run (parameters and worst values).
+        rows: one summary per run (parameters, worst values, and the run's IAE, effort,
+            torque variation and high-frequency share of torque power summed or maxed over
+            joints: :func:`nftsmc_pin.metrics.metrics`).
     """
 
     runs: int
@@ -80,11 +83,21 @@ class VerifyReport:
         """Δ̄ ÷ the largest |Δu| measured, per joint (>= 1 when the bound held)."""
         return self.delta_u / np.maximum(self.max_delta_u, 1e-300)
 
+    def median(self, key: str) -> float:
+        """The median of a per-run figure over the finished runs.
+
+        ``key`` is ``"iae"``, ``"effort"``, ``"torque_variation"`` or ``"high_frequency_share"``.
+        """
+        values = [r[key] for r in self.rows if not r["diverged"]]
+        return float(np.median(values)) if values else math.nan
+
     def to_dict(self) -> dict:
         """JSON-able data (the ``verify`` entry of a design's JSON), without the run rows."""
         names = [n for n in self.__dataclass_fields__ if n != "rows"]
+        medians = {key: self.median(key) for key in ("iae", "effort", "torque_variation",
+                                                     "high_frequency_share")}
         return jsonable({**{n: getattr(self, n) for n in names}, "passed": self.passed,
-                         "conservatism": self.conservatism})
+                         "conservatism": self.conservatism, "median": medians})
 
     def summary(self) -> str:
         """A few lines: worst values against bounds, and the verdict."""
@@ -171,11 +184,15 @@ def run_one(spec: dict, design=None) -> dict:
     for k in range(len(t)):
         delta[k] = (pin.aba(plant, data_p, result.q[k], v[k], result.tau[k] + ext[k] + tau_f[k])
                     - pin.aba(model, data_n, result.q[k], v[k], result.tau[k]))
+    quality = metrics(result)
     region = ((result.q < g.q_low - 1e-9) | (result.q > g.q_high + 1e-9)
               | (np.abs(v) > g.v_bound + 1e-9)).any()
     return {**row, "diverged": False, "worst_s": worst_s, "worst_e": worst_e,
             "worst_e_any": e_abs.max(axis=0), "peak_torque": np.abs(result.tau).max(axis=0),
-            "max_delta_u": np.abs(delta).max(axis=0), "left_region": bool(region)}
+            "max_delta_u": np.abs(delta).max(axis=0), "left_region": bool(region),
+            "iae": float(quality.iae.sum()), "effort": float(quality.effort.sum()),
+            "torque_variation": float(quality.torque_variation.sum()),
+            "high_frequency_share": float(quality.high_frequency_share.max())}
 
 
 def verify(design, n: int = 200, seed: int = 0, *, workers: int | None = None,
