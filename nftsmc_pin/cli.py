@@ -236,6 +236,10 @@ def _simulate(args: argparse.Namespace) -> int:
            "dt": args.dt, "substeps": args.substeps, "lock_joints": args.lock or None,
            "initial_error": args.initial_error, "actuator_limit": args.actuator_limit}
     values.update({k: v for k, v in cli.items() if v is not None})
+    if args.gains_from:  # a design's controller and gains (nftsmc-pin design)
+        from .cli_design import gains_from
+
+        values = gains_from(args.gains_from, values, args.controller)
     for section, pairs in (("gains", args.gain), ("reference", args.reference),
                            ("plant", args.plant), ("disturbance", args.disturbance),
                            ("friction", args.friction), ("noise", args.noise)):
@@ -296,7 +300,12 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from .study import monte_carlo
 
     out = Path(args.out)
-    table = monte_carlo(args.scenario, controllers=args.controllers, n=args.runs,
+    study = args.scenario
+    if args.gains_from:  # the design's controller runs with its gains
+        from .cli_design import study_with_gains
+
+        study = study_with_gains(args.scenario, args.gains_from)
+    table = monte_carlo(study, controllers=args.controllers, n=args.runs,
                         seed=args.seed, engine=args.engine, workers=args.workers,
                         address=args.address, batch_size=args.batch_size, out=out,
                         resume=args.resume,
@@ -410,6 +419,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--controller", choices=["nftsmc", "smc", "tsmc", "computed_torque"])
     sim.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
                      help="controller gain, e.g. --gain K=0.5 --gain k1=5,4")
+    sim.add_argument("--gains-from", metavar="DESIGN_JSON",
+                     help="controller and gains of a design (nftsmc-pin design --out)")
     sim.add_argument("--reference", action="append", default=[], metavar="KEY=VALUE",
                      help="kind=sinusoid|quintic|hold, amplitude=, frequency=, offset=, phase=, "
                           "start=, goal=, move_time=")
@@ -465,6 +476,8 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--batch-size", type=_positive_int, default=128,
                     help="runs advanced together by the batched engine (default 128)")
     mc.add_argument("--resume", action="store_true", help="continue the study in --out")
+    mc.add_argument("--gains-from", metavar="DESIGN_JSON",
+                    help="the design's controller runs with its gains (nftsmc-pin design)")
     mc.add_argument("--out", default="results/montecarlo", help="output folder")
     mc.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
     mc.add_argument("--no-figures", action="store_true", help="skip the PNG figure")
@@ -494,6 +507,10 @@ def build_parser() -> argparse.ArgumentParser:
     tn.add_argument("--no-figures", action="store_true")
     tn.add_argument("--quiet", action="store_true")
     tn.set_defaults(handler=_tune)
+
+    from .cli_design import add_design_command
+
+    add_design_command(commands)
     return parser
 
 

@@ -179,11 +179,11 @@ def run_one(spec: dict, design=None) -> dict:
     ext = disturbance.torque(t, nv)
     v = result.v
     tau_f = -spec["viscous"] * v - spec["coulomb"] * np.tanh(v / friction.smoothing)
-    data_p, data_n = plant.createData(), model.createData()
-    delta = np.empty((len(t), nv))
-    for k in range(len(t)):
-        delta[k] = (pin.aba(plant, data_p, result.q[k], v[k], result.tau[k] + ext[k] + tau_f[k])
-                    - pin.aba(model, data_n, result.q[k], v[k], result.tau[k]))
+    q_t, v_t = np.ascontiguousarray(result.q.T), np.ascontiguousarray(v.T)
+    delta = (pin.abaInParallel(1, pin.ModelPool(plant, 1), q_t, v_t,
+                               np.ascontiguousarray((result.tau + ext + tau_f).T))
+             - pin.abaInParallel(1, pin.ModelPool(model, 1), q_t, v_t,
+                                 np.ascontiguousarray(result.tau.T))).T
     quality = metrics(result)
     region = ((result.q < g.q_low - 1e-9) | (result.q > g.q_high + 1e-9)
               | (np.abs(v) > g.v_bound + 1e-9)).any()
