@@ -383,6 +383,11 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
             e_floor = np.maximum(e_ultimate / (1 + tolerance), provisional.gains["eps"])
         if (s_ultimate <= s_band * (1 + 1e-9)).all() or _outer == 5:
             break
+        if law == "nftsmc" and j is not None:  # no bound to widen the region with: say so
+            lost.append(f"region: the paper's-model band s* = {np.round(s_ultimate, 4).tolist()}"
+                        f" exceeds the initial |s| {np.round(s_initial, 4).tolist()}; the bound "
+                        "was computed on the initial error's region only")
+            break
         s_band = np.maximum(s_band, s_ultimate)  # the band is wider than the initial |s|
 
     e_time = reaching_time + laws.settle_time(law, gains, s_ultimate, e_region, e_ultimate, nv)
