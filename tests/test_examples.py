@@ -19,6 +19,7 @@ REDUCED = {
     "paper_tuning.py": ["--scenarios", "1", "--maxiter", "2", "--duration", "0.5"],
     "ur5_tracking.py": ["--duration", "0.5"],
     "panda_payload.py": ["--duration", "0.3"],
+    "robust_design.py": ["--runs", "4", "--duration", "1"],
     "viewer_replay.py": ["--duration", "0.5", "--html", "replay.html"],
 }
 

@@ -1,6 +1,7 @@
 r"""Monte Carlo check of a design's guarantee on plants drawn inside its budget.
 
-``verify(design, n, seed)`` runs ``n`` closed loops on the design's reference: first the
+``verify(design, n, seed)`` runs ``n`` closed loops on the design's reference, in groups
+of up to 8 runs sharing a plant (advanced together by the batched simulator): first the
 budget's vertices (extreme masses and payload, the highest friction, the external torque
 at a corner of its box held constant, the initial error at a corner), then plants drawn
 uniformly inside the budget with a bounded constant-plus-sine external torque. Per joint
@@ -28,6 +29,7 @@ from ..disturbance import ConstantTorque, Friction, MeasurementNoise, SinusoidTo
 from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..metrics import metrics
 from ..simulate import simulate
+from ..study.batched import simulate_batch
 from ..study.engines import ProcessEngine, SerialEngine, default_workers
 
 _CURRENT = {}  # the design a forked worker runs (set before the workers start)
@@ -117,25 +119,37 @@ class VerifyReport:
         return "\n".join(lines)
 
 
-def draw_runs(design, n: int, seed: int) -> list[dict]:
-    """The ``n`` run specifications: the budget's vertices first, then interior draws."""
+def draw_runs(design, n: int, seed: int, runs_per_plant: int = 8) -> list[dict]:
+    """The ``n`` run specifications, in groups that share a plant (mass scale and payload).
+
+    The first groups are the budget's vertices (extreme masses and payload, the highest
+    friction, the external torque at a corner of its box held constant, the initial error
+    at a corner, a new corner per run), then plants drawn uniformly inside the budget, whose
+    runs draw their friction, initial error and a constant-plus-sine external torque
+    (|τ_ext,i| <= d_i) uniformly. Up to ``runs_per_plant`` runs share a plant, fewer when
+    needed to reach every vertex; a group runs as one batch (``simulate_batch``).
+    """
     budget, model = design.budget, design.model
     nv = model.nv
     rng = np.random.default_rng(seed)
     d = budget.per_joint("disturbance", nv)
     e0, ed0 = budget.per_joint("initial_error", nv), budget.per_joint("initial_rate", nv)
     vertices = budget.vertices(model, rng)
+    per_plant = max(1, min(runs_per_plant, n // len(vertices)))
     specs = []
     for index in range(n):
-        if index < len(vertices):
-            params = vertices[index]
+        group = index // per_plant
+        if group < len(vertices):
+            params = vertices[group]
             viscous, coulomb = budget.sample_friction(nv, rng, vertex=True)
             signs = rng.choice((-1.0, 1.0), size=(3, nv))
             constant, amplitude, frequency = signs[0] * d, np.zeros(nv), np.ones(nv)
             e_init, ed_init = signs[1] * e0, signs[2] * ed0
             kind = "vertex"
         else:
-            params = budget.sample_parameters(model, 1, rng)[0]
+            if index % per_plant == 0:
+                interior = budget.sample_parameters(model, 1, rng)[0]
+            params = interior
             viscous, coulomb = budget.sample_friction(nv, rng)
             share = rng.random(nv)
             constant = share * d * rng.uniform(-1, 1, nv)
@@ -143,34 +157,60 @@ def draw_runs(design, n: int, seed: int) -> list[dict]:
             frequency = rng.uniform(0.1, 5.0, nv)
             e_init, ed_init = rng.uniform(-1, 1, nv) * e0, rng.uniform(-1, 1, nv) * ed0
             kind = "interior"
-        specs.append({"index": index, "kind": kind, "parameters": params, "viscous": viscous,
-                      "coulomb": coulomb, "constant": constant, "amplitude": amplitude,
-                      "frequency": frequency, "e0": e_init, "ed0": ed_init,
-                      "noise_seed": int(rng.integers(2**31))})
+        specs.append({"index": index, "group": group, "kind": kind, "parameters": params,
+                      "viscous": viscous, "coulomb": coulomb, "constant": constant,
+                      "amplitude": amplitude, "frequency": frequency, "e0": e_init,
+                      "ed0": ed_init, "noise_seed": int(rng.integers(2**31))})
     return specs
 
 
-def run_one(spec: dict, design=None) -> dict:
-    """One closed loop of a verification, reduced to its worst values."""
-    design = design if design is not None else _CURRENT["design"]
-    model, budget, g = design.model, design.budget, design.guarantee
-    nv = model.nv
-    plant = budget.plant(model, spec["parameters"])
-    controller = design.controller()
+def run_conditions(spec: dict, design):
+    """(disturbance, friction, noise, q0, v0) of one run specification of :func:`draw_runs`."""
+    budget = design.budget
     disturbance = SumTorque([ConstantTorque(spec["constant"]),
                              SinusoidTorque(spec["amplitude"], spec["frequency"])])
     friction = Friction(viscous=spec["viscous"], coulomb=spec["coulomb"])
     noise = (MeasurementNoise(budget.noise_q, budget.noise_v, spec["noise_seed"])
              if budget.noise_q or budget.noise_v else None)
-    q_ref0, v_ref0, _ = design.reference.at(model, 0.0)
-    q0, v0 = q_ref0 + spec["e0"], v_ref0 + spec["ed0"]
-    row = {"index": spec["index"], "kind": spec["kind"],
-           "parameters": np.asarray(spec["parameters"]).tolist()}
+    q_ref0, v_ref0, _ = design.reference.at(design.model, 0.0)
+    return disturbance, friction, noise, q_ref0 + spec["e0"], v_ref0 + spec["ed0"]
+
+
+def run_group(specs: list[dict], design=None) -> list[dict]:
+    """The runs of one plant, advanced together by the batched simulator."""
+    design = design if design is not None else _CURRENT["design"]
+    plant = design.budget.plant(design.model, specs[0]["parameters"])
+    conditions = [run_conditions(spec, design) for spec in specs]
+    results = simulate_batch(plant, design.controller(), design.reference,
+                             [c[3] for c in conditions], [c[4] for c in conditions],
+                             design.duration, design.dt, disturbances=[c[0] for c in conditions],
+                             frictions=[c[1] for c in conditions],
+                             noises=[c[2] for c in conditions], threads=1)
+    return [_row(spec, result, design, plant, cond[0], cond[1])
+            for spec, result, cond in zip(specs, results, conditions, strict=True)]
+
+
+def run_one(spec: dict, design=None) -> dict:
+    """One closed loop of a verification (the single-run simulator), reduced to its worst values."""
+    design = design if design is not None else _CURRENT["design"]
+    plant = design.budget.plant(design.model, spec["parameters"])
+    disturbance, friction, noise, q0, v0 = run_conditions(spec, design)
     try:
-        result = simulate(plant, controller, design.reference, q0, v0, design.duration,
+        result = simulate(plant, design.controller(), design.reference, q0, v0, design.duration,
                           design.dt, disturbance=disturbance, friction=friction, noise=noise)
     except SimulationDivergedError as exc:
-        return {**row, "diverged": True, "error": str(exc)}
+        result = exc
+    return _row(spec, result, design, plant, disturbance, friction)
+
+
+def _row(spec, result, design, plant, disturbance, friction) -> dict:
+    """A run's worst values against the guarantee, Δu measured, and its metrics."""
+    model, g = design.model, design.guarantee
+    nv = model.nv
+    row = {"index": spec["index"], "kind": spec["kind"],
+           "parameters": np.asarray(spec["parameters"]).tolist()}
+    if isinstance(result, Exception):
+        return {**row, "diverged": True, "error": str(result)}
     t = result.t
     s_abs, e_abs = np.abs(result.s), np.abs(result.e)
     worst_s = np.array([s_abs[t >= g.reaching_time[i], i].max(initial=0.0) for i in range(nv)])
@@ -203,8 +243,8 @@ def verify(design, n: int = 200, seed: int = 0, *, workers: int | None = None,
         design: a :class:`~nftsmc_pin.design.Design`.
         n: runs (>= 1); the first are the budget's vertices.
         seed: the draws' seed.
-        workers: processes (default: the usable cores); the plants differ, so runs are
-            spread over processes rather than batched.
+        workers: processes (default: the usable cores); each takes a group of runs that
+            share a plant and advances them together (``simulate_batch``, one thread).
         engine: "processes" or "serial".
         progress: called as ``progress(done, n)``.
 
@@ -216,15 +256,18 @@ def verify(design, n: int = 200, seed: int = 0, *, workers: int | None = None,
     if engine not in ("processes", "serial"):
         raise InvalidInputError(f"verify: engine must be 'processes' or 'serial'; got {engine!r}")
     specs = draw_runs(design, n, seed)
+    groups: dict[int, list] = {}
+    for spec in specs:
+        groups.setdefault(spec["group"], []).append(spec)
     workers = workers or default_workers()
-    use_processes = (engine == "processes" and workers > 1 and n > 1
+    use_processes = (engine == "processes" and workers > 1 and len(groups) > 1
                      and "fork" in multiprocessing.get_all_start_methods())
     _CURRENT["design"] = design
     pool = ProcessEngine(workers) if use_processes else SerialEngine()
     rows = []
     try:
-        for row in pool.imap_unordered(run_one, specs):
-            rows.append(row)
+        for group_rows in pool.imap_unordered(run_group, list(groups.values())):
+            rows.extend(group_rows)
             if progress is not None:
                 progress(len(rows), n)
     finally:
