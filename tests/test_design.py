@@ -166,8 +166,17 @@ def test_torque_beyond_the_limits_is_reported_or_refused(arm):
 def test_an_uncoverable_budget_is_refused():
     model = nf.load_model(nf.example_robot_urdf("ur5"))
     budget = Uncertainty(payload=(0.0, 20.0), payload_frame="tool0")
-    with pytest.raises(DesignError, match="no switching gain dominates|no sliding-mode gain"):
+    with pytest.raises(DesignError, match=r"\(M⁻¹M̂\)_ii <= 0"):
         design(model, "tsmc", budget, dt=1e-3, duration=1.0, n_states=200)
+
+
+def test_a_budget_whose_coupling_grows_faster_than_the_gains_is_refused():
+    model = nf.load_model(nf.example_robot_urdf("panda"),
+                          lock_joints=("panda_finger_joint1", "panda_finger_joint2"))
+    budget = Uncertainty(mass_scale=(0.9, 1.1), payload=(0.0, 1.0),
+                         payload_frame="panda_hand_tcp", disturbance=1.0)
+    with pytest.raises(DesignError, match="spectral radius"):
+        design(model, "tsmc", budget, dt=1e-3, duration=1.0, n_states=300)
 
 
 def test_design_json_structure(arm_smc):
@@ -318,3 +327,22 @@ def test_verify_rows_measure_delta_u_against_an_independent_formula(arm, arm_smc
     measured = pin.aba(plant, plant.createData(), q, v, tau + ext + tau_f) - pin.aba(
         arm, arm.createData(), q, v, tau)
     np.testing.assert_allclose(measured, a_plant - a_cmd, atol=1e-9)
+
+
+def test_montecarlo_gains_from_sets_the_study_controller(arm_smc, tmp_path):
+    from pathlib import Path
+
+    from nftsmc_pin.cli_design import read_design, study_with_gains
+
+    path = tmp_path / "design.json"
+    path.write_text(json.dumps(arm_smc.to_dict()))
+    toml = Path(__file__).resolve().parents[1] / "examples" / "data" / "paper_montecarlo.toml"
+    study = study_with_gains(toml, path)
+    assert study.scenario.controller == "smc"
+    np.testing.assert_allclose(study.scenario.gains["K"], arm_smc.gains["K"])
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(InvalidInputError, match="is not a design"):
+        read_design(tmp_path / "bad.json")
+    (tmp_path / "junk.json").write_text("{")
+    with pytest.raises(InvalidInputError, match="not a JSON file"):
+        read_design(tmp_path / "junk.json")
