@@ -83,10 +83,11 @@ def markdown(table):
              " guarantee | verify |",
              "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
     for r in table:
+        diverged = f" ({r['diverged']} diverged)" if r["diverged"] else ""
         lines.append(f"| {r['robot']} | {r['controller']} | {r['iae']:.4g} | {r['effort']:.4g} |"
                      f" {r['torque_variation']:.4g} | {r['worst_e']:.3g} ({r['worst_e_after']:.3g})"
                      f" | {r['e_bound']:.3g} | {r['peak_tau_ratio']:.2f} | {r['guarantee']} |"
-                     f" {r['verify']}{' (' + str(r['diverged']) + ' diverged)' if r['diverged'] else ''} |")
+                     f" {r['verify']}{diverged} |")
     return "\n".join(lines)
 
 

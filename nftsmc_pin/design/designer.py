@@ -315,6 +315,10 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
 
         def fixed_point(a_fixed=a_fixed, bound=bound, sampled=sampled):
             """σ = (1 + m) Δ_eff(σ): the switching gain over the perturbation it must beat."""
+            if bound.kappa.min() <= 0:
+                raise DesignError("design: on some sampled plant (M⁻¹M̂)_ii <= 0: the plant "
+                                  "turns a joint's own command around, no sliding-mode gain "
+                                  "can help; narrow the budget")
             switching = np.zeros(nv)
             for _ in range(1000):
                 a_law = a_fixed + switching
@@ -333,9 +337,6 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
                 f"radius {_coupling_radius(bound, margin):.3g}, needs < 1); narrow the mass or "
                 "payload range, lower margin, or use a nominal model nearer the plant")
 
-        if bound.kappa.min() <= 0:
-            raise DesignError("design: on some sampled plant (M⁻¹M̂)_ii <= 0: the plant turns "
-                              "a joint's own command around, no sliding-mode gain can help")
         switching, delta, effective = fixed_point()
         if not ascended:
             local_ascent(model, budget, bound, ref_a + a_fixed + switching, q_lo, q_hi, v_bound,
