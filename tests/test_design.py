@@ -73,7 +73,7 @@ def test_the_per_state_bound_is_attained_by_the_worst_inputs(arm, arm_budget):
     q_lo, q_hi, v_bound = np.array([0.2, -1.0]), np.array([1.2, 0.5]), np.array([1.0, 2.0])
     bound, parameters = compute_bound(arm, arm_budget, q_lo, q_hi, v_bound, n_states=64,
                                       n_interior=0)
-    q, v = bound._states
+    q, v = bound.states
     a_bound = np.array([3.0, 5.0])
     totals = bound.c + bound.e_abs @ a_bound
     plant = arm_budget.plant(arm, parameters[0])
@@ -95,7 +95,7 @@ def test_the_bound_on_a_disturbance_alone_is_the_closed_form_inverse(arm):
     budget = Uncertainty(disturbance=[2.0, 0.5])
     bound, _ = compute_bound(arm, budget, np.array([0.0, -1.0]), np.array([1.0, 1.0]),
                              np.array([1.0, 1.0]), n_states=200, n_interior=0)
-    q, v = bound._states
+    q, v = bound.states
     expected = np.max([np.abs(np.linalg.inv(eq3_dynamics(qs, vs)[0])) @ [2.0, 0.5]
                        for qs, vs in zip(q, v, strict=True)], axis=0)
     np.testing.assert_allclose(bound.value(np.array([100.0, 100.0])), expected, rtol=1e-9)
@@ -346,3 +346,14 @@ def test_montecarlo_gains_from_sets_the_study_controller(arm_smc, tmp_path):
     (tmp_path / "junk.json").write_text("{")
     with pytest.raises(InvalidInputError, match="not a JSON file"):
         read_design(tmp_path / "junk.json")
+
+
+def test_an_nftsmc_rho_below_the_bound_is_caught_by_verify(arm, arm_budget):
+    robust = design(arm, "nftsmc", arm_budget, dt=1e-3, reference=eq25_reference(),
+                    duration=2.0)
+    assert (robust.gains["rho"] >= robust.guarantee.delta_u_sd).all()
+    weak = dataclasses.replace(robust, gains={**robust.gains, "rho": 0.02 * robust.gains["rho"],
+                                              "delta": 0.0 * robust.gains["delta"]})
+    report = weak.verify(4, seed=0, engine="serial")
+    assert not report.passed
+    assert any("|s| after reaching" in f for f in report.failures), report.failures

@@ -72,6 +72,8 @@ class DeltaBound:
         n_plants, n_states: how many plants and states were sampled.
         ascent_gain: per joint, the bound after the local ascent over the sampled bound
             (1.0: the ascent found nothing worse than the samples), at the A it was run with.
+        states: the sampled (q, v), each (S, nv); sample n is plant n // S, state n % S.
+        parameters: the plants' parameter rows (mass scale(s), payload), vertices first.
     """
 
     c: np.ndarray
@@ -82,6 +84,8 @@ class DeltaBound:
     n_plants: int
     n_states: int
     ascent_gain: np.ndarray | None = None
+    states: tuple | None = None
+    parameters: np.ndarray | None = None
 
     def value(self, a_bound: np.ndarray) -> np.ndarray:
         """Δ̄_i(A) = max over samples of c_i + Σ_k |E_ik| A_k [rad/s^2]."""
@@ -195,9 +199,8 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     e = e.reshape(-1, nv, nv)
     bound = DeltaBound(c=c.reshape(-1, nv), e_abs=np.abs(e), kappa=1 + np.einsum("nii->ni", e),
                        tau_m=tau_m,
-                       tau_n=tau_n, n_plants=len(parameters), n_states=n_states)
-    bound._states = (q, v)  # kept for the ascent
-    bound._parameters = parameters
+                       tau_n=tau_n, n_plants=len(parameters), n_states=n_states,
+                       states=(q, v), parameters=parameters)
     return bound, parameters
 
 
@@ -212,8 +215,8 @@ def local_ascent(model: pin.Model, budget: Uncertainty, bound: DeltaBound, a_bou
     rng = np.random.default_rng(seed)
     a_bound = np.asarray(a_bound, dtype=float)
     before = bound.value(a_bound)
-    q_all, v_all = bound._states
-    parameters = bound._parameters
+    q_all, v_all = bound.states
+    parameters = bound.parameters
     n_states = bound.n_states
     evaluator = _Evaluator(model, budget)
     nv = model.nv
