@@ -337,6 +337,10 @@ def _simulate(args: argparse.Namespace) -> int:
            "dt": args.dt, "substeps": args.substeps, "lock_joints": args.lock or None,
            "initial_error": args.initial_error, "actuator_limit": args.actuator_limit}
     values.update({k: v for k, v in cli.items() if v is not None})
+    if args.gains_from:  # a design's controller and gains (nftsmc-pin design)
+        from .cli_design import gains_from
+
+        values = gains_from(args.gains_from, values, args.controller)
     for section, option, pairs in (
             ("gains", "--gain", args.gain), ("reference", "--reference", args.reference),
             ("plant", "--plant", args.plant), ("disturbance", "--disturbance", args.disturbance),
@@ -385,11 +389,16 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from .study import monte_carlo
 
     out = output_folder(args.out)
+    study = args.scenario
+    if args.gains_from:  # the design's controller runs with its gains
+        from .cli_design import study_with_gains
+
+        study = study_with_gains(args.scenario, args.gains_from)
     bar = tqdm_progress(f"{args.engine} runs", args.quiet)
     if bar is not None:  # on screen from the start, so that warnings print above it
         bar(0, args.runs * len(args.controllers))
     try:
-        table = monte_carlo(args.scenario, controllers=args.controllers, n=args.runs,
+        table = monte_carlo(study, controllers=args.controllers, n=args.runs,
                             seed=args.seed, engine=args.engine, workers=args.workers,
                             address=args.address, batch_size=args.batch_size, out=out,
                             resume=args.resume, progress=bar)
@@ -539,6 +548,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "nftsmc)")
     sim.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
                      help="controller gain, e.g. --gain K=0.5 --gain k1=5,4")
+    sim.add_argument("--gains-from", metavar="DESIGN_JSON",
+                     help="controller and gains of a design (nftsmc-pin design --out)")
     sim.add_argument("--reference", action="append", default=[], metavar="KEY=VALUE",
                      help="kind=sinusoid|quintic|hold, amplitude=, frequency=, offset=, phase=, "
                           "start=, goal=, move_time=")
@@ -601,6 +612,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="runs advanced together by the batched engine (default 128)")
     mc.add_argument("--resume", action="store_true",
                     help="continue the study in --out, running only its missing runs")
+    mc.add_argument("--gains-from", metavar="DESIGN_JSON",
+                    help="the design's controller runs with its gains (nftsmc-pin design "
+                         "--out); default: the study file's gains")
     mc.add_argument("--out", default="results/montecarlo",
                     help="output folder (default results/montecarlo)")
     mc.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
@@ -642,6 +656,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="skip the PNG figure of the cost history")
     tn.add_argument("--quiet", action="store_true", help="no progress bar")
     tn.set_defaults(handler=_tune)
+
+    from .cli_design import add_design_command
+
+    add_design_command(commands)
     return parser
 
 
