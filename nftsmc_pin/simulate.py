@@ -218,7 +218,8 @@ def simulate(
     """Run the closed loop for ``duration`` seconds.
 
     Args:
-        plant: the simulated robot (may differ from ``controller.model``).
+        plant: the simulated robot (may differ from ``controller.model``): a Pinocchio
+            model, or a :class:`~nftsmc_pin.mujoco_plant.MujocoPlant` (MuJoCo steps it).
         controller: any object with ``compute(q, v, q_ref, v_ref, a_ref) -> tau`` (the
             library's controllers), or None for zero torque (free motion).
         reference: the trajectory to track; None holds q0 with zero velocity.
@@ -244,6 +245,17 @@ def simulate(
             the controller overflowed; it carries the time, the joint, the state and the
             partial result.
     """
+    if not isinstance(plant, pin.Model):  # a MuJoCo plant? (mujoco is an optional extra)
+        from .mujoco_plant import MujocoPlant
+
+        if isinstance(plant, MujocoPlant):
+            from ._mujoco_loop import simulate_mujoco
+
+            return simulate_mujoco(plant, controller, reference, q0, v0, duration, dt,
+                                   substeps=substeps, disturbance=disturbance,
+                                   friction=friction, noise=noise,
+                                   actuator_limit=actuator_limit,
+                                   velocity_bound=velocity_bound, progress=progress)
     steps = _check_grid(duration, dt, substeps)
     nq, nv = plant.nq, plant.nv
     warn_if_undersampled(controller, dt)

@@ -1,0 +1,242 @@
+"""The closed loop of :func:`nftsmc_pin.simulate.simulate` with MuJoCo as the plant.
+
+The same loop as the Pinocchio plant's: at each control instant t_k = k dt the controller
+reads the (optionally noisy) state, in Pinocchio's coordinates, and its torque τ_k, clipped
+at the actuator limits, is held over [t_k, t_k + dt) as MuJoCo's ``qfrc_applied``. MuJoCo
+advances ``substeps`` steps of h = dt / substeps with its integrator (RK4 by default).
+
+External torques and friction enter through MuJoCo's passive-force callback, evaluated in
+every stage of the integrator, so that they act as in our RK4: τ_ext at the stage times
+t, t + h/2, t + h/2 and t + h⁻ (the left limit, as :func:`disturbance_grid`), friction
+−b v − F_c tanh(v / v_s) at the stage velocity. The callback is process-wide in MuJoCo:
+runs that need it hold a lock, so concurrent threads take turns (processes do not).
+"""
+
+from __future__ import annotations
+
+import copy
+import threading
+from collections.abc import Callable
+
+import numpy as np
+
+from ._validation import as_vector, effort_limits, jsonable
+from .exceptions import InvalidInputError, NumericalError, SimulationDivergedError
+from .mujoco_plant import URDF_FRICTION_SMOOTHING, MujocoPlant, import_mujoco
+
+_CALLBACK_LOCK = threading.Lock()
+
+
+def mujoco_steps(plant: MujocoPlant, dt: float, substeps: int) -> tuple[int, float]:
+    """MuJoCo steps per control period and their length h [s].
+
+    dt / substeps, or the plant's own ``timestep`` when it has one (dt must then be a whole
+    number of them, and ``substeps`` 1 or that number).
+
+    Raises:
+        InvalidInputError: dt is not a whole number of the plant's timesteps.
+    """
+    if plant.timestep is None:
+        return substeps, dt / substeps
+    count = round(dt / plant.timestep)
+    if count < 1 or abs(count * plant.timestep - dt) > 1e-9 * dt or substeps not in (1, count):
+        raise InvalidInputError(
+            f"dt = {dt:g} s must be a whole number of the MuJoCo plant's timestep "
+            f"({plant.timestep:g} s), and substeps 1 or dt / timestep; got substeps = {substeps}")
+    return count, plant.timestep
+
+
+def simulate_mujoco(
+    plant: MujocoPlant,
+    controller,
+    reference,
+    q0,
+    v0,
+    duration: float,
+    dt: float,
+    *,
+    substeps: int = 1,
+    disturbance=None,
+    friction=None,
+    noise=None,
+    actuator_limit=None,
+    velocity_bound: float = 1e4,
+    progress: Callable[[int, int], None] | None = None,
+):
+    """:func:`nftsmc_pin.simulate.simulate` on a :class:`MujocoPlant` (same arguments).
+
+    Returns:
+        The :class:`~nftsmc_pin.simulate.Result`, in Pinocchio's coordinates; its settings
+        add ``plant_engine = "mujoco"`` and ``mujoco`` (integrator, step, contacts, limits).
+
+    Raises:
+        InvalidInputError: bad arguments.
+        SimulationDivergedError: a non-finite state, the velocity bound exceeded, a
+            controller failure, or MuJoCo's own instability warning (it resets the state).
+    """
+    from .controllers.base import Controller, _kernels
+    from .simulate import (
+        _check_grid,
+        _CheckedController,
+        _joint_of_dof,
+        _PassiveController,
+        _result,
+        check_models,
+        disturbance_grid,
+        friction_rows,
+        warn_if_undersampled,
+    )
+
+    mujoco = import_mujoco()
+    steps = _check_grid(duration, dt, substeps)
+    n_sub, h = mujoco_steps(plant, dt, substeps)
+    model = plant.model
+    nq, nv = model.nq, model.nv
+    warn_if_undersampled(controller, dt)
+    if controller is None:
+        controller = _PassiveController(nv)
+    elif not isinstance(controller, Controller):
+        controller = _CheckedController(controller, nv)
+    check_models(model, getattr(controller, "inner", controller))
+    q = as_vector("q0", q0, nq).copy()
+    v = as_vector("v0", v0, nv).copy()
+    t = np.arange(steps) * dt
+    if reference is None:
+        q_ref, v_ref, a_ref = np.tile(q, (steps, 1)), np.zeros((steps, nv)), np.zeros((steps, nv))
+    else:
+        q_ref, v_ref, a_ref = reference.sample(model, t)
+    rows = friction_rows(friction, nv)
+    viscous, coulomb, smoothing = rows
+    urdf_coulomb = plant.coulomb
+    noise_q, noise_v = noise.draw(steps, nv) if noise is not None else (None, None)
+    limit = effort_limits("simulate", "actuator_limit", model, actuator_limit)
+    floor = None if limit is None else -limit
+    vector_space = nq == nv
+
+    m = copy.copy(plant.mj_model)  # this run's step; the plant's model is left as it is
+    m.opt.timestep = h
+    d = mujoco.MjData(m)
+    d.time = 0.0
+    plant.to_mujoco(d, q, v)
+    dofs = plant.mj_dofs
+    ext = (disturbance_grid(disturbance, 0, steps * n_sub, h, nv) if disturbance is not None
+           else None)
+    needs_callback = (ext is not None or viscous.any() or coulomb.any() or urdf_coulomb.any())
+    offsets = (0, 1, 1, 2) if plant.integrator == "RK4" else (0,)
+    stage = [0, 0]  # the disturbance row of this step, the stage within it
+
+    def passive(_m, data):
+        index = stage[1]
+        stage[1] = index + 1
+        velocity = data.qvel[dofs]
+        force = -viscous * velocity
+        if coulomb.any():
+            force -= coulomb * np.tanh(velocity / smoothing)
+        if urdf_coulomb.any():
+            force -= urdf_coulomb * np.tanh(velocity / URDF_FRICTION_SMOOTHING)
+        if ext is not None:
+            force += ext[stage[0] + offsets[min(index, len(offsets) - 1)]]
+        data.qfrc_passive[dofs] += force
+
+    log = np.zeros((steps, nq + 3 * nv))
+    s_row = (controller._out[_kernels().S] if isinstance(controller, Controller)
+             else np.zeros(nv))
+    compute, integrate = controller.compute, None
+    if not vector_space:
+        import pinocchio as pin
+
+        integrate = pin.integrate
+    warnings = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
+                                 mujoco.mjtWarning.mjWARN_BADQPOS,
+                                 mujoco.mjtWarning.mjWARN_BADQVEL)]
+    report_every = max(1, steps // 100)
+    counters = {name: int(getattr(controller, name)) for name in ("calls", "guard_hits")
+                if hasattr(controller, name)}
+    settings_of = _settings_maker(plant, controller, dt, substeps, n_sub, h, duration, steps,
+                                  disturbance, friction, noise, limit, q0, v0)
+
+    def diverged(k, message, joint=None):
+        partial = _result(model, log, t, q_ref, v_ref, k, q, v, settings_of())
+        name = model.names[_joint_of_dof(model, joint)] if joint is not None else None
+        return SimulationDivergedError(
+            f"simulation diverged at t = {k * dt:.6g} s"
+            f"{'' if name is None else f', joint {name!r}'}:"
+            f" {message}; q = {q.tolist()}, v = {v.tolist()}",
+            time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=partial)
+
+    step, applied = mujoco.mj_step, d.qfrc_applied
+    previous = mujoco.get_mjcb_passive() if needs_callback else None
+    lock = _CALLBACK_LOCK if needs_callback else None
+    if lock is not None:
+        lock.acquire()
+        mujoco.set_mjcb_passive(passive)
+    try:
+        for k in range(steps):
+            log[k, :nq] = q
+            log[k, nq:nq + nv] = v
+            if noise_q is None:
+                q_meas, v_meas = q, v
+            else:
+                q_meas = q + noise_q[k] if vector_space else integrate(model, q, noise_q[k])
+                v_meas = v + noise_v[k]
+            try:
+                tau = compute(q_meas, v_meas, q_ref[k], v_ref[k], a_ref[k])
+            except NumericalError as exc:
+                raise diverged(k, f"the controller failed: {exc}") from exc
+            if limit is not None:
+                tau = np.maximum(np.minimum(tau, limit), floor)
+            log[k, nq + nv:nq + 2 * nv] = tau
+            log[k, nq + 2 * nv:] = s_row
+            applied[dofs] = tau
+            for sub in range(n_sub):
+                stage[0], stage[1] = 3 * (k * n_sub + sub), 0
+                before = [d.warning[w].number for w in warnings]
+                step(m, d)
+                reset = any(d.warning[w].number != n for w, n in zip(warnings, before,
+                                                                      strict=True))
+                if reset:  # MuJoCo found a bad state and reset the data: q, v are the last
+                    raise diverged(k + 1, "MuJoCo reported an unstable simulation (bad "
+                                   "acceleration, position or velocity) and reset its state")
+                velocity = d.qvel[dofs]
+                position = d.qpos[plant.mj_qpos]
+                if not (np.isfinite(velocity).all() and np.isfinite(position).all()
+                        and np.abs(velocity).max() <= velocity_bound):
+                    bad = np.flatnonzero(~(np.isfinite(velocity) & np.isfinite(position)
+                                           & (np.abs(velocity) <= velocity_bound)))
+                    q, v = plant.from_mujoco(d)
+                    raise diverged(k + 1, "state not finite or beyond the velocity bound "
+                                   f"({velocity_bound:g} rad/s)", joint=int(bad[0]))
+            q, v = plant.from_mujoco(d, q)
+            if progress is not None and k % report_every == 0:
+                progress(k, steps)
+    finally:
+        if lock is not None:
+            mujoco.set_mjcb_passive(previous)
+            lock.release()
+    if progress is not None:
+        progress(steps, steps)
+    return _result(model, log, t, q_ref, v_ref, steps, q, v, settings_of(), controller,
+                   counters)
+
+
+def _settings_maker(plant, controller, dt, substeps, n_sub, h, duration, steps, disturbance,
+                    friction, noise, limit, q0, v0):
+    model = plant.model
+
+    def settings():
+        mujoco_settings = plant.settings()
+        mujoco_settings.update(step=h, steps_per_period=n_sub)
+        return jsonable({
+            "controller": getattr(controller, "name", type(controller).__name__),
+            "gains": getattr(controller, "gains", {}),
+            "dt": dt, "substeps": substeps, "duration": duration, "steps": steps,
+            "plant": model.name, "nq": model.nq, "nv": model.nv,
+            "disturbance": repr(disturbance), "friction": repr(friction), "noise": repr(noise),
+            "actuator_limit": limit,
+            "q0": as_vector("q0", q0, model.nq), "v0": as_vector("v0", v0, model.nv),
+            "plant_engine": "mujoco", "mujoco": mujoco_settings,
+            "contacts": plant.contacts, "joint_limits": plant.joint_limits,
+        })
+
+    return settings
+
