@@ -168,7 +168,7 @@ def _paper(args: argparse.Namespace) -> int:
         gains.setdefault(name, {}).update(_key_values([pair], "--gain"))
     results = run_paper(dt=args.dt, substeps=args.substeps, duration=args.duration,
                         arm=args.arm, gains=gains, controllers=tuple(args.controllers),
-                        progress=progress)
+                        progress=progress, **_paper_plant(args))
     summary = summarise(results)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -198,6 +198,16 @@ def _paper(args: argparse.Namespace) -> int:
 
         _replay_live(results, paper_urdf())
     return 0
+
+
+def _paper_plant(args: argparse.Namespace) -> dict:
+    """``{"plant": MuJoCo plant of the arm}`` for ``--plant-engine mujoco``, else ``{}``."""
+    if args.plant_engine != "mujoco":
+        return {}
+    from .mujoco_plant import MujocoPlant
+    from .paper import paper_urdf, two_link_model
+
+    return {"plant": MujocoPlant(paper_urdf()).with_inertias(two_link_model(args.arm))}
 
 
 def _parse_values(text: str):
@@ -234,7 +244,8 @@ def _simulate(args: argparse.Namespace) -> int:
         values = {k: v for k, v in vars(scenario).items()}
     cli = {"urdf": args.urdf, "controller": args.controller, "duration": args.duration,
            "dt": args.dt, "substeps": args.substeps, "lock_joints": args.lock or None,
-           "initial_error": args.initial_error, "actuator_limit": args.actuator_limit}
+           "initial_error": args.initial_error, "actuator_limit": args.actuator_limit,
+           "plant_engine": args.plant_engine}
     values.update({k: v for k, v in cli.items() if v is not None})
     for section, pairs in (("gains", args.gain), ("reference", args.reference),
                            ("plant", args.plant), ("disturbance", args.disturbance),
@@ -296,7 +307,13 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from .study import monte_carlo
 
     out = Path(args.out)
-    table = monte_carlo(args.scenario, controllers=args.controllers, n=args.runs,
+    study = args.scenario
+    if args.plant_engine is not None:  # override the study file's plant engine
+        from .study.montecarlo import Study
+
+        study = Study.from_toml(args.scenario)
+        study.scenario.plant_engine = args.plant_engine
+    table = monte_carlo(study, controllers=args.controllers, n=args.runs,
                         seed=args.seed, engine=args.engine, workers=args.workers,
                         address=args.address, batch_size=args.batch_size, out=out,
                         resume=args.resume,
@@ -395,6 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "for sensitivity studies)")
     paper.add_argument("--controllers", nargs="+", default=["NFTSMC", "TSMC", "SMC"],
                        choices=["NFTSMC", "TSMC", "SMC"], help="which controllers to run")
+    _add_plant_engine(paper, "pinocchio")
     _add_run_outputs(paper, "results/paper", "the runs",
                      " (FILE_<controller>.html each with several controllers)")
     paper.set_defaults(handler=_paper)
@@ -428,6 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=_positive, help="simulated time [s] (default 5)")
     sim.add_argument("--dt", type=_positive, help="control period [s] (default 1e-3)")
     sim.add_argument("--substeps", type=_positive_int, help="RK4 steps per period (default 1)")
+    _add_plant_engine(sim, None)
     _add_run_outputs(sim, "results/simulate", "the run", "")
     sim.set_defaults(handler=_simulate)
 
@@ -464,6 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "LocalCluster on this machine")
     mc.add_argument("--batch-size", type=_positive_int, default=128,
                     help="runs advanced together by the batched engine (default 128)")
+    _add_plant_engine(mc, None)
     mc.add_argument("--resume", action="store_true", help="continue the study in --out")
     mc.add_argument("--out", default="results/montecarlo", help="output folder")
     mc.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
@@ -495,6 +515,14 @@ def build_parser() -> argparse.ArgumentParser:
     tn.add_argument("--quiet", action="store_true")
     tn.set_defaults(handler=_tune)
     return parser
+
+
+def _add_plant_engine(parser: argparse.ArgumentParser, default: str | None) -> None:
+    """The ``--plant-engine`` option: who simulates the robot (docs/mujoco.md)."""
+    where = "pinocchio" if default else "the scenario's plant_engine, else pinocchio"
+    parser.add_argument("--plant-engine", choices=["pinocchio", "mujoco"], default=default,
+                        help="simulate the robot with our RK4 on Pinocchio or with MuJoCo "
+                             f"(extra nftsmc-pin[mujoco]; default {where})")
 
 
 def _add_run_outputs(parser: argparse.ArgumentParser, out: str, runs: str, html_note: str):

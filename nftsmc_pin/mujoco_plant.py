@@ -412,3 +412,43 @@ def _pinocchio_from_mjcf(path: Path) -> pin.Model:
     if model.nv == 0:
         raise UnsupportedModelError(f"{path}: the MJCF robot has no joint")
     return model
+
+
+#: Options a scenario's ``[mujoco]`` table may set (the keywords of :class:`MujocoPlant`).
+SCENARIO_OPTIONS = ("contacts", "joint_limits", "damping", "timestep", "integrator",
+                    "point_mass_inertia")
+
+_CACHE: dict = {}
+_CACHE_SIZE = 8
+
+
+def cached_plant(path: str | os.PathLike, lock_joints=(), options: Mapping | None = None,
+                 ) -> MujocoPlant:
+    """A :class:`MujocoPlant` of ``path`` built once per process for the same options.
+
+    What a study's worker uses: each process compiles its own MuJoCo model on its first run
+    and reuses it (the simulation copies the compiled model, so runs do not share state).
+    The file's modification time is part of the key.
+
+    Raises:
+        InvalidInputError: an option outside :data:`SCENARIO_OPTIONS`.
+    """
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(SCENARIO_OPTIONS))
+    if unknown:
+        raise InvalidInputError(f"unknown [mujoco] option(s) {unknown}; known: "
+                                f"{list(SCENARIO_OPTIONS)}")
+    path = Path(path)
+    locks = (tuple(sorted((k, repr(v)) for k, v in lock_joints.items()))
+             if isinstance(lock_joints, Mapping) else tuple(lock_joints))
+    try:
+        stamp = path.stat().st_mtime_ns
+    except OSError:
+        stamp = None  # MujocoPlant reports the missing file
+    key = (str(path.resolve()), stamp, locks, tuple(sorted((k, repr(v))
+                                                           for k, v in options.items())))
+    if key not in _CACHE:
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = MujocoPlant(path, lock_joints=lock_joints, **options)
+    return _CACHE[key]

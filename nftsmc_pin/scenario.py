@@ -71,7 +71,7 @@ CONTROLLERS = {
     "computed_torque": (ComputedTorque, {"kp": 100.0, "kd": 20.0}),
 }
 
-_SECTIONS = {"reference", "plant", "disturbance", "friction", "noise", "gains"}
+_SECTIONS = {"reference", "plant", "disturbance", "friction", "noise", "gains", "mujoco"}
 
 
 @dataclass
@@ -95,6 +95,11 @@ class Scenario:
         noise: ``q_std`` [rad], ``v_std`` [rad/s], ``seed``.
         duration, dt, substeps: simulated time and control period [s], RK4 steps per period.
         actuator_limit: None, "urdf" or limits [N m] applied to the plant's input.
+        plant_engine: ``"pinocchio"`` (our RK4 on Pinocchio) or ``"mujoco"`` (a
+            :class:`~nftsmc_pin.mujoco_plant.MujocoPlant` of the same URDF; the ``plant``
+            perturbations are written into its inertias).
+        mujoco: the MuJoCo plant's options (``contacts``, ``joint_limits``, ``damping``,
+            ``integrator``, ``timestep``, ``point_mass_inertia``).
     """
 
     urdf: str
@@ -112,6 +117,8 @@ class Scenario:
     dt: float = 1e-3
     substeps: int = 1
     actuator_limit: object = None
+    plant_engine: str = "pinocchio"
+    mujoco: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self.urdf = str(self.urdf)  # a Path is welcome; plain data is what studies store
@@ -159,6 +166,20 @@ class Scenario:
             plant = add_payload(plant, float(options["payload"]), options.get("payload_frame"))
         return plant
 
+    def engine_plant(self, plant: pin.Model):
+        """The plant ``simulate`` steps: ``plant`` itself, or its MuJoCo counterpart."""
+        if self.plant_engine == "pinocchio":
+            if self.mujoco:
+                raise InvalidInputError("scenario [mujoco] options need plant_engine = 'mujoco'")
+            return plant
+        if self.plant_engine != "mujoco":
+            raise InvalidInputError(f"plant_engine must be 'pinocchio' or 'mujoco'; got "
+                                    f"{self.plant_engine!r}")
+        from .mujoco_plant import cached_plant
+
+        mujoco_plant = cached_plant(self.urdf, self.lock_joints, self.mujoco)
+        return mujoco_plant.with_inertias(plant) if self.plant else mujoco_plant
+
     def make_controller(self, nominal: pin.Model):
         """The controller on the nominal model, with the paper's gains unless overridden."""
         if self.controller not in CONTROLLERS:
@@ -204,7 +225,8 @@ class Scenario:
     def prepare(self, nominal: pin.Model | None = None) -> Prepared:
         """Build everything a run needs (``nominal`` saves reloading the URDF)."""
         nominal = self.nominal_model() if nominal is None else nominal
-        plant = self.plant_model(nominal)
+        engine_plant = self.engine_plant(self.plant_model(nominal))
+        plant = getattr(engine_plant, "model", engine_plant)  # Pinocchio's view of it
         reference = self.make_reference()
         q_ref0, v_ref0, _ = reference.at(plant, 0.0)
         error = per_joint("scenario", "initial_error", self.initial_error, plant.nv)
@@ -213,7 +235,7 @@ class Scenario:
             noise = MeasurementNoise(**self.noise) if self.noise else None
         except TypeError as exc:
             raise InvalidInputError(f"bad [friction] or [noise] keys: {exc}") from exc
-        return Prepared(plant=plant, controller=self.make_controller(nominal),
+        return Prepared(plant=engine_plant, controller=self.make_controller(nominal),
                         reference=reference, q0=pin.integrate(plant, q_ref0, error),
                         v0=v_ref0, disturbance=self.make_disturbance(), friction=friction,
                         noise=noise)
@@ -233,7 +255,7 @@ class Scenario:
 class Prepared:
     """The objects of one run of a scenario, ready for :func:`~nftsmc_pin.simulate.simulate`."""
 
-    plant: pin.Model
+    plant: object  # a pin.Model or a MujocoPlant
     controller: object
     reference: object
     q0: np.ndarray

@@ -208,7 +208,8 @@ def _batched_rows(tasks: list[Task], engine: BatchedEngine):
     for group in groups.values():
         scenario = scenario_of(group[0])
         nominal = scenario.nominal_model()
-        if nominal.nq != nominal.nv:  # the batched simulator needs nq = nv: run one by one
+        if (nominal.nq != nominal.nv  # the batched simulator needs nq = nv: run one by one
+                or getattr(scenario, "plant_engine", "pinocchio") != "pinocchio"):  # MuJoCo too
             yield from (run_task(task) for task in group)
             continue
         for start in range(0, len(group), engine.batch_size):
