@@ -363,6 +363,9 @@ class MujocoPlant:
             m.body_ipos[body] = inertia.lever
             m.body_inertia[body] = np.maximum(moments, 0.0)
             m.body_iquat[body] = (quat.w, quat.x, quat.y, quat.z)
+            # MuJoCo skips the inertial frame's placement where the compiler found it equal
+            # to the body's (body_sameframe): it is not any more.
+            m.body_sameframe[body] = 0  # mjSAMEFRAME_NONE
         plant._check_agreement(mujoco)
         return plant
 
