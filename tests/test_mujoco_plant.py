@@ -195,11 +195,11 @@ def test_joint_limits_stop_a_joint_only_when_switched_on(mjcf_arm):
 
 
 def test_contacts_hold_a_falling_ur5_on_a_table():
-    height = 0.3  # [m] top of the table, in front of the base
+    height = 0.3  # [m] top of the table, in front of the base (the UR5 reaches along +x)
 
     def table(spec):
-        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.4, 0.4, 0.02],
-                                pos=[0.0, 0.5, height - 0.02])
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.35, 0.4, 0.02],
+                                pos=[0.65, 0.0, height - 0.02])
 
     runs = {}
     q0 = np.array([0.0, -1.2, 0.6, 0.0, 0.0, 0.0])
@@ -211,11 +211,11 @@ def test_contacts_hold_a_falling_ur5_on_a_table():
         lowest = []
         for q in runs[contacts].q:
             pin.forwardKinematics(plant.model, data, q)
-            lowest.append(min(data.oMi[j].translation[2] for j in (3, 4, 5)))
+            lowest.append(min(data.oMi[j].translation[2] for j in (4, 5)))  # the wrist
         runs[contacts].lowest = min(lowest)
     assert runs[True].settings["contacts"] is True
-    assert runs[False].lowest < height - 0.2  # without contacts the arm falls through
-    assert runs[True].lowest > height - 0.1
+    assert runs[False].lowest < 0.0  # without contacts the arm falls through the table
+    assert runs[True].lowest > height  # with them the wrist rests on it
 
 
 def test_continuous_and_locked_joints_map_both_ways(plants):
@@ -263,8 +263,11 @@ def test_studies_run_mujoco_runs_and_resume(tmp_path):
                                 "disturbance.constant": (0.0, 1.0)})
 
     ours = monte_carlo(study("pinocchio"), controllers=["nftsmc", "smc"], n=3)
-    serial = monte_carlo(study("mujoco"), controllers=["nftsmc", "smc"], n=2,
+    serial = monte_carlo(study("mujoco"), controllers=["nftsmc", "smc"], n=3,
                          out=tmp_path / "mc")
+    runs = tmp_path / "mc" / "runs.jsonl"  # an interrupted study: its last two runs lost
+    lines = runs.read_text().splitlines(keepends=True)
+    runs.write_text("".join(lines[:-2]))
     resumed = monte_carlo(study("mujoco"), controllers=["nftsmc", "smc"], n=3,
                           engine="processes", workers=2, out=tmp_path / "mc", resume=True)
     batched = monte_carlo(study("mujoco"), controllers=["nftsmc", "smc"], n=3,
@@ -273,7 +276,7 @@ def test_studies_run_mujoco_runs_and_resume(tmp_path):
     for table in (resumed, batched):
         for mine, theirs in zip(ours.rows, table.rows, strict=True):
             assert mine["iae_0"] == pytest.approx(theirs["iae_0"], rel=1e-6)
-    assert serial.rows == resumed.rows[:4]
+    assert serial.rows == resumed.rows
 
 
 def test_paper_table_with_mujoco_matches_ours_and_the_cli_option():
@@ -362,9 +365,9 @@ def test_missing_mujoco_names_the_extra(monkeypatch):
 
 
 def test_the_base_install_never_imports_mujoco():
-    code = ("import sys, nftsmc_pin, nftsmc_pin.simulate, nftsmc_pin.scenario, nftsmc_pin.cli,"
-            " nftsmc_pin.study; import numpy as np;"
+    code = ("import sys, nftsmc_pin, nftsmc_pin.scenario, nftsmc_pin.cli, nftsmc_pin.study;"
+            "import numpy as np; from nftsmc_pin.simulate import simulate;"
             "m = nftsmc_pin.load_model(nftsmc_pin.paper_urdf());"
-            "nftsmc_pin.simulate(m, None, None, np.zeros(2), np.zeros(2), 0.01, 1e-3);"
+            "simulate(m, None, None, np.zeros(2), np.zeros(2), 0.01, 1e-3);"
             "assert 'mujoco' not in sys.modules, 'mujoco imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
