@@ -119,24 +119,38 @@ def simulate_mujoco(
     d.time = 0.0
     plant.to_mujoco(d, q, v)
     dofs = plant.mj_dofs
+    # Views into MjData's memory (stable for its life); in MuJoCo's own order.
+    qpos, qvel, applied, passive_force = d.qpos, d.qvel, d.qfrc_applied, d.qfrc_passive
+    same_order = plant.same_order
+    if same_order:  # the state is MuJoCo's own arrays: nothing to copy or convert
+        q, v = qpos, qvel
     ext = (disturbance_grid(disturbance, 0, steps * n_sub, h, nv) if disturbance is not None
            else None)
-    needs_callback = (ext is not None or viscous.any() or coulomb.any() or urdf_coulomb.any())
+    friction_on = bool(viscous.any() or coulomb.any() or urdf_coulomb.any())
+    needs_callback = ext is not None or friction_on
     offsets = (0, 1, 1, 2) if plant.integrator == "RK4" else (0,)
+    last = len(offsets) - 1
     stage = [0, 0]  # the disturbance row of this step, the stage within it
+    has_coulomb, has_urdf_coulomb = bool(coulomb.any()), bool(urdf_coulomb.any())
 
-    def passive(_m, data):
+    def passive(_m, _d):  # MuJoCo's stage state is in d (the lock makes it ours)
         index = stage[1]
         stage[1] = index + 1
-        velocity = data.qvel[dofs]
-        force = -viscous * velocity
-        if coulomb.any():
-            force -= coulomb * np.tanh(velocity / smoothing)
-        if urdf_coulomb.any():
-            force -= urdf_coulomb * np.tanh(velocity / URDF_FRICTION_SMOOTHING)
-        if ext is not None:
-            force += ext[stage[0] + offsets[min(index, len(offsets) - 1)]]
-        data.qfrc_passive[dofs] += force
+        if friction_on:
+            velocity = qvel[dofs]
+            force = -viscous * velocity
+            if has_coulomb:
+                force -= coulomb * np.tanh(velocity / smoothing)
+            if has_urdf_coulomb:
+                force -= urdf_coulomb * np.tanh(velocity / URDF_FRICTION_SMOOTHING)
+            if ext is not None:
+                force += ext[stage[0] + offsets[index if index < last else last]]
+        else:
+            force = ext[stage[0] + offsets[index if index < last else last]]
+        if same_order:
+            np.add(passive_force, force, out=passive_force)
+        else:
+            passive_force[dofs] += force
 
     log = np.zeros((steps, nq + 3 * nv))
     s_row = (controller._out[_kernels().S] if isinstance(controller, Controller)
@@ -146,9 +160,6 @@ def simulate_mujoco(
         import pinocchio as pin
 
         integrate = pin.integrate
-    warnings = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
-                                 mujoco.mjtWarning.mjWARN_BADQPOS,
-                                 mujoco.mjtWarning.mjWARN_BADQVEL)]
     report_every = max(1, steps // 100)
     counters = {name: int(getattr(controller, name)) for name in ("calls", "guard_hits")
                 if hasattr(controller, name)}
@@ -164,16 +175,18 @@ def simulate_mujoco(
             f" {message}; q = {q.tolist()}, v = {v.tolist()}",
             time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=partial)
 
-    step, applied = mujoco.mj_step, d.qfrc_applied
+    step, absolute = mujoco.mj_step, np.abs
     previous = mujoco.get_mjcb_passive() if needs_callback else None
     lock = _CALLBACK_LOCK if needs_callback else None
     if lock is not None:
         lock.acquire()
         mujoco.set_mjcb_passive(passive)
+    tau_columns, s_columns = slice(nq + nv, nq + 2 * nv), slice(nq + 2 * nv, None)
     try:
         for k in range(steps):
-            log[k, :nq] = q
-            log[k, nq:nq + nv] = v
+            row = log[k]
+            row[:nq] = q
+            row[nq:nq + nv] = v
             if noise_q is None:
                 q_meas, v_meas = q, v
             else:
@@ -185,29 +198,36 @@ def simulate_mujoco(
                 raise diverged(k, f"the controller failed: {exc}") from exc
             if limit is not None:
                 tau = np.maximum(np.minimum(tau, limit), floor)
-            log[k, nq + nv:nq + 2 * nv] = tau
-            log[k, nq + 2 * nv:] = s_row
-            applied[dofs] = tau
+            row[tau_columns] = tau
+            row[s_columns] = s_row
+            if same_order:
+                applied[:] = tau
+            else:
+                applied[dofs] = tau
             for sub in range(n_sub):
                 stage[0], stage[1] = 3 * (k * n_sub + sub), 0
-                before = [d.warning[w].number for w in warnings]
                 step(m, d)
-                reset = any(d.warning[w].number != n for w, n in zip(warnings, before,
-                                                                      strict=True))
-                if reset:  # MuJoCo found a bad state and reset the data: q, v are the last
-                    raise diverged(k + 1, "MuJoCo reported an unstable simulation (bad "
-                                   "acceleration, position or velocity) and reset its state")
-                velocity = d.qvel[dofs]
-                position = d.qpos[plant.mj_qpos]
-                if not (np.isfinite(velocity).all() and np.isfinite(position).all()
-                        and np.abs(velocity).max() <= velocity_bound):
-                    bad = np.flatnonzero(~(np.isfinite(velocity) & np.isfinite(position)
-                                           & (np.abs(velocity) <= velocity_bound)))
+            # Once per period. MuJoCo checks every step and, on a non-finite or huge
+            # position, velocity or acceleration, warns and resets the data (time to 0):
+            if d.time < (k + 0.5) * dt:
+                if not same_order:
                     q, v = plant.from_mujoco(d)
+                raise diverged(k + 1, "MuJoCo reported an unstable simulation (bad "
+                               "acceleration, position or velocity) and reset its state")
+            if same_order:
+                if not absolute(v).max() <= velocity_bound:  # NaN fails too
+                    bad = np.flatnonzero(~(absolute(v) <= velocity_bound))
                     raise diverged(k + 1, "state not finite or beyond the velocity bound "
                                    f"({velocity_bound:g} rad/s)", joint=int(bad[0]))
-            q, v = plant.from_mujoco(d, q)
-            if progress is not None and k % report_every == 0:
+                continue_progress = progress is not None and k % report_every == 0
+            else:
+                q, v = plant.from_mujoco(d, q)
+                if not absolute(v).max() <= velocity_bound:
+                    bad = np.flatnonzero(~(absolute(v) <= velocity_bound))
+                    raise diverged(k + 1, "state not finite or beyond the velocity bound "
+                                   f"({velocity_bound:g} rad/s)", joint=int(bad[0]))
+                continue_progress = progress is not None and k % report_every == 0
+            if continue_progress:
                 progress(k, steps)
     finally:
         if lock is not None:
@@ -215,8 +235,8 @@ def simulate_mujoco(
             lock.release()
     if progress is not None:
         progress(steps, steps)
-    return _result(model, log, t, q_ref, v_ref, steps, q, v, settings_of(), controller,
-                   counters)
+    return _result(model, log, t, q_ref, v_ref, steps, q.copy(), v.copy(), settings_of(),
+                   controller, counters)
 
 
 def _settings_maker(plant, controller, dt, substeps, n_sub, h, duration, steps, disturbance,

@@ -217,6 +217,12 @@ class MujocoPlant:
         idx_q = [model.joints[j].idx_q for j in range(1, model.njoints)]
         self._idx_q = np.array(idx_q, dtype=np.intp)
         self._plain = ~self.continuous
+        #: Pinocchio's q and v are MuJoCo's qpos and qvel as they are (same joints, order).
+        self.same_order = bool(
+            not self.continuous.any() and m.nq == model.nq
+            and np.array_equal(self.mj_qpos, np.arange(m.nq))
+            and np.array_equal(self.mj_dofs, np.arange(m.nv))
+            and np.array_equal(self._idx_q, np.arange(model.nq)))
 
     def _configure(self, mujoco) -> None:
         """Options: integrator, disabled constraint kinds and actuators, damping, inertias."""

@@ -18,6 +18,7 @@ REDUCED = {
     "paper_montecarlo.py": ["--runs", "3", "--duration", "1", "--engine", "serial"],
     "paper_tuning.py": ["--scenarios", "1", "--maxiter", "2", "--duration", "0.5"],
     "ur5_tracking.py": ["--duration", "0.5"],
+    "ur5_mujoco_contact.py": ["--duration", "1.3"],
     "panda_payload.py": ["--duration", "0.3"],
     "viewer_replay.py": ["--duration", "0.5", "--html", "replay.html"],
 }

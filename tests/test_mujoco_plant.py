@@ -354,7 +354,7 @@ def test_bad_options_are_refused_with_the_value(plants, mjcf_arm, tmp_path):
         mujoco_plant.cached_plant(nf.paper_urdf(), (), {"friction": 1})
     with pytest.raises(InvalidInputError, match="plant_engine"):
         Scenario(urdf=str(nf.paper_urdf()), plant_engine="bullet").run()
-    with pytest.raises(InvalidInputError, match="same robot|not this plant"):
+    with pytest.raises(InvalidInputError, match="not this plant"):
         plants["two_link"].with_inertias(plants["ur5"].model)
 
 
