@@ -8,6 +8,11 @@ minutes; ``--quick`` for a short look). Prints, on the paper's arm and a UR5:
   integrator step per period) on each plant, without and with an external torque (which
   MuJoCo's loop applies through a Python passive-force callback, four calls a step);
 * a Monte Carlo study of the paper scenario (serial, and 2 processes) on each plant.
+
+``--agreement`` prints instead the numbers of docs/mujoco.md: the largest gap in tracking
+error between the two plants over 5 s at 1 kHz (two RK4 steps per period, a sine
+disturbance) on three robots under NFTSMC and computed torque, and the gap a point-mass
+inertia floor costs on the paper's arm.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 import nftsmc_pin as nf
-from nftsmc_pin.disturbance import SinusoidTorque
+from nftsmc_pin.disturbance import Friction, SinusoidTorque
 from nftsmc_pin.mujoco_plant import MujocoPlant
 from nftsmc_pin.paper import NFTSMC_GAINS
 from nftsmc_pin.reference import SinusoidReference
@@ -109,10 +114,49 @@ def study(runs: int, duration: float) -> None:
               f"ratio {walls['mujoco'] / walls['pinocchio']:5.2f}")
 
 
+def agreement() -> None:
+    """The largest |e_mujoco - e_ours| over 5 s at 1 kHz, and the cost of a point-mass floor."""
+    robots = {"paper arm": nf.paper_urdf(), "UR5": nf.example_robot_urdf("ur5"),
+              "double pendulum": nf.example_robot_urdf("double_pendulum")}
+    reference = SinusoidReference(amplitude=0.3, frequency=0.2)
+    for name, path in robots.items():
+        plant = MujocoPlant(path)
+        model = plant.model.copy()
+        friction = Friction(viscous=np.array(model.damping))
+        model.damping[:] = 0.0  # applied once, as explicit friction
+        q_ref0, v0, _ = reference.at(model, 0.0)
+        q0 = pin.integrate(model, q_ref0, np.full(model.nv, 0.1))
+        for law in (nf.NFTSMC(model, **NFTSMC_GAINS), nf.ComputedTorque(model, kp=100.0,
+                                                                         kd=20.0)):
+            for disturbance in (None, SinusoidTorque(2.0, 1.0)):
+                options = {"substeps": 2, "disturbance": disturbance}
+                ours = simulate(model, law, reference, q0, v0, 5.0, 1e-3, friction=friction,
+                                **options)
+                theirs = simulate(plant, law, reference, q0, v0, 5.0, 1e-3, **options)
+                print(f"{name:<16} {law.name:<15} "
+                      f"{'sine 2 N m' if disturbance else 'none':<11} "
+                      f"max |de| = {np.abs(ours.e - theirs.e).max():.2g} rad")
+    model = nf.load_model(nf.paper_urdf())
+    law = nf.NFTSMC(model, **NFTSMC_GAINS)
+    q_ref0, v0, _ = reference.at(model, 0.0)
+    q0 = pin.integrate(model, q_ref0, np.full(model.nv, 0.1))
+    ours = simulate(model, law, reference, q0, v0, 5.0, 1e-3, substeps=2)
+    for floor in (None, 1e-9, 1e-6, 1e-4):
+        plant = MujocoPlant(nf.paper_urdf(), point_mass_inertia=floor)
+        run = simulate(plant, law, reference, q0, v0, 5.0, 1e-3, substeps=2)
+        print(f"paper arm, point_mass_inertia = {floor}: max |de| = "
+              f"{np.abs(run.e - ours.e).max():.3g} rad")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer and shorter runs")
+    parser.add_argument("--agreement", action="store_true",
+                        help="print the agreement numbers of docs/mujoco.md instead")
     args = parser.parse_args()
+    if args.agreement:
+        agreement()
+        return
     repeats, duration, runs = (3, 1.0, 4) if args.quick else (7, 5.0, 20)
     print(f"mujoco {mujoco.__version__}, pinocchio {pin.__version__}")
     for name, path in (("paper arm", nf.paper_urdf()), ("UR5", nf.example_robot_urdf("ur5"))):

@@ -153,8 +153,7 @@ class MujocoPlant:
 
             raise URDFNotFoundError(f"robot file not found: {self.path}")
         text = self.path.read_text(encoding="utf-8", errors="replace")
-        is_mjcf = "<mujoco" in text.split("<robot", 1)[0] and "<robot" not in text[:200]
-        if is_mjcf:
+        if _root_tag(text, self.path) == "mujoco":
             if self.lock_joints:
                 raise UnsupportedModelError(
                     f"{self.path}: lock_joints is supported for URDF robots; in an MJCF file "
@@ -406,6 +405,37 @@ class MujocoPlant:
         return (f"MujocoPlant({str(self.path)!r}, contacts={self.contacts}, "
                 f"joint_limits={self.joint_limits}, damping={self.damping}, "
                 f"integrator={self.integrator!r})")
+
+
+def _root_tag(text: str, path: Path) -> str:
+    """The root element's name of an XML file (DTDs and entities refused, as for URDF)."""
+    from xml.parsers import expat
+
+    from .exceptions import URDFParseError
+
+    def refuse(*_args):
+        raise URDFParseError(f"{path}: XML document type declarations and entities are not "
+                             "allowed in a robot file")
+
+    root: list[str] = []
+
+    def start(name, _attributes):
+        if not root:
+            root.append(name)
+
+    parser = expat.ParserCreate()
+    parser.StartDoctypeDeclHandler = parser.EntityDeclHandler = refuse
+    parser.ExternalEntityRefHandler = refuse
+    parser.StartElementHandler = start
+    try:
+        parser.Parse(text, True)
+    except expat.ExpatError as exc:
+        raise URDFParseError(f"{path}: malformed XML at line {exc.lineno}: "
+                             f"{expat.ErrorString(exc.code)}") from exc
+    if not root or root[0] not in ("robot", "mujoco"):
+        raise URDFParseError(f"{path}: the root element is <{root[0] if root else ''}>; a "
+                             "robot file is a URDF (<robot>) or an MJCF file (<mujoco>)")
+    return root[0]
 
 
 def _pinocchio_from_mjcf(path: Path) -> pin.Model:

@@ -8,6 +8,7 @@ scenario names only what differs. Example TOML (every key optional but ``urdf``)
     controller = "nftsmc"              # nftsmc | smc | tsmc | computed_torque
     duration = 5.0                     # [s]
     dt = 1e-3                          # [s] control period
+    plant_engine = "pinocchio"         # or "mujoco": MuJoCo steps the robot (docs/mujoco.md)
     [gains]                            # the controller's keyword arguments
     K = 0.5
     k1 = [5.0, 4.0]

@@ -371,3 +371,18 @@ def test_the_base_install_never_imports_mujoco():
             "simulate(m, None, None, np.zeros(2), np.zeros(2), 0.01, 1e-3);"
             "assert 'mujoco' not in sys.modules, 'mujoco imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_robot_files_are_read_as_strangers_files(tmp_path):
+    doctype = tmp_path / "entity.xml"
+    doctype.write_text('<?xml version="1.0"?><!DOCTYPE m [<!ENTITY x "y">]><mujoco/>')
+    with pytest.raises(nf.URDFParseError, match="document type"):
+        MujocoPlant(doctype)
+    other = tmp_path / "other.xml"
+    other.write_text("<sdf/>")
+    with pytest.raises(nf.URDFParseError, match="<sdf>"):
+        MujocoPlant(other)
+    broken = tmp_path / "broken.urdf"
+    broken.write_text("<robot><link></robot>")
+    with pytest.raises(nf.URDFParseError, match="malformed"):
+        MujocoPlant(broken)
