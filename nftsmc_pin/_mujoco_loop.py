@@ -209,11 +209,10 @@ def simulate_mujoco(
                 step(m, d)
             # Once per period. MuJoCo checks every step and, on a non-finite or huge
             # position, velocity or acceleration, warns and resets the data (time to 0):
-            if d.time < (k + 0.5) * dt:
-                if not same_order:
-                    q, v = plant.from_mujoco(d)
-                raise diverged(k + 1, "MuJoCo reported an unstable simulation (bad "
-                               "acceleration, position or velocity) and reset its state")
+            if d.time < (k + 0.5) * dt:  # the state shown is the one MuJoCo refused, at t_k
+                q, v = row[:nq].copy(), row[nq:nq + nv].copy()
+                raise diverged(k, "MuJoCo reported an unstable simulation (a bad position, "
+                               "velocity or acceleration from this state) and reset its state")
             if same_order:
                 if not absolute(v).max() <= velocity_bound:  # NaN fails too
                     bad = np.flatnonzero(~(absolute(v) <= velocity_bound))

@@ -330,6 +330,14 @@ def test_divergence_is_reported_with_the_partial_run(plants):
                  disturbance=ConstantTorque(1e7), velocity_bound=100.0)
     assert 0 < caught.value.time < 1.0 and caught.value.result is not None
     assert caught.value.joint in ("joint1", "joint2")
+    # no velocity bound: MuJoCo finds a huge position, warns and resets; we stop the run
+    with pytest.raises(SimulationDivergedError, match="MuJoCo reported") as caught:
+        simulate(plant, None, None, np.zeros(2), np.zeros(2), 1.0, 1e-3,
+                 disturbance=StepTorque(1e12, 0.0505), velocity_bound=np.inf)
+    assert caught.value.time == pytest.approx(0.051)
+    assert len(caught.value.result.t) == 51
+    # the state at t = 0.051 s as it was (huge, finite), not MuJoCo's reset one (zeros)
+    assert np.isfinite(caught.value.q).all() and np.abs(caught.value.q).max() > 1e3
 
 
 def test_bad_options_are_refused_with_the_value(plants, mjcf_arm, tmp_path):
