@@ -394,3 +394,18 @@ def test_robot_files_are_read_as_strangers_files(tmp_path):
     broken.write_text("<robot><link></robot>")
     with pytest.raises(nf.URDFParseError, match="malformed"):
         MujocoPlant(broken)
+
+
+def test_the_python_code_of_docs_mujoco_runs(tmp_path, monkeypatch):
+    import re
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parents[1] / "docs" / "mujoco.md"
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
+    assert blocks
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "mujoco.md", "exec"), namespace)
+    assert namespace["result"].settings["plant_engine"] == "mujoco"
+    assert np.abs(namespace["result"].e[-1]).max() < 0.01
