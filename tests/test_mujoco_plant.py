@@ -409,3 +409,23 @@ def test_the_python_code_of_docs_mujoco_runs(tmp_path, monkeypatch):
         exec(compile(block, "mujoco.md", "exec"), namespace)
     assert namespace["result"].settings["plant_engine"] == "mujoco"
     assert np.abs(namespace["result"].e[-1]).max() < 0.01
+
+
+def test_cli_montecarlo_overrides_the_study_plant_engine(tmp_path, capsys):
+    from nftsmc_pin.cli import main
+
+    study = tmp_path / "study.toml"
+    study.write_text(f'urdf = "{nf.paper_urdf()}"\nduration = 0.3\n'
+                     "[sample.plant]\nmass_scale = [0.8, 1.2]\n")
+    outputs = {}
+    for engine in ("pinocchio", "mujoco"):
+        code = main(["montecarlo", "--scenario", str(study), "--runs", "2", "--controllers",
+                     "nftsmc", "--plant-engine", engine, "--out", str(tmp_path / engine),
+                     "--no-figures", "--json", "--quiet"])
+        assert code == 0
+        outputs[engine] = json.loads(capsys.readouterr().out)
+    header = json.loads((tmp_path / "mujoco" / "runs.jsonl").read_text().splitlines()[0])
+    assert "mujoco" in json.dumps(header)  # the study records its plant engine
+    ours, theirs = (outputs[e]["controllers"]["nftsmc"]["iae"]["median"]
+                    for e in ("pinocchio", "mujoco"))
+    assert theirs == pytest.approx(ours, rel=1e-6)
