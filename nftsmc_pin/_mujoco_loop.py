@@ -9,7 +9,8 @@ External torques and friction enter through MuJoCo's passive-force callback, eva
 every stage of the integrator, so that they act as in our RK4: τ_ext at the stage times
 t, t + h/2, t + h/2 and t + h⁻ (the left limit, as :func:`disturbance_grid`), friction
 −b v − F_c tanh(v / v_s) at the stage velocity. The callback is process-wide in MuJoCo:
-runs that need it hold a lock, so concurrent threads take turns (processes do not).
+runs that need it hold a lock, so concurrent threads take turns (processes do not); it acts
+on its own run's data only and passes any other to the callback it replaced.
 """
 
 from __future__ import annotations
@@ -131,9 +132,14 @@ def simulate_mujoco(
     offsets = (0, 1, 1, 2) if plant.integrator == "RK4" else (0,)
     last = len(offsets) - 1
     stage = [0, 0]  # the disturbance row of this step, the stage within it
+    previous = None  # the hook this run replaces, read under the lock
     has_coulomb, has_urdf_coulomb = bool(coulomb.any()), bool(urdf_coulomb.any())
 
-    def passive(_m, _d):  # MuJoCo's stage state is in d (the lock makes it ours)
+    def passive(model_, data_):  # the hook is process-wide: act on this run's data only
+        if data_ is not d:
+            if previous is not None:
+                previous(model_, data_)
+            return
         index = stage[1]
         stage[1] = index + 1
         if friction_on:
@@ -176,10 +182,10 @@ def simulate_mujoco(
             time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=partial)
 
     step, absolute = mujoco.mj_step, np.abs
-    previous = mujoco.get_mjcb_passive() if needs_callback else None
     lock = _CALLBACK_LOCK if needs_callback else None
     if lock is not None:
         lock.acquire()
+        previous = mujoco.get_mjcb_passive()
         mujoco.set_mjcb_passive(passive)
     tau_columns, s_columns = slice(nq + nv, nq + 2 * nv), slice(nq + 2 * nv, None)
     try:

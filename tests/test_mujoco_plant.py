@@ -429,3 +429,25 @@ def test_cli_montecarlo_overrides_the_study_plant_engine(tmp_path, capsys):
     ours, theirs = (outputs[e]["controllers"]["nftsmc"]["iae"]["median"]
                     for e in ("pinocchio", "mujoco"))
     assert theirs == pytest.approx(ours, rel=1e-6)
+
+
+def test_the_passive_hook_leaves_other_simulations_alone(plants):
+    """Threads: a run with a disturbance (hook set) beside runs without (no hook)."""
+    import concurrent.futures
+
+    plant = plants["ur5"]
+    reference = SinusoidReference(amplitude=0.3, frequency=0.2)
+    q0, v0 = _start(plant.model, reference)
+
+    def run(disturbance):  # a controller each: they keep working buffers
+        law = ComputedTorque(plant.model, kp=100.0, kd=20.0)
+        return simulate(plant, law, reference, q0, v0, 0.5, 1e-3, disturbance=disturbance)
+
+    alone = {name: run(d) for name, d in (("none", None), ("sine", SinusoidTorque(2.0, 1.0)))}
+    with concurrent.futures.ThreadPoolExecutor(4) as pool:
+        futures = [pool.submit(run, SinusoidTorque(2.0, 1.0) if i % 2 else None)
+                   for i in range(4)]
+        together = [f.result() for f in futures]
+    for i, result in enumerate(together):
+        np.testing.assert_array_equal(result.q, alone["sine" if i % 2 else "none"].q)
+    assert mujoco.get_mjcb_passive() is None
