@@ -248,18 +248,23 @@ class MujocoPlant:
             m.dof_damping[:] = 0.0
         m.dof_frictionloss[:] = 0.0
         if self.format == "urdf" and self.point_mass_inertia is None:
-            self._restore_point_masses()
+            self._restore_point_masses(mujoco)
 
-    def _restore_point_masses(self) -> None:
-        """Write back the zero inertia of point masses MuJoCo's compiler had to floor."""
+    def _restore_point_masses(self, mujoco) -> None:
+        """Write back the URDF's inertia of the bodies MuJoCo's compiler had to floor.
+
+        A body with a principal moment at the floor gets Pinocchio's inertia of the same
+        body (the URDF's, fixed links merged as MuJoCo merged them): zero for a point mass.
+        """
         from ._mujoco_urdf import POINT_MASS_FLOOR
 
         m = self.mj_model
-        for body in self.mj_bodies:
-            if (m.body_inertia[body] <= POINT_MASS_FLOOR * (1 + 1e-9)).any():
-                m.body_inertia[body] = np.where(
-                    m.body_inertia[body] <= POINT_MASS_FLOOR * (1 + 1e-9), 0.0,
-                    m.body_inertia[body])
+        floored = [(joint_id, body) for joint_id, body in enumerate(self.mj_bodies, start=1)
+                   if (m.body_inertia[body] <= POINT_MASS_FLOOR * (1 + 1e-9)).any()]
+        if floored:
+            self._check_frames(mujoco)
+        for joint_id, body in floored:
+            _write_inertia(m, body, self.model.inertias[joint_id])
 
     def _check_agreement(self, mujoco) -> None:
         """Refuse models whose M(q) or bias forces C v + G disagree between the engines."""
@@ -357,20 +362,8 @@ class MujocoPlant:
         plant = copy.copy(self)
         plant.mj_model = copy.copy(self.mj_model)
         plant.model = model
-        m = plant.mj_model
         for joint_id, body in enumerate(self.mj_bodies, start=1):
-            inertia = model.inertias[joint_id]
-            moments, axes = np.linalg.eigh(inertia.inertia)
-            if np.linalg.det(axes) < 0:
-                axes[:, 0] = -axes[:, 0]
-            quat = pin.Quaternion(axes)
-            m.body_mass[body] = inertia.mass
-            m.body_ipos[body] = inertia.lever
-            m.body_inertia[body] = np.maximum(moments, 0.0)
-            m.body_iquat[body] = (quat.w, quat.x, quat.y, quat.z)
-            # MuJoCo skips the inertial frame's placement where the compiler found it equal
-            # to the body's (body_sameframe): it is not any more.
-            m.body_sameframe[body] = 0  # mjSAMEFRAME_NONE
+            _write_inertia(plant.mj_model, body, model.inertias[joint_id])
         plant._check_agreement(mujoco)
         return plant
 
@@ -405,6 +398,25 @@ class MujocoPlant:
         return (f"MujocoPlant({str(self.path)!r}, contacts={self.contacts}, "
                 f"joint_limits={self.joint_limits}, damping={self.damping}, "
                 f"integrator={self.integrator!r})")
+
+
+def _write_inertia(m, body: int, inertia: pin.Inertia) -> None:
+    """Set MuJoCo body ``body``'s mass, centre of mass and inertia from Pinocchio's.
+
+    The rotational inertia about the centre of mass is split into principal moments and
+    axes (an eigendecomposition, as MuJoCo's compiler does), the axes as ``body_iquat``.
+    """
+    moments, axes = np.linalg.eigh(inertia.inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 0] = -axes[:, 0]
+    quat = pin.Quaternion(axes)
+    m.body_mass[body] = inertia.mass
+    m.body_ipos[body] = inertia.lever
+    m.body_inertia[body] = np.maximum(moments, 0.0)
+    m.body_iquat[body] = (quat.w, quat.x, quat.y, quat.z)
+    # MuJoCo skips the inertial frame's placement where the compiler found it equal to the
+    # body's (body_sameframe): it may not be any more.
+    m.body_sameframe[body] = 0  # mjSAMEFRAME_NONE
 
 
 def _root_tag(text: str, path: Path) -> str:

@@ -451,3 +451,15 @@ def test_the_passive_hook_leaves_other_simulations_alone(plants):
     for i, result in enumerate(together):
         np.testing.assert_array_equal(result.q, alone["sine" if i % 2 else "none"].q)
     assert mujoco.get_mjcb_passive() is None
+
+
+def test_inertias_below_mujocos_floor_are_restored_as_written(tmp_path):
+    text = nf.paper_urdf().read_text().replace(
+        'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"',
+        'ixx="3e-14" ixy="0" ixz="0" iyy="2e-14" iyz="0" izz="1e-14"', 1)
+    urdf = tmp_path / "tiny.urdf"
+    urdf.write_text(text)
+    plant = MujocoPlant(urdf)
+    np.testing.assert_allclose(sorted(plant.mj_model.body_inertia[plant.mj_bodies[0]]),
+                               [1e-14, 2e-14, 3e-14], rtol=1e-9)
+    np.testing.assert_array_equal(plant.mj_model.body_inertia[plant.mj_bodies[1]], 0.0)
