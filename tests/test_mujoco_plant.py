@@ -463,3 +463,22 @@ def test_inertias_below_mujocos_floor_are_restored_as_written(tmp_path):
     np.testing.assert_allclose(sorted(plant.mj_model.body_inertia[plant.mj_bodies[0]]),
                                [1e-14, 2e-14, 3e-14], rtol=1e-9)
     np.testing.assert_array_equal(plant.mj_model.body_inertia[plant.mj_bodies[1]], 0.0)
+
+
+@pytest.mark.slow
+def test_cli_paper_default_table_with_mujoco(tmp_path, full_size):
+    """``nftsmc-pin paper --plant-engine mujoco`` at its defaults (20 s at 10 kHz with
+    --full-size; 1 s by default) against ``nftsmc-pin paper``."""
+    from nftsmc_pin.cli import main
+
+    duration = [] if full_size else ["--duration", "1"]
+    tables = {}
+    for engine in ("pinocchio", "mujoco"):
+        out = tmp_path / engine
+        assert main(["paper", "--plant-engine", engine, "--out", str(out), "--no-figures",
+                     "--quiet", *duration]) == 0
+        tables[engine] = json.loads((out / "summary.json").read_text())["controllers"]
+    for name, row in tables["pinocchio"].items():
+        tolerance = 1e-6 if name == "TSMC" else 1e-12  # TSMC chatters: rounding amplified
+        for key in ("iae", "effort"):
+            np.testing.assert_allclose(tables["mujoco"][name][key], row[key], rtol=tolerance)
