@@ -323,7 +323,8 @@ def test_a_mujoco_run_saves_loads_and_replays(plants, tmp_path):
     assert "nftsmcReady" in page.read_text(encoding="utf-8")
 
 
-def test_divergence_is_reported_with_the_partial_run(plants):
+def test_divergence_is_reported_with_the_partial_run(plants, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT here
     plant = plants["two_link"]
     with pytest.raises(SimulationDivergedError) as caught:
         simulate(plant, None, None, np.zeros(2), np.zeros(2), 1.0, 1e-3,
