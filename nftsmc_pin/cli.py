@@ -242,7 +242,7 @@ def _paper(args: argparse.Namespace) -> int:
     try:
         results = run_paper(dt=args.dt, substeps=args.substeps, duration=args.duration,
                             arm=args.arm, gains=gains, controllers=tuple(args.controllers),
-                            progress=progress)
+                            progress=progress, **_paper_plant(args))
     except SimulationDivergedError as exc:
         name = exc.result.settings.get("controller", "run") if exc.result else "run"
         raise diverged(exc, out, f"{name.lower()}_diverged") from exc
@@ -272,6 +272,16 @@ def _paper(args: argparse.Namespace) -> int:
 
         _replay_live(results, paper_urdf())
     return 0
+
+
+def _paper_plant(args: argparse.Namespace) -> dict:
+    """``{"plant": MuJoCo plant of the arm}`` for ``--plant-engine mujoco``, else ``{}``."""
+    if args.plant_engine != "mujoco":
+        return {}
+    from .mujoco_plant import MujocoPlant
+    from .paper import paper_urdf, two_link_model
+
+    return {"plant": MujocoPlant(paper_urdf()).with_inertias(two_link_model(args.arm))}
 
 
 def _parse_values(text: str):
@@ -335,7 +345,8 @@ def _simulate(args: argparse.Namespace) -> int:
         args.urdf = _urdf_path(args.urdf)
     cli = {"urdf": args.urdf, "controller": args.controller, "duration": args.duration,
            "dt": args.dt, "substeps": args.substeps, "lock_joints": args.lock or None,
-           "initial_error": args.initial_error, "actuator_limit": args.actuator_limit}
+           "initial_error": args.initial_error, "actuator_limit": args.actuator_limit,
+           "plant_engine": args.plant_engine}
     values.update({k: v for k, v in cli.items() if v is not None})
     if args.gains_from:  # a design's controller and gains (nftsmc-pin design)
         from .cli_design import gains_from
@@ -390,10 +401,15 @@ def _montecarlo(args: argparse.Namespace) -> int:
 
     out = output_folder(args.out)
     study = args.scenario
+    if args.plant_engine is not None:  # override the study file's plant engine
+        from .study.montecarlo import Study
+
+        study = Study.from_toml(args.scenario)
+        study.scenario.plant_engine = args.plant_engine
     if args.gains_from:  # the design's controller runs with its gains
         from .cli_design import study_with_gains
 
-        study = study_with_gains(args.scenario, args.gains_from)
+        study = study_with_gains(study, args.gains_from)
     bar = tqdm_progress(f"{args.engine} runs", args.quiet)
     if bar is not None:  # on screen from the start, so that warnings print above it
         bar(0, args.runs * len(args.controllers))
@@ -528,6 +544,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--controllers", nargs="+", default=["NFTSMC", "TSMC", "SMC"],
                        choices=["NFTSMC", "TSMC", "SMC"],
                        help="which controllers to run (default: all three)")
+    _add_plant_engine(paper, "pinocchio")
     _add_run_outputs(paper, "results/paper", "the runs",
                      " (FILE_<controller>.html each with several controllers)")
     paper.set_defaults(handler=_paper)
@@ -569,6 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=_positive, help="simulated time [s] (default 5)")
     sim.add_argument("--dt", type=_positive, help="control period [s] (default 1e-3)")
     sim.add_argument("--substeps", type=_positive_int, help="RK4 steps per period (default 1)")
+    _add_plant_engine(sim, None)
     _add_run_outputs(sim, "results/simulate", "the run", "")
     sim.set_defaults(handler=_simulate)
 
@@ -610,6 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "LocalCluster on this machine")
     mc.add_argument("--batch-size", type=_positive_int, default=128,
                     help="runs advanced together by the batched engine (default 128)")
+    _add_plant_engine(mc, None)
     mc.add_argument("--resume", action="store_true",
                     help="continue the study in --out, running only its missing runs")
     mc.add_argument("--gains-from", metavar="DESIGN_JSON",
@@ -661,6 +680,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_design_command(commands)
     return parser
+
+
+def _add_plant_engine(parser: argparse.ArgumentParser, default: str | None) -> None:
+    """The ``--plant-engine`` option: who simulates the robot (docs/mujoco.md)."""
+    where = "pinocchio" if default else "the scenario's plant_engine, else pinocchio"
+    parser.add_argument("--plant-engine", choices=["pinocchio", "mujoco"], default=default,
+                        help="simulate the robot with our RK4 on Pinocchio or with MuJoCo "
+                             f"(extra nftsmc-pin[mujoco]; default {where})")
 
 
 def _add_run_outputs(parser: argparse.ArgumentParser, out: str, runs: str, html_note: str):

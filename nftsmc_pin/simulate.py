@@ -370,6 +370,33 @@ def _check_velocity_bound(value) -> float:
 CHUNK = 8192
 
 
+def _simulate_on_mujoco(plant, controller, reference, q0, v0, duration, dt, substeps,
+                        disturbance, friction, noise, actuator_limit, velocity_bound, progress,
+                        every, joint_dynamics):
+    """:func:`simulate` on a MuJoCo plant, after the checks both plants share."""
+    from ._mujoco_loop import simulate_mujoco
+
+    if joint_dynamics is not None and bool(joint_dynamics) != plant.damping:
+        raise InvalidInputError(
+            f"simulate: joint_dynamics={joint_dynamics!r} disagrees with this MuJoCo plant, "
+            f"built with damping={plant.damping}: a MuJoCo plant's joint dynamics are "
+            f"compiled into it; build MujocoPlant(..., damping={bool(joint_dynamics)})")
+    if every != 1:
+        raise InvalidInputError("simulate: record_every > 1 is not supported on a MuJoCo "
+                                f"plant yet; got {every} (record every instant, or use the "
+                                "Pinocchio plant for long thinned runs)")
+    _check_kinds(reference, disturbance, friction, noise)
+    model = plant.model
+    q0 = unit_configuration(model, "simulate", "q0", as_vector("q0", q0, model.nq))
+    steps = round(duration / dt)  # checked to be whole by _check_grid
+    check_log_memory(steps, steps, 1, model.nq, model.nv, steps, substeps,
+                     disturbance is not None, noise is not None)
+    return simulate_mujoco(plant, controller, reference, q0, v0, duration, dt,
+                           substeps=substeps, disturbance=disturbance, friction=friction,
+                           noise=noise, actuator_limit=actuator_limit,
+                           velocity_bound=velocity_bound, progress=progress)
+
+
 def simulate(
     plant: pin.Model,
     controller,
@@ -387,12 +414,13 @@ def simulate(
     velocity_bound: float = 1e4,
     progress: Callable[[int, int], None] | None = None,
     record_every: int = 1,
-    joint_dynamics: bool = True,
+    joint_dynamics: bool | None = None,
 ) -> Result:
     """Run the closed loop for ``duration`` seconds.
 
     Args:
-        plant: the simulated robot (may differ from ``controller.model``).
+        plant: the simulated robot (may differ from ``controller.model``): a Pinocchio
+            model, or a :class:`~nftsmc_pin.mujoco_plant.MujocoPlant` (MuJoCo steps it).
         controller: any object with ``compute(q, v, q_ref, v_ref, a_ref) -> tau`` (the
             library's controllers), or None for zero torque (free motion).
         reference: the trajectory to track; None holds q0 with zero velocity.
@@ -420,7 +448,9 @@ def simulate(
         joint_dynamics: apply the viscous damping and Coulomb friction the plant's URDF
             declares (``model.damping``, ``model.friction``) on top of ``friction``, as
             :func:`plant_friction_rows` combines them; False simulates the rigid bodies
-            alone (the controllers never know of either).
+            alone (the controllers never know of either). None (the default) means True
+            on a Pinocchio model and, on a MuJoCo plant, the plant's own ``damping``
+            option (an explicit value must then agree with it).
 
     Returns:
         The recorded :class:`Result`.
@@ -442,6 +472,15 @@ def simulate(
     if progress is not None and not callable(progress):
         raise InvalidInputError(f"simulate: progress must be None or a callable "
                                 f"progress(k, N); got {type(progress).__name__}")
+    if not isinstance(plant, pin.Model):  # a MuJoCo plant? (mujoco is an optional extra)
+        from .mujoco_plant import MujocoPlant
+
+        if isinstance(plant, MujocoPlant):
+            return _simulate_on_mujoco(plant, controller, reference, q0, v0, duration, dt,
+                                       substeps, disturbance, friction, noise, actuator_limit,
+                                       velocity_bound, progress, every, joint_dynamics)
+    if joint_dynamics is None:
+        joint_dynamics = True
     if not isinstance(plant, pin.Model):
         raise InvalidInputError(f"simulate: plant must be a pinocchio.Model; got "
                                 f"{type(plant).__name__}")
