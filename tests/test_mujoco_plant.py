@@ -483,3 +483,35 @@ def test_cli_paper_default_table_with_mujoco(tmp_path, full_size):
         tolerance = 1e-6 if name == "TSMC" else 1e-12  # TSMC chatters: rounding amplified
         for key in ("iae", "effort"):
             np.testing.assert_allclose(tables["mujoco"][name][key], row[key], rtol=tolerance)
+
+
+def test_both_plants_apply_the_urdf_joint_dynamics_by_default(plants):
+    """The damped double pendulum: our plant's default (the URDF's <dynamics>) and MuJoCo's
+    default (damping=True) are the same physics, so the runs agree as the explicit ones do."""
+    plant = plants["double_pendulum"]
+    assert np.abs(plant.model.damping).max() > 0  # 0.05 N m s/rad in example-robot-data
+    law = NFTSMC(plant.model, **NFTSMC_GAINS)
+    reference = SinusoidReference(amplitude=0.3, frequency=0.2)
+    q0, v0 = _start(plant.model, reference)
+    ours = simulate(plant.model, law, reference, q0, v0, 2.0, 1e-3, substeps=2)
+    theirs = simulate(plant, law, reference, q0, v0, 2.0, 1e-3, substeps=2)
+    rigid = simulate(plant.model, law, reference, q0, v0, 2.0, 1e-3, substeps=2,
+                     joint_dynamics=False)
+    assert np.abs(ours.e - theirs.e).max() <= 1e-6
+    assert np.abs(rigid.e - theirs.e).max() > 1e-4  # the damping matters on this robot
+
+
+def test_simulate_arguments_a_mujoco_plant_cannot_honour_are_refused(plants):
+    plant = plants["two_link"]
+    law = NFTSMC(plant.model, **NFTSMC_GAINS)
+    q0 = np.array([0.1, 0.2])
+    with pytest.raises(InvalidInputError, match=r"joint_dynamics=False disagrees.*damping=True"):
+        simulate(plant, law, None, q0, np.zeros(2), 0.01, 1e-3, joint_dynamics=False)
+    with pytest.raises(InvalidInputError, match="record_every > 1 is not supported"):
+        simulate(plant, law, None, q0, np.zeros(2), 0.01, 1e-3, record_every=2)
+    with pytest.raises(InvalidInputError, match="velocity_bound"):
+        simulate(plant, law, None, q0, np.zeros(2), 0.01, 1e-3, velocity_bound=float("nan"))
+    # the checks shared with our plant apply to it too: NumPy scalars are accepted
+    result = simulate(plant, law, None, q0, np.zeros(2), np.float32(0.01), np.float64(1e-3),
+                      substeps=np.int64(1), joint_dynamics=True)
+    assert result.settings["steps"] == 10
