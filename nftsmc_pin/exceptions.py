@@ -70,3 +70,26 @@ class SimulationDivergedError(NumericalError):
 
 class DiscretizationWarning(UserWarning):
     """A controller is sampled too slowly for its own dynamics (e.g. an unstable boundary layer)."""
+
+
+# -- studies: results folders and engines -------------------------------------------------
+
+
+class StudyLockedError(NftsmcError, RuntimeError):
+    """A study's output folder is in use by another running study (its PID is named)."""
+
+
+class ResultsWriteError(NftsmcError, OSError):
+    """A study's results file could not be written (e.g. a full disk); what is on disk is whole."""
+
+
+class EngineUnavailableError(NftsmcError, ConnectionError):
+    """A study engine could not start (e.g. no Dask scheduler at the given address)."""
+
+
+class ResultsFileWarning(UserWarning):
+    """Lines of a resumed results file were set aside (not rows of this study); runs redone."""
+
+
+class EngineNotice(UserWarning):
+    """Which engine a study runs on, when it is not the one named (``auto``, a fallback)."""

@@ -18,12 +18,13 @@ import numpy as np
 import pytest
 
 import nftsmc_pin as nf
+import nftsmc_pin.study.chunks as chunks_module
 import nftsmc_pin.study.montecarlo as montecarlo_module
-from nftsmc_pin.exceptions import InvalidInputError
+from nftsmc_pin.exceptions import EngineNotice, InvalidInputError
 from nftsmc_pin.metrics import metrics
 from nftsmc_pin.scenario import Scenario
 from nftsmc_pin.study import Cost, Study, StudyTable, monte_carlo, tune
-from nftsmc_pin.study.runs import run_task
+from nftsmc_pin.study.engines import BatchedEngine
 from nftsmc_pin.study.samples import apply_sample, draw_samples
 
 # TSMC's paper gains and the tuner's large K are sampled slowly at dt = 1 ms, on purpose.
@@ -126,13 +127,13 @@ def test_processes_engine_same_table(serial_tables, study_name):
 def batch_sizes(monkeypatch):
     """The number of runs of every call the batched engine makes to simulate_batch."""
     sizes = []
-    original = montecarlo_module.simulate_batch
+    original = chunks_module.simulate_batch
 
     def recording(plant, controller, reference, q0, *args, **kwargs):
         sizes.append(len(q0))
         return original(plant, controller, reference, q0, *args, **kwargs)
 
-    monkeypatch.setattr(montecarlo_module, "simulate_batch", recording)
+    monkeypatch.setattr(chunks_module, "simulate_batch", recording)
     return sizes
 
 
@@ -149,10 +150,13 @@ def test_batched_engine_same_table_varying_plant(serial_tables):
                       same_errors=False)
 
 
-def test_batched_groups_one_run_per_varying_plant(batch_sizes):
+def test_batched_runs_varying_plants_serially_with_a_notice(batch_sizes):
     study = Study(Scenario(urdf=URDF, duration=0.2), {"plant.payload": (0.0, 1.0)})
-    table = monte_carlo(study, ("smc",), n=3, seed=0, engine="batched")
-    assert batch_sizes == [1, 1, 1] and len(table.rows) == 3
+    with pytest.warns(EngineNotice, match=r"engine batched: 3 of 3 runs .*plant\.payload.* "
+                                          "serially") as notices:
+        table = monte_carlo(study, ("smc",), n=3, seed=0, engine="batched")
+    assert len(notices) == 1 and len(str(notices[0].message).splitlines()) == 1
+    assert batch_sizes == [] and len(table.rows) == 3  # no batch of one: serial runs
 
 
 def test_batched_engine_same_table_tsmc():
@@ -161,7 +165,7 @@ def test_batched_engine_same_table_tsmc():
     study = Study(Scenario(urdf=URDF, duration=0.3, disturbance={"constant": 1.0}),
                   {"initial_error": (-0.05, 0.05), "disturbance.sine": (0.0, 2.0)})
     serial = monte_carlo(study, ("tsmc",), n=3, seed=2)
-    batched = monte_carlo(study, ("tsmc",), n=3, seed=2, engine="batched")
+    batched = monte_carlo(study, ("tsmc",), n=3, seed=2, engine=BatchedEngine(min_batch=1))
     assert_same_table(serial, batched, study.ranges)
     for a, b in zip(serial.rows, batched.rows, strict=True):
         assert a == b
@@ -350,21 +354,24 @@ def test_resume_same_study_with_tuple_values(tmp_path):
 KILL_KEY = (2, "smc")
 
 
-def run_or_die(task):
-    """run_task, except that the worker process dies (os._exit) on the run KILL_KEY."""
-    if task.key == KILL_KEY:
+def run_chunk_or_die(chunk):
+    """run_chunk, except that the worker process dies (os._exit) on the run KILL_KEY."""
+    if any(task.key == KILL_KEY for task in chunk.tasks):
         os._exit(13)
-    return run_task(task)
+    return chunks_module.run_chunk(chunk)
 
 
-def test_killed_worker_loses_only_runs_in_flight_and_resume_completes(tmp_path, monkeypatch):
-    study = small_study()
+@pytest.mark.parametrize("study", [small_study(), Study(
+    Scenario(urdf=URDF, duration=0.2), {"plant.payload": (0.0, 1.0)})],
+    ids=["batched_chunks", "serial_chunks"])
+def test_killed_worker_loses_only_runs_in_flight_and_resume_completes(tmp_path, monkeypatch,
+                                                                        study):
     controllers = ("nftsmc", "smc")
     full = monte_carlo(study, controllers, n=4, seed=8)
     with monkeypatch.context() as patch:
-        # monte_carlo hands its module's run_task to the pool: a fork worker unpickles this
-        # module's run_or_die by reference, from the module it inherited.
-        patch.setattr(montecarlo_module, "run_task", run_or_die)
+        # monte_carlo hands its module's run_chunk to the pool: a fork worker unpickles this
+        # module's run_chunk_or_die by reference, from the module it inherited.
+        patch.setattr(montecarlo_module, "run_chunk", run_chunk_or_die)
         with pytest.raises(BrokenProcessPool):
             monte_carlo(study, controllers, n=4, seed=8, engine="processes", workers=2,
                         out=tmp_path)
@@ -429,7 +436,7 @@ def test_batched_rejects_what_serial_rejects():
     study = Study(Scenario(urdf=URDF, duration=0.2), {"friction.smoothing": (-2e-3, -1e-3)})
     serial = monte_carlo(study, ("smc",), n=2)
     assert serial.column("status") == ["error", "error"]
-    batched = monte_carlo(study, ("smc",), n=2, engine="batched")
+    batched = monte_carlo(study, ("smc",), n=2, engine=BatchedEngine(min_batch=1))
     assert batched.column("status") == serial.column("status")
 
 

@@ -7,22 +7,42 @@ Every engine offers the same two calls:
 * ``map(fn, items)``: results in order, the ``workers=`` callable of
   ``scipy.optimize.differential_evolution``.
 
-``fn`` and the items must be picklable for ``processes`` and ``dask``. The ``batched``
-engine is not a map: it advances many runs of the same plant together
-(:mod:`nftsmc_pin.study.batched`); :func:`nftsmc_pin.study.montecarlo.monte_carlo` groups
-runs for it, and its ``map`` (used by tuning) is the serial one.
+``fn`` and the items must be picklable for ``processes`` and ``dask``. A Monte Carlo
+study sends them *chunks* of runs (:mod:`nftsmc_pin.study.chunks`), each advanced by the
+batched simulator where its runs share a plant. The ``batched`` engine is not a map: it
+advances many runs of the same plant together in this process
+(:mod:`nftsmc_pin.study.batched`); its ``map`` (used by tuning) is the serial one. ``auto``
+is resolved by :func:`nftsmc_pin.study.montecarlo.monte_carlo` from the study (batched where
+runs share a plant, processes where they do not); as a map engine it means ``processes``
+on a machine with several cores, ``serial`` otherwise.
+
+Worker processes never outlive the study: each asks the kernel to kill it when its parent
+dies (``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux), and elsewhere a watchdog thread exits
+it within a second of the parent's death, so a study killed with SIGKILL or SIGTERM leaves
+no orphans behind.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import ctypes
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 
-from ..exceptions import InvalidInputError, MissingExtraError
+from ..exceptions import EngineUnavailableError, InvalidInputError, MissingExtraError
+from .store import release_inherited_locks
 
-ENGINES = ("serial", "processes", "dask", "batched")
+ENGINES = ("auto", "serial", "processes", "dask", "batched")
+
+#: Seconds to wait for a Dask scheduler at a given address before giving up.
+DASK_CONNECT_TIMEOUT = 5.0
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def default_workers() -> int:
@@ -59,14 +79,51 @@ class SerialEngine:
 
 
 class BatchedEngine(SerialEngine):
-    """Marks a study for batched execution; as a map engine it is serial."""
+    """Marks a study for batched execution in this process; as a map engine it is serial.
+
+    Args:
+        batch_size: most runs advanced together.
+        threads: OpenMP threads of the parallel dynamics (default: the usable cores).
+        min_batch: smallest group of runs sharing a plant worth batching; smaller groups
+            (runs on their own plants) run serially, with a notice.
+    """
 
     name = "batched"
 
-    def __init__(self, batch_size: int = 128, threads: int | None = None):
-        if batch_size < 1:
-            raise InvalidInputError(f"batch_size must be >= 1; got {batch_size!r}")
+    def __init__(self, batch_size: int = 128, threads: int | None = None,
+                 min_batch: int | None = None):
+        from .chunks import MIN_BATCH
+
+        for name, value in (("batch_size", batch_size), ("min_batch", min_batch)):
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                      or value < 1):
+                raise InvalidInputError(f"{name} must be an integer >= 1; got {value!r}")
         self.batch_size, self.threads = batch_size, threads
+        self.min_batch = MIN_BATCH if min_batch is None else min_batch
+
+
+def _die_with_parent(parent: int) -> None:
+    """Worker initializer: exit when the study's process dies; drop its inherited locks."""
+    release_inherited_locks()
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+        if armed:
+            if os.getppid() != parent:  # the parent died before the signal was armed
+                os._exit(1)
+            return
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="nftsmc-parent-watchdog").start()
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit this process within a second of its parent's death (where prctl is missing)."""
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(1)
 
 
 class ProcessEngine(SerialEngine):
@@ -79,7 +136,8 @@ class ProcessEngine(SerialEngine):
         # fork keeps start-up cheap (the compiled kernels are inherited); spawn elsewhere.
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         self._pool = concurrent.futures.ProcessPoolExecutor(
-            self.workers, mp_context=multiprocessing.get_context(method))
+            self.workers, mp_context=multiprocessing.get_context(method),
+            initializer=_die_with_parent, initargs=(os.getpid(),))
 
     def imap_unordered(self, fn, items):
         """Results as the workers finish them."""
@@ -123,7 +181,14 @@ class DaskEngine(SerialEngine):
                                          host="127.0.0.1")
             self._client = Client(self._cluster)
         else:
-            self._client = Client(address)
+            try:
+                self._client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
+            except Exception as exc:  # OSError, TimeoutError, ValueError for a bad address
+                detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise EngineUnavailableError(
+                    f"no Dask scheduler answered at {address!r} within "
+                    f"{DASK_CONNECT_TIMEOUT:g} s ({detail}); is it running, and is the "
+                    "address tcp://host:port?") from None
             self.workers = len(self._client.scheduler_info()["workers"])
 
     def imap_unordered(self, fn, items):
@@ -150,9 +215,15 @@ class DaskEngine(SerialEngine):
 
 def make_engine(engine: str | SerialEngine = "serial", *, workers: int | None = None,
                 address: str | None = None, batch_size: int = 128) -> SerialEngine:
-    """An engine by name (one of :data:`ENGINES`), or ``engine`` itself if already one."""
+    """An engine by name (one of :data:`ENGINES`), or ``engine`` itself if already one.
+
+    ``"auto"`` here (a map engine, as tuning uses) is ``processes`` when more than one
+    worker is available, else ``serial``; Monte Carlo studies resolve it from the study.
+    """
     if isinstance(engine, SerialEngine):
         return engine
+    if engine == "auto":
+        engine = "processes" if (workers or default_workers()) > 1 else "serial"
     if engine == "serial":
         return SerialEngine()
     if engine == "processes":

@@ -11,19 +11,20 @@ from __future__ import annotations
 
 import csv
 import os
-from collections.abc import Callable, Sequence
+import warnings
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import InvalidInputError, NftsmcError
+from ..exceptions import EngineNotice, InvalidInputError
 from ..scenario import CONTROLLERS, Scenario, read_toml
-from .batched import simulate_batch
-from .engines import BatchedEngine, make_engine
-from .runs import Task, row_of, run_task, scenario_of
+from .chunks import PER_RUN_KEYS, Chunk, iter_chunk, plan_chunks, run_chunk, shares_plants
+from .engines import ENGINES, BatchedEngine, SerialEngine, default_workers, make_engine
+from .runs import Task
 from .samples import check_ranges, draw_samples, flatten_ranges
-from .store import ResultsFile
+from .store import ResultsFile, file_sha256, result_versions
 
 
 @dataclass
@@ -137,17 +138,27 @@ def monte_carlo(
             ``[gains]`` apply to its own ``controller`` only, the others keep the paper's.
         n: number of samples (each run by every controller).
         seed: the samples' seed.
-        engine: "serial", "processes", "dask", "batched", or an engine object.
+        engine: "auto", "serial", "processes", "dask", "batched", or an engine object.
+            ``auto`` picks ``batched`` where the runs share a plant and ``processes``
+            (chunks of serial runs) where they do not, and says which in an
+            :class:`~nftsmc_pin.exceptions.EngineNotice`. ``batched`` runs the runs that
+            share no plant with others serially, with a notice.
         workers: worker processes (processes, dask's LocalCluster).
         address: a Dask scheduler's address (engine "dask"); None starts a LocalCluster.
-        batch_size: runs advanced together by the batched engine.
-        out: a folder for ``runs.jsonl`` (each run appended as it finishes); None keeps the
-            rows in memory only.
+        batch_size: most runs advanced together by the batched simulator.
+        out: a folder for ``runs.jsonl`` (each run appended as it finishes; the folder is
+            locked for this study); None keeps the rows in memory only.
         resume: continue the study already in ``out``, running only the missing runs.
         progress: called as ``progress(done, total)`` after each finished run.
 
     Returns:
         The table (failed runs included, with their status and error).
+
+    Raises:
+        InvalidInputError: bad arguments, or ``out`` holds another study.
+        StudyLockedError: another study is running in ``out``.
+        ResultsWriteError: the results file could not be written (what is on disk is whole).
+        EngineUnavailableError: the engine could not start (no Dask scheduler at ``address``).
     """
     if not isinstance(study, Study):
         study = Study.from_toml(study)
@@ -155,36 +166,53 @@ def monte_carlo(
     if unknown or not controllers:
         raise InvalidInputError(f"unknown controller(s) {unknown}; choose from "
                                 f"{sorted(CONTROLLERS)}")
+    if isinstance(engine, str) and engine not in ENGINES:
+        raise InvalidInputError(f"unknown engine {engine!r}; choose from {ENGINES}")
     base = asdict(study.scenario)
     nominal = study.scenario.nominal_model()
     samples = draw_samples(study.ranges, n, seed, nominal.nv)
-    tasks = [Task(_for_controller(base, study.scenario, name), name, sample)
-             for sample in samples for name in controllers]
-    header = {"scenario": base, "ranges": {k: list(v) for k, v in study.ranges.items()},
-              "n": n, "seed": seed, "controllers": list(controllers)}
-    store = ResultsFile(Path(out) / "runs.jsonl", header, resume=resume) if out else None
-    rows: dict = {} if store is None else store.rows
-    pending = [task for task in tasks if task.key not in rows]
-    done = len(tasks) - len(pending)
-    engine = make_engine(engine, workers=workers, address=address, batch_size=batch_size)
+    scenarios = {name: _for_controller(base, study.scenario, name) for name in controllers}
+    tasks = [Task(scenarios[name], name, sample) for sample in samples for name in controllers]
+    store = None
+    if out is not None:
+        store = ResultsFile(Path(out) / "runs.jsonl", study_header(study, n, seed, controllers),
+                            resume=resume, expected={task.key: task.sample for task in tasks})
     try:
-        finished = (_batched_rows(pending, engine) if isinstance(engine, BatchedEngine)
-                    else engine.imap_unordered(run_task, pending))
-        for row in finished:
-            if store is None:
-                rows[(row["sample"], row["controller"])] = row
-            else:
-                store.append(row)
-            done += 1
-            if progress is not None:
-                progress(done, len(tasks))
+        rows: dict = {} if store is None else store.rows
+        pending = [task for task in tasks if task.key not in rows]
+        done = len(tasks) - len(pending)
+        batchable = nominal.nq == nominal.nv
+        runner = _engine_for(engine, pending, study, batchable, workers=workers,
+                             address=address, batch_size=batch_size)
+        if store is not None:
+            store.start()
+        try:
+            for row in _rows(runner, pending, nominal, batchable, batch_size,
+                             _plant_keys(study)):
+                if store is None:
+                    rows[(row["sample"], row["controller"])] = row
+                else:
+                    store.append(row)
+                done += 1
+                if progress is not None:
+                    progress(done, len(tasks))
+        finally:
+            runner.close()
     finally:
-        engine.close()
         if store is not None:
             store.close()
     order = {name: i for i, name in enumerate(controllers)}
     table = sorted(rows.values(), key=lambda r: (r["sample"], order[r["controller"]]))
     return StudyTable(rows=table, controllers=tuple(controllers))
+
+
+def study_header(study: Study, n: int, seed: int, controllers: Sequence[str]) -> dict:
+    """The study's definition by content, the first line of its results file."""
+    scenario = asdict(study.scenario)
+    scenario["urdf"] = str(Path(scenario["urdf"]).resolve())  # for the reader; not compared
+    return {"scenario": scenario, "urdf_sha256": file_sha256(study.scenario.urdf),
+            "ranges": {k: list(v) for k, v in study.ranges.items()}, "n": n, "seed": seed,
+            "controllers": list(controllers), "versions": result_versions()}
 
 
 def _for_controller(base: dict, scenario: Scenario, name: str) -> dict:
@@ -193,44 +221,55 @@ def _for_controller(base: dict, scenario: Scenario, name: str) -> dict:
             else {}}
 
 
-#: Sample keys a batch's runs may differ in; every other sampled key (plant, gains,
-#: reference, ...) must be shared by the runs of one batch.
-_PER_RUN_KEYS = ("sample", "seed", "initial_error", "disturbance.", "friction.", "noise.")
+def _plant_keys(study: Study) -> list[str]:
+    """The sampled keys that give runs different plants (or gains, or references)."""
+    return sorted(k for k in study.ranges if not k.startswith(PER_RUN_KEYS))
 
 
-def _batched_rows(tasks: list[Task], engine: BatchedEngine):
-    """Rows of ``tasks`` run in batches of runs that share plant, controller and reference."""
-    groups: dict = {}
-    for task in tasks:
-        shared = tuple(sorted((k, str(v)) for k, v in task.sample.items()
-                              if not k.startswith(_PER_RUN_KEYS)))
-        groups.setdefault((task.controller, shared), []).append(task)
-    for group in groups.values():
-        scenario = scenario_of(group[0])
-        nominal = scenario.nominal_model()
-        if nominal.nq != nominal.nv:  # the batched simulator needs nq = nv: run one by one
-            yield from (run_task(task) for task in group)
-            continue
-        for start in range(0, len(group), engine.batch_size):
-            chunk = group[start:start + engine.batch_size]
-            try:
-                runs = [scenario_of(task).prepare(nominal) for task in chunk]
-            except Exception:  # a bad sample: let run_task record each run's own error
-                yield from (run_task(task) for task in chunk)
-                continue
-            first = runs[0]
-            try:
-                results = simulate_batch(
-                    first.plant, first.controller, first.reference, [r.q0 for r in runs],
-                    [r.v0 for r in runs], scenario.duration, scenario.dt,
-                    substeps=scenario.substeps, disturbances=[r.disturbance for r in runs],
-                    frictions=[r.friction for r in runs], noises=[r.noise for r in runs],
-                    actuator_limit=scenario.actuator_limit, threads=engine.threads)
-            except (NftsmcError, ValueError):  # options the batch refuses: each run records its own
-                yield from (run_task(task) for task in chunk)
-                continue
-            for task, result in zip(chunk, results, strict=True):
-                if isinstance(result, Exception):
-                    yield row_of(task, status="diverged", error=str(result))
-                else:
-                    yield row_of(task, status="ok", result=result)
+def _engine_for(engine, pending: list[Task], study: Study, batchable: bool, *, workers,
+                address, batch_size) -> SerialEngine:
+    """The engine that runs ``pending``: ``engine`` itself, or auto's choice (said once)."""
+    if engine != "auto":
+        return make_engine(engine, workers=workers, address=address, batch_size=batch_size)
+    cores = workers or default_workers()
+    if len(pending) < 2:
+        choice, reason = "serial", f"{len(pending)} run(s) to do"
+    elif batchable and shares_plants(pending):
+        choice, reason = "batched", "the runs share their plant"
+    elif cores > 1:
+        keys = _plant_keys(study)
+        choice = "processes"
+        reason = (f"the runs do not share a plant ({', '.join(keys)} sampled)" if keys else
+                  "the robot does not suit the batched simulator (nq != nv)")
+    else:
+        choice, reason = "serial", "one core, and the runs do not share a plant"
+    if pending:
+        warnings.warn(f"engine auto: {choice} ({reason})", EngineNotice, stacklevel=3)
+    return make_engine(choice, workers=workers, address=address, batch_size=batch_size)
+
+
+def _rows(engine: SerialEngine, pending: list[Task], nominal, batchable: bool,
+          batch_size: int, plant_keys: list[str]) -> Iterator[dict]:
+    """Rows of ``pending`` on ``engine``, as they finish."""
+    if not pending:
+        return
+    if isinstance(engine, BatchedEngine):
+        chunks = plan_chunks(pending, batch_size=engine.batch_size, min_batch=engine.min_batch,
+                             batch=batchable, threads=engine.threads)
+        alone = sum(len(c.tasks) for c in chunks if not c.batched)
+        if alone:
+            why = ("the robot does not suit the batched simulator (nq != nv)" if not batchable
+                   else f"are on plants ({', '.join(plant_keys)} sampled) shared by fewer "
+                        f"than {engine.min_batch} runs" if plant_keys
+                   else f"are in groups of fewer than {engine.min_batch} runs")
+            warnings.warn(f"engine batched: {alone} of {len(pending)} runs {why}; they run "
+                          "serially in this process", EngineNotice, stacklevel=3)
+        for chunk in chunks:
+            yield from iter_chunk(chunk, nominal)
+    elif type(engine) is SerialEngine:
+        yield from iter_chunk(Chunk(tuple(pending)), nominal)
+    else:  # worker processes or a Dask cluster: one task per chunk
+        chunks = plan_chunks(pending, workers=engine.workers, batch_size=batch_size,
+                             batch=batchable, threads=1)
+        for rows in engine.imap_unordered(run_chunk, chunks):
+            yield from rows

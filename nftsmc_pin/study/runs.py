@@ -10,6 +10,8 @@ from __future__ import annotations
 import traceback
 from dataclasses import dataclass
 
+import pinocchio as pin
+
 from ..exceptions import NftsmcError, SimulationDivergedError
 from ..metrics import PER_JOINT, metrics
 from ..scenario import Scenario
@@ -59,10 +61,13 @@ def row_of(task: Task, *, status: str, error: str | None = None,
     return row
 
 
-def run_task(task: Task) -> dict:
-    """Run one task to its row; never raises for a failing run (it is recorded)."""
+def run_task(task: Task, nominal: pin.Model | None = None) -> dict:
+    """Run one task to its row; never raises for a failing run (it is recorded).
+
+    ``nominal`` (the scenario's robot, loaded once by the caller) saves re-reading the URDF.
+    """
     try:
-        result = scenario_of(task).run()
+        result = scenario_of(task).run(nominal=nominal)
     except SimulationDivergedError as exc:
         return row_of(task, status="diverged", error=str(exc))
     except NftsmcError as exc:

@@ -1,0 +1,152 @@
+"""Chunks of runs: what one engine task (a worker's share, or a batch) executes.
+
+A study's runs are grouped by what they share (:func:`group_tasks`): runs of one controller
+whose sampled values differ only in per-run keys (initial error, disturbance, friction,
+noise, seed) share a plant and can be advanced together by the batched simulator
+(:mod:`.batched`). Groups of at least ``min_batch`` runs are cut into *batched* chunks; the
+other runs (each on its own plant) go into *serial* chunks. A chunk loads the URDF once and
+pickles the scenario once, whatever its number of runs, so the per-task cost of an engine
+(pickling, re-reading the robot file) is paid once per chunk, not once per run.
+
+Every chunk gives the same rows as running its tasks one by one with
+:func:`~nftsmc_pin.study.runs.run_task`: the batched simulator's arithmetic is the serial one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import pinocchio as pin
+
+from ..exceptions import NftsmcError
+from .batched import simulate_batch
+from .runs import Task, row_of, run_task, scenario_of
+
+#: Sample keys a batch's runs may differ in; every other sampled key (plant, gains,
+#: reference, ...) must be shared by the runs of one batch.
+PER_RUN_KEYS = ("sample", "seed", "initial_error", "disturbance.", "friction.", "noise.")
+
+#: Runs in a group below which batching costs more than it saves (measured by
+#: ``benchmarks/monte_carlo.py --min-batch``: a batch of one run is ~5x slower than serial,
+#: of four about even).
+MIN_BATCH = 4
+
+#: Largest serial chunk: small enough that an interruption loses little, large enough that
+#: the per-chunk cost (about a millisecond) vanishes against the runs.
+SERIAL_CHUNK = 8
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Runs one task executes: ``batched`` (one plant, advanced together) or serially.
+
+    Attributes:
+        tasks: the runs (picklable; their scenario dicts are shared objects, pickled once).
+        batched: advance them together with the batched simulator.
+        threads: OpenMP threads of a batched chunk (1 inside a worker process).
+    """
+
+    tasks: tuple[Task, ...]
+    batched: bool = False
+    threads: int | None = None
+
+
+def batch_key(task: Task) -> tuple:
+    """What runs must share to be batched: the controller and every non-per-run sample key."""
+    shared = tuple(sorted((k, str(v)) for k, v in task.sample.items()
+                          if not k.startswith(PER_RUN_KEYS)))
+    return task.controller, shared
+
+
+def group_tasks(tasks: list[Task]) -> list[list[Task]]:
+    """``tasks`` grouped by :func:`batch_key`, in first-seen order."""
+    groups: dict = {}
+    for task in tasks:
+        groups.setdefault(batch_key(task), []).append(task)
+    return list(groups.values())
+
+
+def plan_chunks(tasks: list[Task], *, workers: int = 1, batch_size: int = 128,
+                min_batch: int = MIN_BATCH, batch: bool = True,
+                threads: int | None = None) -> list[Chunk]:
+    """Cut ``tasks`` into chunks for ``workers`` parallel executors.
+
+    Groups of at least ``min_batch`` runs sharing a plant become batched chunks of at most
+    ``batch_size`` runs, and of about an equal share per worker (``batch``: whether the
+    robot suits the batched simulator, nq = nv); the rest become serial
+    chunks of at most :data:`SERIAL_CHUNK` runs, at least four per worker, so that the
+    workers stay busy to the end and an interruption loses few runs.
+    """
+    if not tasks:
+        return []
+    batched, serial = [], []
+    for group in group_tasks(tasks):
+        if batch and len(group) >= min_batch:
+            size = min(batch_size, math.ceil(len(group) / workers))
+            batched += [Chunk(tuple(group[i:i + size]), True, threads)
+                        for i in range(0, len(group), size)]
+        else:
+            serial += group
+    size = max(1, min(SERIAL_CHUNK, math.ceil(len(serial) / (4 * workers))))
+    return batched + [Chunk(tuple(serial[i:i + size])) for i in range(0, len(serial), size)]
+
+
+def shares_plants(tasks: list[Task], min_batch: int = MIN_BATCH) -> bool:
+    """Whether most runs are in groups of ``min_batch`` or more that share a plant."""
+    if not tasks:
+        return False
+    batchable = sum(len(g) for g in group_tasks(tasks) if len(g) >= min_batch)
+    return batchable >= len(tasks) / 2
+
+
+def iter_chunk(chunk: Chunk, nominal: pin.Model | None = None) -> Iterator[dict]:
+    """The rows of ``chunk``'s runs, as they finish (a batched chunk's all at once).
+
+    ``nominal`` is the study's robot if the caller has it; else it is loaded once here.
+    """
+    if not chunk.tasks:
+        return
+    if nominal is None:
+        try:
+            nominal = scenario_of(chunk.tasks[0]).nominal_model()  # once per chunk
+        except Exception:  # the robot file fails: each run records the error
+            nominal = None
+    if nominal is None or not chunk.batched or nominal.nq != nominal.nv:
+        for task in chunk.tasks:
+            yield run_task(task, nominal)
+        return
+    yield from _batched_rows(chunk, nominal)
+
+
+def run_chunk(chunk: Chunk) -> list[dict]:
+    """The rows of ``chunk`` as a list: what a worker process or Dask task returns."""
+    return list(iter_chunk(chunk))
+
+
+def _batched_rows(chunk: Chunk, nominal) -> Iterator[dict]:
+    """Rows of a chunk of runs that share plant, controller and reference."""
+    tasks = chunk.tasks
+    scenario = scenario_of(tasks[0])
+    try:
+        runs = [scenario_of(task).prepare(nominal) for task in tasks]
+    except Exception:  # a bad sample: let run_task record each run's own error
+        yield from (run_task(task, nominal) for task in tasks)
+        return
+    first = runs[0]
+    try:
+        results = simulate_batch(
+            first.plant, first.controller, first.reference, [r.q0 for r in runs],
+            [r.v0 for r in runs], scenario.duration, scenario.dt,
+            substeps=scenario.substeps, disturbances=[r.disturbance for r in runs],
+            frictions=[r.friction for r in runs], noises=[r.noise for r in runs],
+            actuator_limit=scenario.actuator_limit, threads=chunk.threads)
+    except (NftsmcError, ValueError):  # options the batch refuses: each run records its own
+        yield from (run_task(task, nominal) for task in tasks)
+        return
+    for task, result in zip(tasks, results, strict=True):
+        if isinstance(result, Exception):
+            yield row_of(task, status="diverged", error=str(result))
+        else:
+            yield row_of(task, status="ok", result=result)
