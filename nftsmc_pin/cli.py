@@ -458,7 +458,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
     mc.add_argument("--controllers", nargs="+", default=["nftsmc", "tsmc", "smc"],
                     choices=["nftsmc", "smc", "tsmc", "computed_torque"])
-    mc.add_argument("--engine", choices=ENGINES, default="serial")
+    mc.add_argument("--engine", choices=ENGINES, default="auto",
+                    help="where the runs go (default auto: batched where the runs share a "
+                         "plant, worker processes where they do not; said in one line)")
     mc.add_argument("--workers", type=_positive_int, help="processes / Dask workers")
     mc.add_argument("--address", help="Dask scheduler address (engine dask); default: a "
                                       "LocalCluster on this machine")

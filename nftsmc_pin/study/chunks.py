@@ -28,10 +28,10 @@ from .runs import Task, row_of, run_task, scenario_of
 #: reference, ...) must be shared by the runs of one batch.
 PER_RUN_KEYS = ("sample", "seed", "initial_error", "disturbance.", "friction.", "noise.")
 
-#: Runs in a group below which batching costs more than it saves (measured by
-#: ``benchmarks/monte_carlo.py --min-batch``: a batch of one run is ~5x slower than serial,
-#: of four about even).
-MIN_BATCH = 4
+#: Runs in a group below which batching saves nothing (measured with one OpenMP thread on
+#: the paper's arm, 2 s runs: one run 0.03-0.04 s batched or serial, two runs about even,
+#: four runs 0.06 s batched against 0.10-0.14 s serial).
+MIN_BATCH = 2
 
 #: Largest serial chunk: small enough that an interruption loses little, large enough that
 #: the per-chunk cost (about a millisecond) vanishes against the runs.
@@ -84,7 +84,10 @@ def plan_chunks(tasks: list[Task], *, workers: int = 1, batch_size: int = 128,
     batched, serial = [], []
     for group in group_tasks(tasks):
         if batch and len(group) >= min_batch:
-            size = min(batch_size, math.ceil(len(group) / workers))
+            size = batch_size
+            if workers > 1:  # two chunks per worker or more, so that a worker slowed by
+                # others' load does not hold the study up alone
+                size = min(size, max(min_batch, math.ceil(len(group) / (2 * workers))))
             batched += [Chunk(tuple(group[i:i + size]), True, threads)
                         for i in range(0, len(group), size)]
         else:

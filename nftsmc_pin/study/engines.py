@@ -83,14 +83,17 @@ class BatchedEngine(SerialEngine):
 
     Args:
         batch_size: most runs advanced together.
-        threads: OpenMP threads of the parallel dynamics (default: the usable cores).
+        threads: OpenMP threads of the parallel dynamics (default 1: on a machine whose
+            cores are shared, OpenMP's spinning threads collapse, measured 20 s against
+            1.2 s for 64 runs; the ``processes`` engine with batched chunks is the
+            parallel form).
         min_batch: smallest group of runs sharing a plant worth batching; smaller groups
             (runs on their own plants) run serially, with a notice.
     """
 
     name = "batched"
 
-    def __init__(self, batch_size: int = 128, threads: int | None = None,
+    def __init__(self, batch_size: int = 128, threads: int | None = 1,
                  min_batch: int | None = None):
         from .chunks import MIN_BATCH
 

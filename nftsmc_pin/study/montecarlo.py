@@ -20,7 +20,7 @@ import numpy as np
 
 from ..exceptions import EngineNotice, InvalidInputError
 from ..scenario import CONTROLLERS, Scenario, read_toml
-from .chunks import PER_RUN_KEYS, Chunk, iter_chunk, plan_chunks, run_chunk, shares_plants
+from .chunks import MIN_BATCH, PER_RUN_KEYS, Chunk, iter_chunk, plan_chunks, run_chunk, shares_plants
 from .engines import ENGINES, BatchedEngine, SerialEngine, default_workers, make_engine
 from .runs import Task
 from .samples import check_ranges, draw_samples, flatten_ranges
@@ -232,19 +232,24 @@ def _engine_for(engine, pending: list[Task], study: Study, batchable: bool, *, w
     if engine != "auto":
         return make_engine(engine, workers=workers, address=address, batch_size=batch_size)
     cores = workers or default_workers()
+    shared = batchable and shares_plants(pending)
     if len(pending) < 2:
-        choice, reason = "serial", f"{len(pending)} run(s) to do"
-    elif batchable and shares_plants(pending):
-        choice, reason = "batched", "the runs share their plant"
+        choice, said = "serial", f"serial ({len(pending)} run to do)"
+    elif shared and cores > 1 and len(pending) >= 2 * MIN_BATCH:
+        choice = "processes"
+        said = (f"processes, {cores} workers, each batching its chunks of runs (the runs "
+                "share their plant)")
+    elif shared:
+        choice, said = "batched", "batched (the runs share their plant)"
     elif cores > 1:
         keys = _plant_keys(study)
         choice = "processes"
-        reason = (f"the runs do not share a plant ({', '.join(keys)} sampled)" if keys else
-                  "the robot does not suit the batched simulator (nq != nv)")
+        said = (f"processes, {cores} workers, serial chunks of runs (" +
+                (f"the runs do not share a plant: {', '.join(keys)} sampled)" if keys else
+                 "the robot does not suit the batched simulator, nq != nv)"))
     else:
-        choice, reason = "serial", "one core, and the runs do not share a plant"
-    if pending:
-        warnings.warn(f"engine auto: {choice} ({reason})", EngineNotice, stacklevel=3)
+        choice, said = "serial", "serial (one core, and the runs do not share a plant)"
+    warnings.warn(f"engine auto: {said}", EngineNotice, stacklevel=3)
     return make_engine(choice, workers=workers, address=address, batch_size=batch_size)
 
 
