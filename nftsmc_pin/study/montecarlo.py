@@ -20,7 +20,15 @@ import numpy as np
 
 from ..exceptions import EngineNotice, InvalidInputError
 from ..scenario import CONTROLLERS, Scenario, read_toml
-from .chunks import MIN_BATCH, PER_RUN_KEYS, Chunk, iter_chunk, plan_chunks, run_chunk, shares_plants
+from .chunks import (
+    MIN_BATCH,
+    PER_RUN_KEYS,
+    Chunk,
+    iter_chunk,
+    plan_chunks,
+    run_chunk,
+    shares_plants,
+)
 from .engines import ENGINES, BatchedEngine, SerialEngine, default_workers, make_engine
 from .runs import Task
 from .samples import check_ranges, draw_samples, flatten_ranges
