@@ -272,6 +272,8 @@ def _rows(engine: SerialEngine, pending: list[Task], nominal, batchable: bool,
         alone = sum(len(c.tasks) for c in chunks if not c.batched)
         if alone:
             why = ("the robot does not suit the batched simulator (nq != nv)" if not batchable
+                   else f"are each on a plant of their own ({', '.join(plant_keys)} sampled)"
+                   if plant_keys and engine.min_batch <= 2
                    else f"are on plants ({', '.join(plant_keys)} sampled) shared by fewer "
                         f"than {engine.min_batch} runs" if plant_keys
                    else f"are in groups of fewer than {engine.min_batch} runs")
