@@ -144,7 +144,7 @@ class ProcessEngine(SerialEngine):
 
     def imap_unordered(self, fn, items):
         """Results as the workers finish them."""
-        futures = [self._pool.submit(fn, item) for item in items]
+        futures = self._futures = [self._pool.submit(fn, item) for item in items]
         try:
             for future in concurrent.futures.as_completed(futures):
                 yield future.result()
@@ -157,7 +157,14 @@ class ProcessEngine(SerialEngine):
         return list(self._pool.map(fn, items))
 
     def close(self) -> None:
-        """Stop the worker processes."""
+        """Stop the worker processes.
+
+        Workers still running tasks (an interrupted study, whose results would not be kept)
+        are terminated rather than waited for.
+        """
+        if any(not future.done() for future in getattr(self, "_futures", ())):
+            for process in list(getattr(self._pool, "_processes", {}).values()):
+                process.terminate()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 

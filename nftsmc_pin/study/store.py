@@ -94,7 +94,11 @@ class StudyLock:
         self.path, self.fd = path, None
         if fcntl is None:  # pragma: no cover
             return
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise ResultsWriteError(f"cannot create the lock file {path}: "
+                                    f"{exc.strerror or exc}") from exc
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
@@ -182,7 +186,10 @@ class ResultsFile:
     # -- reading a resumed file ---------------------------------------------------------
 
     def _read(self) -> None:
-        text = self.path.read_bytes().decode("utf-8", errors="replace")
+        try:
+            text = self.path.read_bytes().decode("utf-8", errors="replace")
+        except OSError as exc:
+            raise ResultsWriteError(f"cannot read {self.path}: {exc.strerror or exc}") from exc
         lines = text.splitlines()
         if not lines:
             raise InvalidInputError(f"{self.path} is empty: not a study's results file")
