@@ -19,6 +19,7 @@ import pytest
 from _study_child import child_study
 
 import nftsmc_pin as nf
+import nftsmc_pin.study.chunks as chunks_module
 import nftsmc_pin.study.montecarlo as montecarlo_module
 from nftsmc_pin.cli import main
 from nftsmc_pin.exceptions import EngineNotice
@@ -40,6 +41,9 @@ FIXED_PLANT = Study(Scenario(urdf=URDF, duration=0.3, noise={"q_std": 1e-5, "v_s
 #: The shipped file's ranges: every run on its own plant.
 SAMPLED_PLANT = Study(FIXED_PLANT.scenario, {**FIXED_PLANT.ranges, "plant.payload": (-1.0, 1.0),
                                              "plant.mass_scale": (0.9, 1.1)})
+#: A sampled gain: each run its own controller, no two runs batched together.
+SAMPLED_GAIN = Study(Scenario(urdf=URDF, controller="smc", duration=0.3),
+                     {"gains.K": (5.0, 15.0), "initial_error": (-0.1, 0.1)})
 STUDIES = {"fixed_plant": FIXED_PLANT, "sampled_plant": SAMPLED_PLANT}
 
 
@@ -120,11 +124,19 @@ def test_chunks_batch_runs_that_share_a_plant_and_cut_the_rest_small():
         assert len({t.controller for t in chunk.tasks}) == 1 and len(chunk.tasks) == 5
     assert [len(c.tasks) for c in plan_chunks(fixed, batch_size=8)] == [8, 8, 4] * 3
 
+    # every run on its own plant: batched too, one controller per batch (one ABA per run)
     sampled = tasks_of(SAMPLED_PLANT, 20)
+    chunks = plan_chunks(sampled, workers=2, batch_size=128)
+    assert all(c.batched and len({t.controller for t in c.tasks}) == 1 for c in chunks)
+
+    sampled = tasks_of(SAMPLED_GAIN, 20, ("smc",))
     chunks = plan_chunks(sampled, workers=2, batch_size=128)
     assert not any(c.batched for c in chunks)
     assert sorted(t.key for c in chunks for t in c.tasks) == sorted(t.key for t in sampled)
-    assert max(len(c.tasks) for c in chunks) <= 8 and len(chunks) >= 8  # >= 4 per worker
+    # about four chunks per worker, of at most 8 runs
+    assert [len(c.tasks) for c in chunks] == [3] * 6 + [2]
+    assert {len(c.tasks) for c in plan_chunks(tasks_of(SAMPLED_GAIN, 200, ("smc",)),
+                                              workers=2)} == {8}
     # a robot the batched simulator does not take: serial chunks
     assert not any(c.batched for c in plan_chunks(fixed, workers=2, batch=False))
 
@@ -155,14 +167,18 @@ def test_a_chunk_reads_the_robot_file_once(monkeypatch):
 @pytest.mark.parametrize("study, workers, n, engine, said", [
     (FIXED_PLANT, 2, 4, ("processes", 2), r"processes, 2 workers, each batching .*share"),
     (FIXED_PLANT, 1, 4, ("batched", 1), r"batched \(the runs share their plant\)"),
-    (SAMPLED_PLANT, 2, 4, ("processes", 2),
-     r"processes, 2 workers, serial chunks .*plant\.mass_scale, plant\.payload sampled"),
-    (SAMPLED_PLANT, 1, 4, ("serial", 1), r"serial \(one core"),
+    (SAMPLED_PLANT, 2, 4, ("processes", 2), r"processes, 2 workers, each batching its chunks "
+     r"\(each run on its own plant, plant\.mass_scale, plant\.payload sampled: one ABA per "
+     r"run\)$"),
+    (SAMPLED_PLANT, 1, 4, ("batched", 1), r"batched \(each run on its own plant"),
+    (SAMPLED_GAIN, 2, 4, ("processes", 2),
+     r"processes, 2 workers, serial chunks \(the runs cannot be batched: gains\.K sampled"),
+    (SAMPLED_GAIN, 1, 4, ("serial", 1), r"serial \(one core; .*gains\.K"),
     (SAMPLED_PLANT, 2, 1, None, None),
 ])
 def test_auto_picks_by_the_study_and_says_so_in_one_line(chosen, study, workers, n, engine,
                                                          said):
-    controllers = ("smc",) if n == 1 else CONTROLLERS
+    controllers = ("smc",) if n == 1 or study is SAMPLED_GAIN else CONTROLLERS
     with pytest.warns(EngineNotice) as notices:
         monte_carlo(study, controllers, n=n, engine="auto", workers=workers)
     messages = [str(w.message) for w in notices if w.category is EngineNotice]
@@ -183,13 +199,30 @@ def test_auto_on_a_finished_study_starts_no_pool(tmp_path, chosen):
     assert chosen == [("serial", 1)]
 
 
-def test_batched_on_a_sampled_plant_falls_back_with_one_notice(serial):
+def test_batched_on_runs_that_cannot_share_a_batch_falls_back_with_one_notice():
+    reference = monte_carlo(SAMPLED_GAIN, ("smc",), n=5, seed=3)
     with pytest.warns(EngineNotice) as notices:
-        table = monte_carlo(SAMPLED_PLANT, CONTROLLERS, n=5, seed=3, engine="batched")
+        table = monte_carlo(SAMPLED_GAIN, ("smc",), n=5, seed=3, engine="batched")
     messages = [str(w.message) for w in notices if w.category is EngineNotice]
     assert len(messages) == 1 and len(messages[0].splitlines()) == 1
-    assert messages[0].startswith("engine batched: 15 of 15 runs ")
-    assert "plant.mass_scale, plant.payload" in messages[0] and "serially" in messages[0]
+    assert messages[0] == ("engine batched: 5 of 5 runs each have their own controller or "
+                           "reference (gains.K sampled); they run serially in this process")
+    same_rows(reference.rows, table.rows)
+
+
+def test_batched_on_sampled_plants_batches_them_without_notice(serial, monkeypatch):
+    sizes = []
+    original = chunks_module.simulate_batch
+
+    def recording(plant, controller, reference, q0, *args, **kwargs):
+        sizes.append((len(q0), kwargs.get("plants") is not None))
+        return original(plant, controller, reference, q0, *args, **kwargs)
+
+    monkeypatch.setattr(chunks_module, "simulate_batch", recording)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", EngineNotice)
+        table = monte_carlo(SAMPLED_PLANT, CONTROLLERS, n=5, seed=3, engine="batched")
+    assert sizes == [(5, True)] * 3  # one batch per controller, one plant per run
     same_rows(serial["sampled_plant"].rows, table.rows)
 
 
@@ -216,17 +249,17 @@ def test_cli_defaults_to_auto_and_says_which_engine(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 0
     lines = [line for line in err.splitlines() if "engine auto" in line]
-    assert lines == ["nftsmc-pin: EngineNotice: engine auto: serial (one core, and the runs "
-                     "do not share a plant)"]
+    assert lines == ["nftsmc-pin: EngineNotice: engine auto: batched (each run on its own "
+                     "plant, plant.payload sampled: one ABA per run)"]
 
 
 # -- a chunked study killed, then resumed -------------------------------------------------
 
 
-@pytest.mark.parametrize("shared", [True, False], ids=["batched_chunks", "serial_chunks"])
-def test_chunked_study_killed_then_resumed_gives_the_serial_table(tmp_path, shared):
-    n, duration = (48, 2.0) if shared else (24, 1.0)
-    args = ["processes", str(n), str(duration)] + (["--shared"] if shared else [])
+@pytest.mark.parametrize("mode", ["shared", "plants", "gains"])
+def test_chunked_study_killed_then_resumed_gives_the_serial_table(tmp_path, mode):
+    n, duration = (24, 1.0) if mode == "gains" else (48, 2.0)
+    args = ["processes", str(n), str(duration), mode]
     child = subprocess.Popen([sys.executable, str(CHILD), str(tmp_path), *args],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     path = tmp_path / "runs.jsonl"
@@ -245,7 +278,7 @@ def test_chunked_study_killed_then_resumed_gives_the_serial_table(tmp_path, shar
     stored = [json.loads(line) for line in lines[1:]]  # every line whole
     assert 0 < len(stored) < 2 * n
 
-    study = child_study(duration, shared)
+    study = child_study(duration, mode)
     resumed = monte_carlo(study, ("smc", "nftsmc"), n=n, seed=0, engine="processes",
                           workers=2, out=tmp_path, resume=True)
     reference = monte_carlo(study, ("smc", "nftsmc"), n=n, seed=0)

@@ -101,12 +101,12 @@ def rows_on_disk(path: Path) -> int:
 
 
 def test_second_study_on_a_running_folder_is_refused_with_the_first_ones_pid(tmp_path):
-    child = start_child(tmp_path, "serial", "20", "0.5")
+    child = start_child(tmp_path, "serial", "20", "0.5", "plants")
     try:
         lock = tmp_path / "runs.jsonl.lock"
         wait_for(lambda: lock.exists() and lock.read_text().strip() == str(child.pid),
                  what="the child's lock")
-        study = child_study(0.5, shared=False)
+        study = child_study(0.5, "plants")
         for resume in (True, False):  # a second --resume, or a second study started at once
             with pytest.raises(StudyLockedError, match=rf"in use by another study \(PID "
                                                        rf"{child.pid}\b") as caught:
@@ -120,7 +120,7 @@ def test_second_study_on_a_running_folder_is_refused_with_the_first_ones_pid(tmp
     assert sorted((r["sample"], r["controller"]) for r in rows) == sorted(
         (i, c) for i in range(20) for c in CONTROLLERS)
     # and once it has finished, the folder can be resumed (nothing left to run)
-    table = monte_carlo(child_study(0.5, shared=False), CONTROLLERS, n=20, seed=0,
+    table = monte_carlo(child_study(0.5, "plants"), CONTROLLERS, n=20, seed=0,
                         out=tmp_path, resume=True)
     assert len(table.rows) == 40
 
@@ -260,7 +260,7 @@ def test_a_results_file_of_valid_json_that_is_no_study_is_refused(tmp_path):
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
 def test_killed_processes_study_leaves_no_worker_running(tmp_path, sig):
-    child = start_child(tmp_path, "processes", "40", "2.0")
+    child = start_child(tmp_path, "processes", "40", "2.0", "gains")
     workers = []
     try:
         workers = wait_for(lambda: len(children_of(child.pid)) >= 2 and children_of(child.pid),

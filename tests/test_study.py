@@ -20,7 +20,7 @@ import pytest
 import nftsmc_pin as nf
 import nftsmc_pin.study.chunks as chunks_module
 import nftsmc_pin.study.montecarlo as montecarlo_module
-from nftsmc_pin.exceptions import EngineNotice, InvalidInputError
+from nftsmc_pin.exceptions import InvalidInputError
 from nftsmc_pin.metrics import metrics
 from nftsmc_pin.scenario import Scenario
 from nftsmc_pin.study import Cost, Study, StudyTable, monte_carlo, tune
@@ -150,13 +150,11 @@ def test_batched_engine_same_table_varying_plant(serial_tables):
                       same_errors=False)
 
 
-def test_batched_runs_varying_plants_serially_with_a_notice(batch_sizes):
+def test_batched_runs_varying_plants_in_one_batch(batch_sizes):
     study = Study(Scenario(urdf=URDF, duration=0.2), {"plant.payload": (0.0, 1.0)})
-    with pytest.warns(EngineNotice, match=r"engine batched: 3 of 3 runs .*plant\.payload.* "
-                                          "serially") as notices:
-        table = monte_carlo(study, ("smc",), n=3, seed=0, engine="batched")
-    assert len(notices) == 1 and len(str(notices[0].message).splitlines()) == 1
-    assert batch_sizes == [] and len(table.rows) == 3  # no batch of one: serial runs
+    table = monte_carlo(study, ("smc",), n=3, seed=0, engine="batched")
+    assert batch_sizes == [3] and len(table.rows) == 3  # one ABA per run, in lock step
+    assert table.rows == monte_carlo(study, ("smc",), n=3, seed=0).rows
 
 
 def test_batched_engine_same_table_tsmc():
@@ -362,7 +360,7 @@ def run_chunk_or_die(chunk):
 
 
 @pytest.mark.parametrize("study", [small_study(), Study(
-    Scenario(urdf=URDF, duration=0.2), {"plant.payload": (0.0, 1.0)})],
+    Scenario(urdf=URDF, controller="smc", duration=0.2), {"gains.K": (5.0, 15.0)})],
     ids=["batched_chunks", "serial_chunks"])
 def test_killed_worker_loses_only_runs_in_flight_and_resume_completes(tmp_path, monkeypatch,
                                                                         study):

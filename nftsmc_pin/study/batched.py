@@ -1,11 +1,13 @@
 """Many runs on one plant advanced together: the ``batched`` engine's simulator.
 
-B runs that share the plant model, the controller (law and gains), the reference, dt and
-duration, but not their initial state, disturbance, friction or noise, are advanced in
-lock step: per control period one compiled law for all runs
+B runs that share the controller (law and gains), the reference, dt and duration, but not
+their initial state, disturbance, friction or noise, are advanced in lock step: per
+control period one compiled law for all runs
 (:func:`~nftsmc_pin.controllers._kernels.control_batch`) and one ``pin.rneaInParallel``
-for their torques; per RK4 stage one ``pin.abaInParallel`` (OpenMP threads over the
-runs, from a ``pin.ModelPool``) and one compiled kernel. It is the single-run
+for their torques on the nominal model; per RK4 stage one ``pin.abaInParallel`` (OpenMP
+threads over the runs, from a ``pin.ModelPool``) when the runs share their plant, or one
+``pin.aba`` per run when each has its own (``plants``: the same joints, other inertias,
+as sampled payloads and mass scales give), and one compiled kernel. It is the single-run
 simulator's arithmetic, run by run, so each Result equals
 :func:`nftsmc_pin.simulate.simulate`'s.
 
@@ -39,7 +41,8 @@ _CHUNK = 1000  # control periods per chunk of generated disturbance and noise
 def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                    duration: float, dt: float, *, substeps: int = 1, disturbances=None,
                    frictions=None, noises=None, actuator_limit=None,
-                   velocity_bound: float = 1e4, threads: int | None = None) -> list:
+                   velocity_bound: float = 1e4, threads: int | None = None,
+                   plants=None) -> list:
     """Simulate B runs at once; element b is run b's Result, or its SimulationDivergedError.
 
     Args:
@@ -57,6 +60,8 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
         actuator_limit: as in :func:`~nftsmc_pin.simulate.simulate`.
         velocity_bound: as in :func:`~nftsmc_pin.simulate.simulate`.
         threads: OpenMP threads of the parallel dynamics (default: the usable cores).
+        plants: per-run plants (B models with ``plant``'s joints, e.g. other inertias), or
+            None: every run on ``plant``.
     """
     if plant.nq != plant.nv:
         raise InvalidInputError("the batched engine supports vector-space models (nq = nv) "
@@ -103,7 +108,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
     guard_hits = np.zeros(batch, dtype=np.int64)
     log = np.zeros((steps, batch, 4 * nv))  # q | v | tau | s per run, as the single-run log
     tau, acc = np.zeros((batch, nv)), np.zeros((batch, nv))
-    plant_pool = pin.ModelPool(plant, threads)  # the plant's ABA
+    aba_all = _aba_of_all(plant, plants, batch, threads, qs, vs, taus, acc)
     nominal_pool = pin.ModelPool(controller.model, threads)  # the controller's RNEA
     failures: dict[int, SimulationDivergedError] = {}
     streams = [None if n is None else n.streams() for n in noises]
@@ -159,10 +164,10 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                 integrator.rk4_begin_batch(work, tau, s_rows, log, k if sub == 0 else -1, ext,
                                            row, alive)
                 for index, offset in ((0, 1), (1, 1), (2, 2)):
-                    pin.abaInParallel(threads, plant_pool, qs.T, vs.T, taus.T, acc.T)
+                    aba_all()
                     integrator.rk4_stage_batch(index, h, work, acc, ext, row + offset * stride,
                                                alive)
-                pin.abaInParallel(threads, plant_pool, qs.T, vs.T, taus.T, acc.T)
+                aba_all()
                 if not integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, bad):
                     continue
                 for b in np.flatnonzero(alive & (bad >= 0)):
@@ -190,6 +195,34 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
             settings={**settings, "q0": q0[b].tolist(), "v0": v0[b].tolist(),
                       "calls": steps, "guard_hits": int(guard_hits[b])}))
     return results
+
+
+def _aba_of_all(plant, plants, batch, threads, qs, vs, taus, acc):
+    """A call writing every run's ABA (WORLD convention, as the serial simulator) into acc."""
+    if plants is None:
+        pool = pin.ModelPool(plant, threads)
+
+        def shared() -> None:
+            pin.abaInParallel(threads, pool, qs.T, vs.T, taus.T, acc.T)
+
+        return shared
+    plants = list(plants)
+    if len(plants) != batch:
+        raise InvalidInputError(f"plants must hold one model per run ({batch}); got "
+                                f"{len(plants)}")
+    for b, model in enumerate(plants):
+        if (not isinstance(model, pin.Model) or model.nq != plant.nq or model.nv != plant.nv
+                or list(model.names) != list(plant.names)):
+            raise InvalidInputError(f"plants[{b}] must be a pin.Model with the joints of "
+                                    f"plant ({list(plant.names)})")
+    runs = [(b, model, model.createData()) for b, model in enumerate(plants)]
+    aba, world = pin.aba, pin.Convention.WORLD
+
+    def each() -> None:
+        for b, model, data in runs:
+            acc[b] = aba(model, data, qs[b], vs[b], taus[b], world)
+
+    return each
 
 
 def _diverged(plant, k, dt, run, dof, q, v, message) -> SimulationDivergedError:

@@ -24,9 +24,12 @@ from ..exceptions import NftsmcError
 from .batched import simulate_batch
 from .runs import Task, row_of, run_task, scenario_of
 
-#: Sample keys a batch's runs may differ in; every other sampled key (plant, gains,
-#: reference, ...) must be shared by the runs of one batch.
+#: Sample keys runs sharing a plant may differ in.
 PER_RUN_KEYS = ("sample", "seed", "initial_error", "disturbance.", "friction.", "noise.")
+#: Sample keys a batch's runs may differ in: the per-run ones and the plant's (each run on
+#: its own plant then, one ``pin.aba`` per run); every other sampled key (gains,
+#: reference) must be shared by the runs of one batch.
+BATCH_KEYS = (*PER_RUN_KEYS, "plant.")
 
 #: Runs in a group below which batching saves nothing (measured with one OpenMP thread on
 #: the paper's arm, 2 s runs: one run 0.03-0.04 s batched or serial, two runs about even,
@@ -54,10 +57,15 @@ class Chunk:
 
 
 def batch_key(task: Task) -> tuple:
-    """What runs must share to be batched: the controller and every non-per-run sample key."""
+    """What runs must share to be batched: the controller and the sampled gains, reference."""
     shared = tuple(sorted((k, str(v)) for k, v in task.sample.items()
-                          if not k.startswith(PER_RUN_KEYS)))
+                          if not k.startswith(BATCH_KEYS)))
     return task.controller, shared
+
+
+def plant_key(task: Task) -> tuple:
+    """The sampled plant values of ``task`` (empty if the plant is not sampled)."""
+    return tuple(sorted((k, str(v)) for k, v in task.sample.items() if k.startswith("plant.")))
 
 
 def group_tasks(tasks: list[Task]) -> list[list[Task]]:
@@ -138,13 +146,14 @@ def _batched_rows(chunk: Chunk, nominal) -> Iterator[dict]:
         yield from (run_task(task, nominal) for task in tasks)
         return
     first = runs[0]
+    plants = None if len({plant_key(task) for task in tasks}) == 1 else [r.plant for r in runs]
     try:
         results = simulate_batch(
             first.plant, first.controller, first.reference, [r.q0 for r in runs],
             [r.v0 for r in runs], scenario.duration, scenario.dt,
             substeps=scenario.substeps, disturbances=[r.disturbance for r in runs],
             frictions=[r.friction for r in runs], noises=[r.noise for r in runs],
-            actuator_limit=scenario.actuator_limit, threads=chunk.threads)
+            actuator_limit=scenario.actuator_limit, threads=chunk.threads, plants=plants)
     except (NftsmcError, ValueError):  # options the batch refuses: each run records its own
         yield from (run_task(task, nominal) for task in tasks)
         return

@@ -21,8 +21,8 @@ import numpy as np
 from ..exceptions import EngineNotice, InvalidInputError
 from ..scenario import CONTROLLERS, Scenario, read_toml
 from .chunks import (
+    BATCH_KEYS,
     MIN_BATCH,
-    PER_RUN_KEYS,
     Chunk,
     iter_chunk,
     plan_chunks,
@@ -196,7 +196,7 @@ def monte_carlo(
             store.start()
         try:
             for row in _rows(runner, pending, nominal, batchable, batch_size,
-                             _plant_keys(study)):
+                             _sampled(study, BATCH_KEYS, False)):
                 if store is None:
                     rows[(row["sample"], row["controller"])] = row
                 else:
@@ -229,9 +229,9 @@ def _for_controller(base: dict, scenario: Scenario, name: str) -> dict:
             else {}}
 
 
-def _plant_keys(study: Study) -> list[str]:
-    """The sampled keys that give runs different plants (or gains, or references)."""
-    return sorted(k for k in study.ranges if not k.startswith(PER_RUN_KEYS))
+def _sampled(study: Study, prefixes: tuple[str, ...], inside: bool) -> list[str]:
+    """The sampled keys that start (``inside``) or do not start with one of ``prefixes``."""
+    return sorted(k for k in study.ranges if k.startswith(prefixes) == inside)
 
 
 def _engine_for(engine, pending: list[Task], study: Study, batchable: bool, *, workers,
@@ -241,28 +241,27 @@ def _engine_for(engine, pending: list[Task], study: Study, batchable: bool, *, w
         return make_engine(engine, workers=workers, address=address, batch_size=batch_size)
     cores = workers or default_workers()
     shared = batchable and shares_plants(pending)
+    plants = _sampled(study, ("plant.",), True)
+    what = (f"each run on its own plant, {', '.join(plants)} sampled: one ABA per run"
+            if plants else "the runs share their plant")
     if len(pending) < 2:
         choice, said = "serial", f"serial ({len(pending)} run to do)"
     elif shared and cores > 1 and len(pending) >= 2 * MIN_BATCH:
-        choice = "processes"
-        said = (f"processes, {cores} workers, each batching its chunks of runs (the runs "
-                "share their plant)")
+        choice, said = "processes", f"processes, {cores} workers, each batching its chunks ({what})"
     elif shared:
-        choice, said = "batched", "batched (the runs share their plant)"
-    elif cores > 1:
-        keys = _plant_keys(study)
-        choice = "processes"
-        said = (f"processes, {cores} workers, serial chunks of runs (" +
-                (f"the runs do not share a plant: {', '.join(keys)} sampled)" if keys else
-                 "the robot does not suit the batched simulator, nq != nv)"))
+        choice, said = "batched", f"batched ({what})"
     else:
-        choice, said = "serial", "serial (one core, and the runs do not share a plant)"
+        others = _sampled(study, BATCH_KEYS, False)
+        why = (f"the runs cannot be batched: {', '.join(others)} sampled" if others and batchable
+               else "the robot does not suit the batched simulator, nq != nv")
+        choice, said = (("processes", f"processes, {cores} workers, serial chunks ({why})")
+                        if cores > 1 else ("serial", f"serial (one core; {why})"))
     warnings.warn(f"engine auto: {said}", EngineNotice, stacklevel=3)
     return make_engine(choice, workers=workers, address=address, batch_size=batch_size)
 
 
 def _rows(engine: SerialEngine, pending: list[Task], nominal, batchable: bool,
-          batch_size: int, plant_keys: list[str]) -> Iterator[dict]:
+          batch_size: int, unbatchable: list[str]) -> Iterator[dict]:
     """Rows of ``pending`` on ``engine``, as they finish."""
     if not pending:
         return
@@ -271,12 +270,12 @@ def _rows(engine: SerialEngine, pending: list[Task], nominal, batchable: bool,
                              batch=batchable, threads=engine.threads)
         alone = sum(len(c.tasks) for c in chunks if not c.batched)
         if alone:
+            keys = ", ".join(unbatchable)
             why = ("the robot does not suit the batched simulator (nq != nv)" if not batchable
-                   else f"are each on a plant of their own ({', '.join(plant_keys)} sampled)"
-                   if plant_keys and engine.min_batch <= 2
-                   else f"are on plants ({', '.join(plant_keys)} sampled) shared by fewer "
-                        f"than {engine.min_batch} runs" if plant_keys
-                   else f"are in groups of fewer than {engine.min_batch} runs")
+                   else f"each have their own controller or reference ({keys} sampled)"
+                   if unbatchable and engine.min_batch <= 2
+                   else f"are in groups of fewer than {engine.min_batch} runs with the same "
+                        f"controller and reference" + (f" ({keys} sampled)" if keys else ""))
             warnings.warn(f"engine batched: {alone} of {len(pending)} runs {why}; they run "
                           "serially in this process", EngineNotice, stacklevel=3)
         for chunk in chunks:
