@@ -215,12 +215,14 @@ def _aba_of_all(plant, plants, batch, threads, qs, vs, taus, acc):
                 or list(model.names) != list(plant.names)):
             raise InvalidInputError(f"plants[{b}] must be a pin.Model with the joints of "
                                     f"plant ({list(plant.names)})")
-    runs = [(b, model, model.createData()) for b, model in enumerate(plants)]
+    # row views made once (the arrays are never reallocated): no indexing in the loop
+    runs = [(model, model.createData(), qs[b], vs[b], taus[b], acc[b])
+            for b, model in enumerate(plants)]
     aba, world = pin.aba, pin.Convention.WORLD
 
     def each() -> None:
-        for b, model, data in runs:
-            acc[b] = aba(model, data, qs[b], vs[b], taus[b], world)
+        for model, data, q, v, tau, out in runs:
+            out[:] = aba(model, data, q, v, tau, world)
 
     return each
 

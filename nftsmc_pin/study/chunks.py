@@ -2,9 +2,11 @@
 
 A study's runs are grouped by what they share (:func:`group_tasks`): runs of one controller
 whose sampled values differ only in per-run keys (initial error, disturbance, friction,
-noise, seed) share a plant and can be advanced together by the batched simulator
-(:mod:`.batched`). Groups of at least ``min_batch`` runs are cut into *batched* chunks; the
-other runs (each on its own plant) go into *serial* chunks. A chunk loads the URDF once and
+noise, seed) and in the plant's (payload, mass scale) can be advanced together by the
+batched simulator (:mod:`.batched`), in parallel dynamics calls if they share their plant,
+with one ABA per run if not. Groups of at least ``min_batch`` runs are cut into *batched*
+chunks; the other runs (sampled gains or references: each run its own controller) go into
+*serial* chunks. A chunk loads the URDF once and
 pickles the scenario once, whatever its number of runs, so the per-task cost of an engine
 (pickling, re-reading the robot file) is paid once per chunk, not once per run.
 

@@ -147,10 +147,13 @@ def monte_carlo(
         n: number of samples (each run by every controller).
         seed: the samples' seed.
         engine: "auto", "serial", "processes", "dask", "batched", or an engine object.
-            ``auto`` picks ``batched`` where the runs share a plant and ``processes``
-            (chunks of serial runs) where they do not, and says which in an
-            :class:`~nftsmc_pin.exceptions.EngineNotice`. ``batched`` runs the runs that
-            share no plant with others serially, with a notice.
+            ``auto`` batches the runs that can be batched (in worker processes, each
+            batching its chunks, when there are several cores; in this process otherwise)
+            and sends the others to worker processes in serial chunks; it says which in
+            one :class:`~nftsmc_pin.exceptions.EngineNotice`. Runs can be batched when they
+            share controller gains and reference: their plants may differ (sampled
+            payload, mass scale), then each gets its own ABA. ``batched`` runs the runs it
+            cannot batch serially, with a notice.
         workers: worker processes (processes, dask's LocalCluster).
         address: a Dask scheduler's address (engine "dask"); None starts a LocalCluster.
         batch_size: most runs advanced together by the batched simulator.
