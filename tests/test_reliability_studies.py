@@ -207,6 +207,18 @@ def test_other_package_versions_are_another_study(tmp_path):
         monte_carlo(study, CONTROLLERS, n=2, out=tmp_path, resume=True)
 
 
+def test_results_file_of_an_earlier_version_is_refused_with_the_reason(tmp_path):
+    study = small_study()
+    monte_carlo(study, CONTROLLERS, n=2, out=tmp_path)
+    path = tmp_path / "runs.jsonl"
+    lines = path.read_text().splitlines()
+    header = json.loads(lines[0])
+    del header["study"]["urdf_sha256"], header["study"]["versions"]  # the 0.1 format
+    path.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
+    with pytest.raises(InvalidInputError, match="another study .*earlier nftsmc-pin"):
+        monte_carlo(study, CONTROLLERS, n=2, out=tmp_path, resume=True)
+
+
 # -- rows are checked against the study --------------------------------------------------
 
 

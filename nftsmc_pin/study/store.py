@@ -125,6 +125,9 @@ class StudyLock:
 
 def _differences(stored: dict, header: dict) -> list[str]:
     """What differs between two headers, the URDF's path aside (its bytes are compared)."""
+    if "urdf_sha256" not in stored or "versions" not in stored:
+        return ["its record: written by an earlier nftsmc-pin that did not record the URDF's "
+                "contents and package versions (finish it with that version, or start anew)"]
     stored, header = dict(stored), dict(header)
     scenario_a = dict(stored.pop("scenario", {}) or {})
     scenario_b = dict(header.pop("scenario", {}))
