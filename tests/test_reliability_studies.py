@@ -215,7 +215,7 @@ def test_results_file_of_an_earlier_version_is_refused_with_the_reason(tmp_path)
     header = json.loads(lines[0])
     del header["study"]["urdf_sha256"], header["study"]["versions"]  # the 0.1 format
     path.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
-    with pytest.raises(InvalidInputError, match="another study .*earlier nftsmc-pin"):
+    with pytest.raises(InvalidInputError, match=r"another study .*earlier nftsmc-pin"):
         monte_carlo(study, CONTROLLERS, n=2, out=tmp_path, resume=True)
 
 
