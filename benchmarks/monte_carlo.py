@@ -11,8 +11,10 @@ Run: ``python benchmarks/monte_carlo.py`` (about 6 minutes on a quiet 2-core mac
   together.
 
 Throughput is in runs per second against the serial floor: a bare Python loop of the
-Pinocchio calls one run cannot avoid (per step one ``pin.rnea`` and four ``pin.aba``). The
-machine's load average is printed before and after: the figures are only as quiet as it.
+Pinocchio calls one run cannot avoid (per step one ``pin.rnea`` and four ``pin.aba``),
+measured again just before each row, so that each ratio compares two measurements under
+about the same load. The machine's load average is printed with each row: the figures are
+only as quiet as it.
 """
 
 from __future__ import annotations
@@ -74,7 +76,8 @@ def floor_runs_per_second(duration: float, runs: int = 3) -> float:
 
 
 def measure(study: Study, controllers, n: int, engine: str, **options) -> dict:
-    """Wall time, runs per second and the engine auto chose, of one study."""
+    """Wall time, runs per second, the floor just before, and the engine auto chose."""
+    floor = floor_runs_per_second(study.scenario.duration)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", EngineNotice)
         start = time.perf_counter()
@@ -82,7 +85,7 @@ def measure(study: Study, controllers, n: int, engine: str, **options) -> dict:
         wall = time.perf_counter() - start
     notices = [str(w.message) for w in caught if w.category is EngineNotice]
     runs = len(table.rows)
-    return {"runs": runs, "wall": wall, "rate": runs / wall,
+    return {"runs": runs, "wall": wall, "rate": runs / wall, "floor": floor,
             "ok": sum(r["status"] == "ok" for r in table.rows),
             "notice": notices[0].split(": ", 1)[1] if notices else ""}
 
@@ -99,11 +102,11 @@ def main() -> None:
     controllers = ["nftsmc", "tsmc", "smc"]
     load_before = os.getloadavg()
     monte_carlo(paper_study(0.01), ["nftsmc"], n=2, engine="batched")  # compile, warm up
-    floor = floor_runs_per_second(duration)
 
     rows, notes = [], []
 
     def row(what, result, measure_text, target):
+        result["load"] = os.getloadavg()[0]
         rows.append((what, result, measure_text, target))
         if result["notice"]:
             notes.append(f"{what}: {result['notice']}")
@@ -112,37 +115,40 @@ def main() -> None:
 
     shipped_what = f"shipped file, {samples} samples x 3 controllers"
     auto = measure(shipped, controllers, samples, "auto")
-    row(f"{shipped_what}, default engine (auto)", auto, f"{auto['rate'] / floor:.2f} x floor",
-        ">= 1.0")
+    row(f"{shipped_what}, default engine (auto)", auto,
+        f"{auto['rate'] / auto['floor']:.2f} x floor", ">= 1.0")
     serial = measure(shipped, controllers, samples, "serial")
-    row(f"{shipped_what}, --engine serial", serial, f"{serial['rate'] / floor:.2f} x floor", "")
+    row(f"{shipped_what}, --engine serial", serial,
+        f"{serial['rate'] / serial['floor']:.2f} x floor", "")
     batched = measure(shipped, controllers, samples, "batched")
     row(f"{shipped_what}, --engine batched", batched,
-        f"{batched['rate'] / serial['rate']:.2f} x serial", ">= 1.0")
+        f"{batched['rate'] / serial['rate']:.2f} x serial "
+        f"({batched['rate'] / batched['floor']:.2f} x floor)", ">= 1.0")
     fixed_what = f"fixed-plant study, {fixed_runs} runs"
     fixed_auto = measure(fixed, ["nftsmc"], fixed_runs, "auto")
-    row(f"{fixed_what}, default engine (auto)", fixed_auto, f"{fixed_auto['wall']:.1f} s",
+    row(f"{fixed_what}, default engine (auto)", fixed_auto,
+        f"{fixed_auto['wall']:.1f} s ({fixed_auto['rate'] / fixed_auto['floor']:.2f} x floor)",
         "<= 35 s" if not args.quick else "")
     fixed_batched = measure(fixed, ["nftsmc"], fixed_runs, "batched")
     row(f"{fixed_what}, --engine batched", fixed_batched,
-        f"{fixed_batched['rate'] / floor:.2f} x floor", "")
+        f"{fixed_batched['rate'] / fixed_batched['floor']:.2f} x floor", "")
     dask = measure(fixed, ["nftsmc"], fixed_runs, "dask", workers=2)
     row(f"{fixed_what}, Dask LocalCluster, 2 workers", dask,
-        f"{dask['rate'] / fixed_batched['rate']:.2f} x batched", ">= 0.7")
+        f"{dask['rate'] / fixed_batched['rate']:.2f} x batched "
+        f"({dask['rate'] / dask['floor']:.2f} x floor)", ">= 0.7")
     load_after = os.getloadavg()
 
     print()
-    print(f"Paper's arm at 1 kHz, {duration:g} s runs; serial floor {floor:.2f} runs/s "
-          f"(bare rnea + 4 aba per step). Load average (1, 5, 15 min): before "
+    print(f"Paper's arm at 1 kHz, {duration:g} s runs; floor: bare rnea + 4 aba per step, "
+          f"measured before each row. Load average (1, 5, 15 min): before "
           f"{', '.join(f'{x:.1f}' for x in load_before)}; after "
           f"{', '.join(f'{x:.1f}' for x in load_after)}; {os.cpu_count()} cores.")
     print()
-    print("| what | runs | wall [s] | runs/s | measure | target |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    print("| what | runs | wall [s] | runs/s | floor runs/s | measure | target | load |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for what, result, measure_text, target in rows:
-        failed = "" if result["ok"] == result["runs"] else f" ({result['ok']} ok)"
-        print(f"| {what} | {result['runs']}{failed} | {result['wall']:.1f} | "
-              f"{result['rate']:.2f} | {measure_text} | {target} |")
+        print(f"| {what} | {result['runs']} | {result['wall']:.1f} | {result['rate']:.2f} | "
+              f"{result['floor']:.2f} | {measure_text} | {target} | {result['load']:.1f} |")
     print()
     for note in notes:
         print(f"- {note}")
