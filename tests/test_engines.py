@@ -133,15 +133,13 @@ def test_chunks_batch_runs_that_share_a_plant_and_cut_the_rest_small():
     chunks = plan_chunks(sampled, workers=2, batch_size=128)
     assert not any(c.batched for c in chunks)
     assert sorted(t.key for c in chunks for t in c.tasks) == sorted(t.key for t in sampled)
-    # about four chunks per worker, of at most 8 runs
-    assert [len(c.tasks) for c in chunks] == [3] * 6 + [2]
-    assert {len(c.tasks) for c in plan_chunks(tasks_of(SAMPLED_GAIN, 200, ("smc",)),
-                                              workers=2)} == {8}
+    # one run per serial task: each finished run reaches the file at once
+    assert [len(c.tasks) for c in chunks] == [1] * 20
     # a robot the batched simulator does not take: serial chunks
     assert not any(c.batched for c in plan_chunks(fixed, workers=2, batch=False))
 
 
-def test_a_chunk_reads_the_robot_file_once(monkeypatch):
+def test_a_worker_reads_the_robot_file_once(monkeypatch, tmp_path):
     calls = []
     original = Scenario.nominal_model
 
@@ -150,15 +148,28 @@ def test_a_chunk_reads_the_robot_file_once(monkeypatch):
         return original(self)
 
     monkeypatch.setattr(Scenario, "nominal_model", counting)
+    monkeypatch.setattr(chunks_module, "_NOMINAL", {})  # a fresh worker process
     tasks = tasks_of(SAMPLED_PLANT, 3)
     rows = run_chunk(Chunk(tuple(tasks)))
     assert len(rows) == 9 and len(calls) == 1
-    calls.clear()
+    for task in tasks:  # one-run chunks, as a worker gets them: still read once
+        assert len(run_chunk(Chunk((task,)))) == 1
     rows = run_chunk(Chunk(tuple(tasks_of(FIXED_PLANT, 3, ("smc",))), batched=True, threads=1))
     assert len(rows) == 3 and len(calls) == 1
     calls.clear()
     monte_carlo(SAMPLED_PLANT, CONTROLLERS, n=3, engine="serial")  # once for the whole study
     assert len(calls) == 1
+    # a robot file changed under the same path is read again, never served stale
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(Path(URDF).read_text())
+    task = Task({**tasks[0].scenario, "urdf": str(urdf)}, "smc", tasks[0].sample)
+    calls.clear()
+    first = chunks_module.nominal_model_of(task)
+    assert chunks_module.nominal_model_of(task) is first and len(calls) == 1
+    urdf.write_text(Path(URDF).read_text().replace('<mass value="4', '<mass value="5', 1))
+    changed = chunks_module.nominal_model_of(task)
+    assert len(calls) == 2
+    assert [i.mass for i in changed.inertias] != [i.mass for i in first.inertias]
 
 
 # -- auto's choice and the batched fallback ----------------------------------------------
@@ -172,7 +183,8 @@ def test_a_chunk_reads_the_robot_file_once(monkeypatch):
      r"run\)$"),
     (SAMPLED_PLANT, 1, 4, ("batched", 1), r"batched \(each run on its own plant"),
     (SAMPLED_GAIN, 2, 4, ("processes", 2),
-     r"processes, 2 workers, serial chunks \(the runs cannot be batched: gains\.K sampled"),
+     r"processes, 2 workers, one run per task \(the runs cannot be batched: gains\.K "
+     r"sampled"),
     (SAMPLED_GAIN, 1, 4, ("serial", 1), r"serial \(one core; .*gains\.K"),
     (SAMPLED_PLANT, 2, 1, None, None),
 ])

@@ -19,12 +19,15 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import pinocchio as pin
 
 from ..exceptions import NftsmcError
+from ..scenario import Scenario
 from .batched import simulate_batch
 from .runs import Task, row_of, run_task, scenario_of
+from .store import file_sha256
 
 #: Sample keys runs sharing a plant may differ in.
 PER_RUN_KEYS = ("sample", "seed", "initial_error", "disturbance.", "friction.", "noise.")
@@ -38,9 +41,15 @@ BATCH_KEYS = (*PER_RUN_KEYS, "plant.")
 #: four runs 0.06 s batched against 0.10-0.14 s serial).
 MIN_BATCH = 2
 
-#: Largest serial chunk: small enough that an interruption loses little, large enough that
-#: the per-chunk cost (about a millisecond) vanishes against the runs.
-SERIAL_CHUNK = 8
+#: Runs per serial chunk: one, so that each finished run reaches the results file at once
+#: (an interruption loses only the runs in flight); the robot file is still read once per
+#: worker process, not per run (:func:`nominal_model_of`), and the rest of a task's cost
+#: (pickling a scenario of plain data, about a millisecond) vanishes against a run.
+SERIAL_CHUNK = 1
+
+#: The robots this process has loaded, by (path, SHA-256 of the file's bytes, locked joints):
+#: a changed file is a new key, so the cache never serves a stale model.
+_NOMINAL: dict[tuple, pin.Model] = {}
 
 
 @dataclass(frozen=True)
@@ -86,8 +95,9 @@ def plan_chunks(tasks: list[Task], *, workers: int = 1, batch_size: int = 128,
     Groups of at least ``min_batch`` runs sharing a plant become batched chunks of at most
     ``batch_size`` runs, and of about an equal share per worker (``batch``: whether the
     robot suits the batched simulator, nq = nv); the rest become serial
-    chunks of at most :data:`SERIAL_CHUNK` runs, at least four per worker, so that the
-    workers stay busy to the end and an interruption loses few runs.
+    chunks of :data:`SERIAL_CHUNK` run(s) (at most; fewer if that leaves fewer than four
+    chunks per worker), so that the workers stay busy to the end and an interruption loses
+    few runs.
     """
     if not tasks:
         return []
@@ -123,7 +133,7 @@ def iter_chunk(chunk: Chunk, nominal: pin.Model | None = None) -> Iterator[dict]
         return
     if nominal is None:
         try:
-            nominal = scenario_of(chunk.tasks[0]).nominal_model()  # once per chunk
+            nominal = nominal_model_of(chunk.tasks[0])  # once per chunk, or per process
         except Exception:  # the robot file fails: each run records the error
             nominal = None
     if nominal is None or not chunk.batched or nominal.nq != nominal.nv:
@@ -131,6 +141,20 @@ def iter_chunk(chunk: Chunk, nominal: pin.Model | None = None) -> Iterator[dict]
             yield run_task(task, nominal)
         return
     yield from _batched_rows(chunk, nominal)
+
+
+def nominal_model_of(task: Task) -> pin.Model:
+    """The task's robot, loaded once per process and file content (see :data:`_NOMINAL`)."""
+    scenario = task.scenario
+    urdf = scenario["urdf"]
+    key = (str(Path(urdf).resolve()), file_sha256(urdf), tuple(scenario.get("lock_joints", ())))
+    model = _NOMINAL.get(key)
+    if model is None:
+        model = Scenario(**scenario).nominal_model()
+        if len(_NOMINAL) >= 8:  # a few robots at most: forget the oldest
+            _NOMINAL.pop(next(iter(_NOMINAL)))
+        _NOMINAL[key] = model
+    return model
 
 
 def run_chunk(chunk: Chunk) -> list[dict]:

@@ -149,7 +149,7 @@ def monte_carlo(
         engine: "auto", "serial", "processes", "dask", "batched", or an engine object.
             ``auto`` batches the runs that can be batched (in worker processes, each
             batching its chunks, when there are several cores; in this process otherwise)
-            and sends the others to worker processes in serial chunks; it says which in
+            and sends the others to worker processes one by one; it says which in
             one :class:`~nftsmc_pin.exceptions.EngineNotice`. Runs can be batched when they
             share controller gains and reference: their plants may differ (sampled
             payload, mass scale), then each gets its own ABA. ``batched`` runs the runs it
@@ -257,7 +257,7 @@ def _engine_for(engine, pending: list[Task], study: Study, batchable: bool, *, w
         others = _sampled(study, BATCH_KEYS, False)
         why = (f"the runs cannot be batched: {', '.join(others)} sampled" if others and batchable
                else "the robot does not suit the batched simulator, nq != nv")
-        choice, said = (("processes", f"processes, {cores} workers, serial chunks ({why})")
+        choice, said = (("processes", f"processes, {cores} workers, one run per task ({why})")
                         if cores > 1 else ("serial", f"serial (one core; {why})"))
     warnings.warn(f"engine auto: {said}", EngineNotice, stacklevel=3)
     return make_engine(choice, workers=workers, address=address, batch_size=batch_size)
