@@ -270,16 +270,20 @@ def test_a_results_file_of_valid_json_that_is_no_study_is_refused(tmp_path):
 # -- no orphans ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
-def test_killed_processes_study_leaves_no_worker_running(tmp_path, sig):
-    child = start_child(tmp_path, "processes", "40", "2.0", "gains")
+@pytest.mark.parametrize("engine, sig, grace", [
+    ("processes", signal.SIGKILL, 5.0), ("processes", signal.SIGTERM, 5.0),
+    ("dask", signal.SIGKILL, 15.0)], ids=["processes-SIGKILL", "processes-SIGTERM", "dask-SIGKILL"])
+def test_killed_study_leaves_no_worker_running(tmp_path, engine, sig, grace):
+    if engine == "dask":
+        pytest.importorskip("dask.distributed")
+    child = start_child(tmp_path, engine, "400" if engine == "dask" else "40", "2.0", "gains")
     workers = []
     try:
         workers = wait_for(lambda: len(children_of(child.pid)) >= 2 and children_of(child.pid),
                            what="two workers")
         os.kill(child.pid, sig)
         child.wait(timeout=10)
-        deadline = time.monotonic() + 5.0  # the issue: "within a few seconds"
+        deadline = time.monotonic() + grace  # the issue: "within a few seconds"
         while any(alive(pid) for pid in workers) and time.monotonic() < deadline:
             time.sleep(0.05)
         survivors = [pid for pid in workers if alive(pid)]
