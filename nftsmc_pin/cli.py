@@ -459,8 +459,8 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--controllers", nargs="+", default=["nftsmc", "tsmc", "smc"],
                     choices=["nftsmc", "smc", "tsmc", "computed_torque"])
     mc.add_argument("--engine", choices=ENGINES, default="auto",
-                    help="where the runs go (default auto: batched where the runs share a "
-                         "plant, worker processes where they do not; said in one line)")
+                    help="where the runs go (default auto: batches the runs that can be "
+                         "batched, in worker processes on several cores; said in one line)")
     mc.add_argument("--workers", type=_positive_int, help="processes / Dask workers")
     mc.add_argument("--address", help="Dask scheduler address (engine dask); default: a "
                                       "LocalCluster on this machine")
