@@ -8,6 +8,8 @@ so generic handlers keep working.
 
 from __future__ import annotations
 
+from concurrent.futures.process import BrokenProcessPool
+
 
 class NftsmcError(Exception):
     """Base class of every error raised by nftsmc-pin."""
@@ -85,6 +87,10 @@ class ResultsWriteError(NftsmcError, OSError):
 
 class EngineUnavailableError(NftsmcError, ConnectionError):
     """A study engine could not start (e.g. no Dask scheduler at the given address)."""
+
+
+class WorkerDiedError(NftsmcError, BrokenProcessPool):
+    """A worker process of a study died (killed, out of memory); finished rows are kept."""
 
 
 class ResultsFileWarning(UserWarning):

@@ -20,7 +20,7 @@ import pytest
 import nftsmc_pin as nf
 import nftsmc_pin.study.chunks as chunks_module
 import nftsmc_pin.study.montecarlo as montecarlo_module
-from nftsmc_pin.exceptions import InvalidInputError
+from nftsmc_pin.exceptions import InvalidInputError, WorkerDiedError
 from nftsmc_pin.metrics import metrics
 from nftsmc_pin.scenario import Scenario
 from nftsmc_pin.study import Cost, Study, StudyTable, monte_carlo, tune
@@ -370,9 +370,11 @@ def test_killed_worker_loses_only_runs_in_flight_and_resume_completes(tmp_path, 
         # monte_carlo hands its module's run_chunk to the pool: a fork worker unpickles this
         # module's run_chunk_or_die by reference, from the module it inherited.
         patch.setattr(montecarlo_module, "run_chunk", run_chunk_or_die)
-        with pytest.raises(BrokenProcessPool):
+        with pytest.raises(BrokenProcessPool, match=r"worker process died .*--resume") as caught:
             monte_carlo(study, controllers, n=4, seed=8, engine="processes", workers=2,
                         out=tmp_path)
+        assert isinstance(caught.value, WorkerDiedError)
+        assert len(str(caught.value).splitlines()) == 1
     _, rows = file_rows(tmp_path / "runs.jsonl")  # every line whole
     stored = {(r["sample"], r["controller"]) for r in rows}
     assert KILL_KEY not in stored and len(stored) == len(rows) < 8

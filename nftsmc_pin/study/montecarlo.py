@@ -13,12 +13,13 @@ import csv
 import os
 import warnings
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import EngineNotice, InvalidInputError
+from ..exceptions import EngineNotice, InvalidInputError, WorkerDiedError
 from ..scenario import CONTROLLERS, Scenario, read_toml
 from .chunks import (
     BATCH_KEYS,
@@ -207,6 +208,11 @@ def monte_carlo(
                 done += 1
                 if progress is not None:
                     progress(done, len(tasks))
+        except BrokenProcessPool as exc:
+            kept = (f"the {len(rows)} finished run(s) are in {store.path}: --resume continues"
+                    if store is not None else "no output folder: the finished runs are lost")
+            raise WorkerDiedError(f"a worker process died during the study (killed, or out of "
+                                  f"memory?); {kept}") from exc
         finally:
             runner.close()
     finally:
