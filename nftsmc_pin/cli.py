@@ -620,8 +620,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--controllers", nargs="+", default=["nftsmc", "tsmc", "smc"],
                     choices=["nftsmc", "smc", "tsmc", "computed_torque"],
                     help="controllers run on every sample (default: nftsmc tsmc smc)")
-    mc.add_argument("--engine", choices=ENGINES, default="serial",
-                    help="where the runs are computed (default serial)")
+    mc.add_argument("--engine", choices=ENGINES, default="auto",
+                    help="where the runs go (default auto: batches the runs that can be "
+                         "batched, in worker processes on several cores; said in one line)")
     mc.add_argument("--workers", type=_positive_int,
                     help="processes / Dask workers (default: the cores this process may use)")
     mc.add_argument("--address", help="Dask scheduler address (engine dask); default: a "

@@ -8,6 +8,8 @@ so generic handlers keep working.
 
 from __future__ import annotations
 
+from concurrent.futures.process import BrokenProcessPool
+
 
 class NftsmcError(Exception):
     """Base class of every error raised by nftsmc-pin."""
@@ -102,3 +104,30 @@ class DiscretizationWarning(UserWarning):
 
 class DesignError(NftsmcError, ValueError):
     """A robust design is impossible on this budget (the message says which condition failed)."""
+
+
+# -- studies: results folders and engines -------------------------------------------------
+
+
+class StudyLockedError(NftsmcError, RuntimeError):
+    """A study's output folder is in use by another running study (its PID is named)."""
+
+
+class ResultsWriteError(NftsmcError, OSError):
+    """A study's results file could not be written (e.g. a full disk); what is on disk is whole."""
+
+
+class EngineUnavailableError(NftsmcError, ConnectionError):
+    """A study engine could not start (e.g. no Dask scheduler at the given address)."""
+
+
+class WorkerDiedError(NftsmcError, BrokenProcessPool):
+    """A worker process of a study died (killed, out of memory); finished rows are kept."""
+
+
+class ResultsFileWarning(UserWarning):
+    """Lines of a resumed results file were set aside (not rows of this study); runs redone."""
+
+
+class EngineNotice(UserWarning):
+    """Which engine a study runs on, when it is not the one named (``auto``, a fallback)."""
