@@ -55,10 +55,13 @@ def add_design_command(commands) -> None:
                     "ultimate bounds on |s| and |e|, the sampled-data condition, the peak "
                     "torque against the URDF limits); --verify N checks it on N plants drawn "
                     "inside the budget. See docs/design.md.")
-    p.add_argument("--urdf", required=True, help="robot URDF (the nominal model)")
+    p.add_argument("--urdf", required=True,
+                   help="robot URDF (the nominal model), or an example-robot-data name (ur5, "
+                        "panda, double_pendulum) (required)")
     p.add_argument("--lock", action="append", default=[], metavar="JOINT",
                    help="lock a joint at its neutral position (repeatable)")
-    p.add_argument("--controller", choices=sorted(_GAIN_KEYS), default="nftsmc")
+    p.add_argument("--controller", choices=sorted(_GAIN_KEYS), default="nftsmc",
+                   help="the sliding-mode law to design (default nftsmc)")
     p.add_argument("--mass-scale", type=_pair, default=(1.0, 1.0), metavar="LOW,HIGH",
                    help="factor on every link's mass and inertia (default 1,1)")
     p.add_argument("--payload", type=_pair, default=(0.0, 0.0), metavar="LOW,HIGH",
@@ -102,11 +105,14 @@ def add_design_command(commands) -> None:
 
 def run_design(args: argparse.Namespace) -> int:
     """Handler of ``nftsmc-pin design``; exit 1 when the verification fails."""
-    from .cli import _key_values  # the NAME=VALUE parser simulate uses
+    from ._cli_output import output_file
+    from .cli import _key_values, _urdf_path  # the parsers simulate uses
     from .design import Uncertainty, design
     from .model import load_model
     from .scenario import Scenario
 
+    out = output_file(args.out, "--out")  # checked before the work, as every command's
+    args.urdf = _urdf_path(args.urdf)
     model = load_model(args.urdf, lock_joints=tuple(args.lock))
     budget = Uncertainty(mass_scale=args.mass_scale, payload=args.payload,
                          payload_frame=args.payload_frame, viscous=args.viscous,
@@ -123,8 +129,6 @@ def run_design(args: argparse.Namespace) -> int:
     report = result.verify(args.verify, args.seed, workers=args.workers) if args.verify else None
     data = result.to_dict(report)
     data["urdf"], data["lock_joints"] = str(args.urdf), list(args.lock)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
     if args.json:
         print(json.dumps(data, allow_nan=False))

@@ -37,6 +37,11 @@ COVERED_ELSEWHERE = {
     'python -m pip install -e ".[test]"':
         "tests/test_cli_runs.py::test_readme_opens_with_the_two_commands",
     "python -m pytest": "this suite itself",
+    "python -m pytest tests/test_reliability_model.py tests/test_reliability_viewer.py "
+    "tests/test_reliability_inputs.py tests/test_reliability_cli.py "
+    "tests/test_reliability_studies.py": "this suite itself (docs/reliability.md's part of it)",
+    "pip install 'nftsmc-pin[mujoco]'":
+        "tests/test_mujoco_plant.py::test_missing_mujoco_names_the_extra",
     'pip install -e ".[docs]"': "tests/test_docs.py::test_docs_build_with_warnings_as_errors",
     "python -m sphinx -W -b html docs docs/_build/html":
         "tests/test_docs.py::test_docs_build_with_warnings_as_errors",
@@ -47,6 +52,8 @@ BENCHMARKS = {
     "benchmarks/controller_step.py": ["--repeats", "1", "--number", "200"],
     "benchmarks/paper_run.py": ["--repeats", "1"],
     "benchmarks/monte_carlo.py": ["--quick"],
+    "benchmarks/design_compare.py": ["--runs", "2", "--robots", "paper"],
+    "benchmarks/mujoco_step.py": ["--quick"],
 }
 #: Benchmarks whose smallest size still takes minutes: run only with --full-size.
 FULL_SIZE_ONLY = {"benchmarks/monte_carlo.py"}  # --quick: about 95 s on 2 loaded cores
@@ -174,8 +181,11 @@ def _small_study(path: str, tmp_path: Path) -> str:
 
 
 def _outputs(tokens: list[str], tmp_path: Path) -> list[str]:
-    """Outputs into the temporary folder; my_robot.urdf is the paper's arm."""
-    tokens = [str(nf.paper_urdf()) if t == "my_robot.urdf" else t for t in tokens]
+    """Outputs into the temporary folder; my_robot.urdf is the paper's arm; the checkout's
+    files (urdf/two_link.urdf) are found from the temporary folder the command runs in."""
+    tokens = [str(nf.paper_urdf()) if t == "my_robot.urdf"
+              else str(CHECKOUT / t) if "/" in t and (CHECKOUT / t).is_file() else t
+              for t in tokens]
     tokens = _set(tokens, "--out", str(tmp_path / "out"))
     if "--html" in tokens:
         pytest.importorskip("meshcat")
@@ -188,8 +198,26 @@ def reduce_paper(tokens, tmp_path):
     return [*_set(_outputs(tokens, tmp_path), "--duration", "0.05"), "--no-figures"]
 
 
+def _design_file(tokens: list[str], tmp_path: Path) -> list[str]:
+    """``--gains-from FILE`` made by a small ``nftsmc-pin design`` of the same robot first
+    (the page runs design before it)."""
+    index = tokens.index("--gains-from") + 1
+    path = tmp_path / Path(tokens[index]).name
+    urdf = tokens[tokens.index("--urdf") + 1]
+    assert cli.main(["design", "--urdf", urdf, "--controller", "smc", "--out", str(path)]) == 0
+    tokens[index] = str(path)
+    return tokens
+
+
+def reduce_design(tokens, tmp_path):
+    tokens = _set(tokens, "--out", str(tmp_path / "design.json"))
+    return _set(tokens, "--verify", "2") if "--verify" in tokens else tokens
+
+
 def reduce_simulate(tokens, tmp_path):
     tokens = _outputs(tokens, tmp_path)
+    if "--gains-from" in tokens:
+        tokens = _design_file(tokens, tmp_path)
     if "--scenario" in tokens:
         index = tokens.index("--scenario") + 1
         tokens[index] = str(CHECKOUT / tokens[index])
@@ -223,7 +251,8 @@ def reduce_view(tokens, tmp_path):
 
 #: nftsmc-pin subcommand -> a function of (tokens after "nftsmc-pin", tmp_path).
 REDUCE = {"paper": reduce_paper, "simulate": reduce_simulate, "montecarlo": reduce_montecarlo,
-          "tune": reduce_tune, "info": reduce_info, "view": reduce_view}
+          "tune": reduce_tune, "info": reduce_info, "view": reduce_view,
+          "design": reduce_design}
 
 
 def reduced(command: str, tmp_path: Path) -> list[str]:

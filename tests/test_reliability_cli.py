@@ -269,8 +269,8 @@ def test_a_study_whose_every_run_failed_exits_1(capsys, tmp_path):
     study = small_study(tmp_path, 'controller = "smc"\n[gains]\nK = -1.0')
     out = tmp_path / "out"
     assert main(["montecarlo", "--scenario", str(study), "--runs", "2", "--controllers",
-                 "smc", "--quiet", "--no-figures", "--out", str(out)]) == 1
-    captured = capsys.readouterr()
+                 "smc", "--engine", "serial", "--quiet", "--no-figures", "--out", str(out)]) == 1
+    captured = capsys.readouterr()  # (serial: no engine notice, only the error's one line)
     assert captured.err.strip().splitlines() == [captured.err.strip()]
     assert "every one of the 2 runs failed" in captured.err and "K must satisfy" in captured.err
     assert (out / "table.csv").exists() and len((out / "runs.jsonl").read_text().splitlines()) == 3
