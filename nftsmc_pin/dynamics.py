@@ -45,3 +45,12 @@ def nonlinear_effects(model: pin.Model, data: pin.Data, q, v) -> np.ndarray:
     q = as_vector("q", q, model.nq)
     v = as_vector("v", v, model.nv)
     return pin.nonLinearEffects(model, data, q, v).copy()
+
+
+def joint_of_dof(model: pin.Model, dof: int) -> int:
+    """The id of the joint that owns velocity coordinate ``dof`` (0, the universe, if none does)."""
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        if joint.idx_v <= dof < joint.idx_v + joint.nv:
+            return joint_id
+    return 0

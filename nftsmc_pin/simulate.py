@@ -35,6 +35,7 @@ from ._memory import check_log_memory
 from ._validation import as_vector, effort_limits, integer, jsonable, per_joint, real_number
 from .controllers.base import Controller, _kernels
 from .disturbance import ExternalTorque, Friction, MeasurementNoise
+from .dynamics import joint_of_dof as _joint_of_dof
 from .exceptions import (
     DiscretizationWarning,
     InvalidInputError,
@@ -656,9 +657,3 @@ def _result(plant, log, t, q_ref, v_ref, n, q, v, settings, controller=None,
                   v_final=np.array(v, dtype=float), settings=settings)
 
 
-def _joint_of_dof(model: pin.Model, dof: int) -> int:
-    for joint_id in range(1, model.njoints):
-        joint = model.joints[joint_id]
-        if joint.idx_v <= dof < joint.idx_v + joint.nv:
-            return joint_id
-    return 0

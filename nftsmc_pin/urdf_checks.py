@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .dynamics import joint_of_dof as _joint_of_dof
 from .exceptions import ModelWarning, URDFModelError
 
 #: Relative tolerance of the inertia checks, on the largest principal moment.
@@ -284,9 +285,3 @@ def check_mass_matrix(model: pin.Model, source: str | os.PathLike) -> None:
             f"direction moves joint {name!r} most: some motion of the joints moves no mass")
 
 
-def _joint_of_dof(model: pin.Model, dof: int) -> int:
-    for joint_id in range(1, model.njoints):
-        joint = model.joints[joint_id]
-        if joint.idx_v <= dof < joint.idx_v + joint.nv:
-            return joint_id
-    return 0

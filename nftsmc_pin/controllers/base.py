@@ -36,6 +36,7 @@ import pinocchio as pin
 
 from .._configuration import UnitBlocks
 from .._validation import as_vector, effort_limits, gain_vector, real_number, require
+from ..dynamics import joint_of_dof as _joint_of_dof
 from ..exceptions import (
     InvalidGainError,
     InvalidInputError,
@@ -45,15 +46,6 @@ from ..exceptions import (
 
 _STATE_NAMES = ("q", "v", "q_ref", "v_ref", "a_ref")
 _HUGE = 1e6  # an error, rate or acceleration beyond this is not one of a working loop
-
-
-def _joint_of_dof(model: pin.Model, dof: int) -> int:
-    """The id of the joint that owns velocity coordinate ``dof``."""
-    for joint_id in range(1, model.njoints):
-        joint = model.joints[joint_id]
-        if joint.idx_v <= dof < joint.idx_v + joint.nv:
-            return joint_id
-    return 0
 
 
 @cache
