@@ -14,7 +14,9 @@ from collections.abc import Callable
 
 import pinocchio as pin
 
+from ._processes import run_jobs
 from .controllers import NFTSMC, SMC, TSMC
+from .exceptions import InvalidInputError
 from .metrics import metrics
 from .paper import (
     DURATION,
@@ -49,8 +51,16 @@ def run_paper(
     gains: dict[str, dict] | None = None,
     controllers: tuple[str, ...] = tuple(PAPER_CONTROLLERS),
     progress: Callable[[str, int, int], None] | None = None,
+    processes: int = 1,
 ) -> dict[str, Result]:
     """Simulate the paper's three controllers on its arm; one Result per controller.
+
+    With ``processes`` > 1 the runs go to that many child processes (at most one per
+    controller; :mod:`nftsmc_pin._processes`): forked on Linux, so that they inherit the
+    loaded kernels instead of paying numba's start-up again. Each run is the same call with
+    the same arguments as in the serial loop, so the results are bit for bit the serial
+    ones; warnings and progress are relayed, and a run that fails is run again here so that
+    its genuine exception is raised.
 
     Args:
         dt: control period [s] (and RK4 step, divided by ``substeps``).
@@ -63,19 +73,51 @@ def run_paper(
             for sensitivity studies.
         controllers: which of NFTSMC, TSMC, SMC to run.
         progress: called as ``progress(name, k, N)`` during each run.
+        processes: how many processes run the controllers (1: this one, serially).
+
+    Raises:
+        InvalidInputError: an unknown controller, or ``processes`` not an integer >= 1.
     """
+    if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
+        raise InvalidInputError(f"processes must be an integer >= 1; got {processes!r}")
+    unknown = [name for name in controllers if name not in PAPER_CONTROLLERS]
+    if unknown:
+        raise InvalidInputError(f"controllers must be among {tuple(PAPER_CONTROLLERS)}; got "
+                                f"{unknown}")
+    if processes > 1 and len(controllers) > 1:
+        # Check the gains and load the compiled kernels here, by making the controllers
+        # (cheap), so that forked children inherit the kernels; each child then makes and
+        # runs its own controller.
+        nominal = two_link_model(arm)
+        for name in controllers:
+            _make_controller(nominal, name, gains)
+        options = {"dt": dt, "substeps": substeps, "duration": duration, "arm": arm,
+                   "plant": plant, "gains": gains}
+        jobs = [(name, _run_one, (name, options)) for name in controllers]
+        return run_jobs(jobs, processes, progress)
     nominal = two_link_model(arm)
     plant = nominal if plant is None else plant
     reference = eq25_reference()
     results = {}
     for name in controllers:
-        cls, paper_gains = PAPER_CONTROLLERS[name]
-        controller = cls(nominal, **{**paper_gains, **(gains or {}).get(name, {})})
+        controller = _make_controller(nominal, name, gains)
         report = None if progress is None else (lambda k, n, name=name: progress(name, k, n))
         results[name] = simulate(plant, controller, reference, Q0, V0, duration, dt,
                                  substeps=substeps, progress=report)
         results[name].settings["arm"] = arm
     return results
+
+
+def _make_controller(nominal: pin.Model, name: str, gains: dict[str, dict] | None):
+    """Controller ``name`` on ``nominal`` with the paper's gains and the overrides ``gains``."""
+    cls, paper_gains = PAPER_CONTROLLERS[name]
+    return cls(nominal, **{**paper_gains, **(gains or {}).get(name, {})})
+
+
+def _run_one(name: str, options: dict, progress: Callable[[int, int], None] | None = None):
+    """One controller's run of :func:`run_paper` (a child process's job), its Result."""
+    report = None if progress is None else (lambda _name, k, n: progress(k, n))
+    return run_paper(controllers=(name,), progress=report, **options)[name]
 
 
 def summarise(results: dict[str, Result]) -> dict:

@@ -10,6 +10,7 @@ on the manifold (``pin.integrate``), so continuous joints work. The plant's inpu
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -70,19 +71,61 @@ class Result:
         """The control period [s]."""
         return float(self.settings["dt"])
 
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write the run to a compressed ``.npz`` file (settings as JSON inside)."""
+    def save(self, path: str | os.PathLike, *, compress: bool = False) -> Path:
+        """Write the run to an ``.npz`` file (NumPy's zip of ``.npy`` arrays), every sample kept.
+
+        The arrays of :data:`_ARRAYS`, ``q_final``, ``v_final`` and the settings (as a JSON
+        string) are stored as they are: uncompressed by default, because these samples
+        barely compress (a 10 kHz, 20 s run of the paper's arm: 24 MB raw, 18.8 MB
+        deflated) and deflating them costs most of a second per run. ``compress=True``
+        deflates each array at zlib level 1 (NumPy's ``savez_compressed`` uses level 6,
+        which is no smaller on such data and half as slow again). Either file is read by
+        :meth:`load` and by ``numpy.load``. The file is written under a temporary name and
+        renamed when complete, so an interrupted write never leaves a truncated file at
+        ``path``.
+
+        Args:
+            path: the file; ``.npz`` is appended unless the name ends with it.
+            compress: deflate the arrays (smaller file, slower write).
+
+        Returns:
+            The path written.
+        """
         path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
         arrays = {name: getattr(self, name) for name in (*_ARRAYS, "q_final", "v_final")}
-        np.savez_compressed(path, settings=json.dumps(self.settings), **arrays)
-        return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+        arrays["settings"] = np.array(json.dumps(self.settings))
+        _write_npz(path, arrays, compress)
+        return path
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Result:
-        """Read a run written by :meth:`save`."""
-        with np.load(path, allow_pickle=False) as archive:
-            fields = {name: archive[name] for name in (*_ARRAYS, "q_final", "v_final")}
-            settings = json.loads(str(archive["settings"]))
+        """Read a run written by :meth:`save`, compressed or not (and files of earlier versions).
+
+        Raises:
+            InvalidInputError: the file is not a run written by :meth:`save` (an array or
+                the settings is missing, or the settings are not JSON).
+        """
+        names = (*_ARRAYS, "q_final", "v_final", "settings")
+        try:
+            archive = np.load(path, allow_pickle=False)
+        except ValueError as exc:  # not an .npy/.npz file (NumPy then takes it for a pickle)
+            raise InvalidInputError(f"{path} is not a run written by Result.save: {exc}") from None
+        if not isinstance(archive, np.lib.npyio.NpzFile):
+            raise InvalidInputError(f"{path} is not a run written by Result.save: it holds one "
+                                    "array, not an .npz archive")
+        with archive:
+            missing = [name for name in names if name not in archive.files]
+            if missing:
+                raise InvalidInputError(f"{path} is not a run written by Result.save: it has "
+                                        f"no {', '.join(missing)} (it holds {archive.files})")
+            fields = {name: archive[name] for name in names[:-1]}
+            text = str(archive["settings"])
+        try:
+            settings = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InvalidInputError(f"{path}: its settings are not JSON ({exc})") from None
         return cls(**fields, settings=settings)
 
     def to_csv(self, path: str | os.PathLike) -> Path:
@@ -98,6 +141,32 @@ class Result:
             writer.writerow(columns)
             writer.writerows(np.hstack(blocks).tolist())
         return path
+
+
+def _write_npz(path: Path, arrays: dict[str, np.ndarray], compress: bool) -> None:
+    """Write ``arrays`` as ``path`` (the ``.npz`` layout of ``numpy.savez``), atomically.
+
+    ZIP_STORED without ``compress``; ZIP_DEFLATED at zlib level 1 with it. Written to a
+    new temporary file in the same folder (with the usual permissions), then renamed over
+    ``path``.
+    """
+    import secrets
+    import zipfile
+
+    compression = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.part")
+    try:
+        with temporary.open("xb") as stream, zipfile.ZipFile(
+                stream, "w", compression=compression, compresslevel=1 if compress else None,
+                allowZip64=True) as archive:
+            for name, value in arrays.items():
+                with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            temporary.unlink()
+        raise
 
 
 def warn_if_undersampled(controller, dt: float) -> None:

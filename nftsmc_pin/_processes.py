@@ -1,0 +1,152 @@
+"""A few independent, long jobs in child processes, with their progress and warnings relayed.
+
+Made for :func:`nftsmc_pin.reproduction.run_paper`, whose three runs share nothing: each
+job runs in a child process exactly as it would in this one (the same function, the same
+arguments, the same arithmetic), so its result is bit for bit the serial one.
+
+* **Start.** On Linux, children are forked from this process (unless it already runs other
+  threads, which a fork would leave in an unknown state): they inherit the imported modules
+  and numba's loaded kernels, so none of them pays the start-up of a fresh interpreter
+  (about 0.8 s here, most of it numba's). Elsewhere they are spawned and pay it.
+* **Progress.** A job's ``progress(k, n)`` calls travel to this process, where they are
+  handed to the caller's ``progress(name, k, n)``.
+* **Warnings.** Every warning a job raises is recorded in the child and raised again here
+  (under this process's filters, at the job's file and line), so a caller sees what the
+  serial run would have shown.
+* **Failures.** A job that raises, or whose child dies without an answer, is run again in
+  this process, after the others: it then raises its genuine exception (with everything it
+  carries, e.g. a diverged run's partial result), as the serial run would have.
+* **Interruption.** Children ignore Ctrl-C; this process terminates them when it stops
+  early for any reason.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import warnings
+from collections.abc import Callable, Sequence
+from multiprocessing.connection import wait
+from typing import Any
+
+#: A job: its name, a picklable module-level function and its positional arguments. It is
+#: called as ``function(*args, progress=report)``, ``report(k, n)`` telling its progress.
+Job = tuple[str, Callable[..., Any], tuple]
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity where the OS tells it), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def default_processes(jobs: int) -> int:
+    """One process per job when more than one CPU is usable, else 1 (serial).
+
+    More processes than CPUs still pays: n equal jobs on c < n CPUs end after about n/c job
+    lengths when they share the CPUs, after ceil(n/c) when c of them run at a time.
+    """
+    return jobs if usable_cpus() > 1 else 1
+
+
+def start_method() -> str:
+    """``fork`` on Linux in a process without other threads, ``spawn`` otherwise."""
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
+
+
+def run_jobs(jobs: Sequence[Job], processes: int,
+             progress: Callable[[str, int, int], None] | None = None,
+             method: str | None = None) -> dict[str, Any]:
+    """Run ``jobs`` in ``processes`` child processes; their results by name, in jobs' order.
+
+    Job i goes to child i mod ``processes``, which runs its jobs one after the other.
+
+    Args:
+        jobs: (name, function, args) triples with distinct names.
+        processes: how many children (at most one per job).
+        progress: called here as ``progress(name, k, n)`` for each report of a job.
+        method: the start method (default: :func:`start_method`).
+    """
+    processes = max(1, min(processes, len(jobs)))
+    context = multiprocessing.get_context(method or start_method())
+    shares = [list(jobs[i::processes]) for i in range(processes)]
+    children, readers = [], {}
+    results: dict[str, Any] = {}
+    retry: list[str] = []
+    try:
+        for share in shares:
+            reader, writer = context.Pipe(duplex=False)
+            child = context.Process(target=_child, args=(writer, share, progress is not None),
+                                    daemon=True)
+            child.start()
+            writer.close()
+            children.append(child)
+            readers[reader] = [name for name, _, _ in share]
+        registry: dict = {}
+        while readers:
+            for reader in wait(list(readers)):
+                try:
+                    message = reader.recv()
+                except EOFError:  # the child ended: whatever it did not report is lost
+                    retry += readers.pop(reader)
+                    reader.close()
+                    continue
+                kind, name = message[0], message[1]
+                if kind == "progress":
+                    progress(name, *message[2:])
+                    continue
+                readers[reader].remove(name)
+                if kind == "done":
+                    results[name] = message[2]
+                    for caught in message[3]:
+                        warnings.warn_explicit(caught.message, caught.category,
+                                               caught.filename, caught.lineno, registry=registry)
+                else:  # "failed": run it again here, where its exception can surface whole
+                    retry.append(name)
+        for child in children:
+            child.join()
+    finally:
+        for child in children:
+            if child.is_alive():
+                child.terminate()
+                child.join()
+    by_name = {name: (function, args) for name, function, args in jobs}
+    for name in sorted(retry, key=[job[0] for job in jobs].index):
+        function, args = by_name[name]
+        report = None if progress is None else (lambda k, n, name=name: progress(name, k, n))
+        results[name] = function(*args, progress=report)
+    return {name: results[name] for name, _, _ in jobs}
+
+
+class _Caught:
+    """A warning as recorded in a child: picklable (warnings.WarningMessage may not be)."""
+
+    def __init__(self, record: warnings.WarningMessage):
+        self.message, self.category = record.message, record.category
+        self.filename, self.lineno = record.filename, record.lineno
+
+
+def _child(writer, share: list[Job], relay_progress: bool) -> None:
+    """A child process: run each job of ``share``, send progress and the outcome to ``writer``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    for name, function, args in share:
+        report = None
+        if relay_progress:
+            def report(k, n, name=name):
+                writer.send(("progress", name, k, n))
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")  # the parent's filters decide, when re-raised
+                value = function(*args, progress=report)
+        except Exception:  # reported; the parent runs the job again to raise it
+            writer.send(("failed", name))
+            continue
+        writer.send(("done", name, value, [_Caught(record) for record in caught]))
+    writer.close()
