@@ -13,9 +13,10 @@ arguments, the same arithmetic), so its result is bit for bit the serial one.
 * **Warnings.** Every warning a job raises is recorded in the child and raised again here
   (under this process's filters, at the job's file and line), so a caller sees what the
   serial run would have shown.
-* **Failures.** A job that raises, or whose child dies without an answer, is run again in
-  this process, after the others: it then raises its genuine exception (with everything it
-  carries, e.g. a diverged run's partial result), as the serial run would have.
+* **Failures.** A job that raises is run again in this process, after the others: it then
+  raises its genuine exception (with everything it carries, e.g. a diverged run's partial
+  result), as the serial run would have. A job whose child died without an answer (killed,
+  out of memory) is run here too, with a :class:`RuntimeWarning` saying so.
 * **Interruption.** Children ignore Ctrl-C; this process terminates them when it stops
   early for any reason.
 """
@@ -89,14 +90,23 @@ def run_jobs(jobs: Sequence[Job], processes: int,
             writer.close()
             children.append(child)
             readers[reader] = [name for name, _, _ in share]
+        child_of = dict(zip(readers, children, strict=True))
         registry: dict = {}
         while readers:
             for reader in wait(list(readers)):
                 try:
                     message = reader.recv()
                 except EOFError:  # the child ended: whatever it did not report is lost
-                    retry += readers.pop(reader)
+                    lost = readers.pop(reader)
                     reader.close()
+                    if lost:
+                        child = child_of[reader]
+                        child.join()
+                        warnings.warn(f"the process running {', '.join(lost)} ended (exit code "
+                                      f"{child.exitcode}) before it finished; running "
+                                      f"{'it' if len(lost) == 1 else 'them'} here instead",
+                                      RuntimeWarning, stacklevel=2)
+                        retry += lost
                     continue
                 kind, name = message[0], message[1]
                 if kind == "progress":

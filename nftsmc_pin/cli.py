@@ -152,6 +152,7 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _paper(args: argparse.Namespace) -> int:
+    from ._processes import default_processes
     from .plots import paper_figures
     from .reproduction import format_table, run_paper, summarise
 
@@ -166,15 +167,16 @@ def _paper(args: argparse.Namespace) -> int:
             raise InvalidInputError(f"--gain takes CONTROLLER:NAME=VALUE with CONTROLLER one of "
                                     f"NFTSMC, TSMC, SMC; got {item!r}")
         gains.setdefault(name, {}).update(_key_values([pair], "--gain"))
+    processes = args.processes or default_processes(len(args.controllers))
     results = run_paper(dt=args.dt, substeps=args.substeps, duration=args.duration,
                         arm=args.arm, gains=gains, controllers=tuple(args.controllers),
-                        progress=progress)
+                        progress=progress, processes=processes)
     summary = summarise(results)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     written = [_write_json(out / "summary.json", summary)]
     for name, result in results.items():
-        written.append(result.save(out / f"{name.lower()}.npz"))
+        written.append(result.save(out / f"{name.lower()}.npz", compress=args.compress))
     if not args.no_figures:
         written += paper_figures(results, out)
     if args.html:
@@ -395,6 +397,14 @@ def build_parser() -> argparse.ArgumentParser:
                             "for sensitivity studies)")
     paper.add_argument("--controllers", nargs="+", default=["NFTSMC", "TSMC", "SMC"],
                        choices=["NFTSMC", "TSMC", "SMC"], help="which controllers to run")
+    paper.add_argument("--processes", type=_positive_int, metavar="N",
+                       help="run the controllers in N processes, at most one each (default: "
+                            "one per controller when more than one CPU is usable; 1: one "
+                            "after the other in this process); results are the same")
+    paper.add_argument("--compress", action="store_true",
+                       help="deflate the .npz data (zlib level 1): about 20 %% smaller at "
+                            "10 kHz, about 0.7 s more per run; by default every sample is "
+                            "stored uncompressed")
     _add_run_outputs(paper, "results/paper", "the runs",
                      " (FILE_<controller>.html each with several controllers)")
     paper.set_defaults(handler=_paper)
