@@ -56,7 +56,7 @@ def run_paper(
     """Simulate the paper's three controllers on its arm; one Result per controller.
 
     With ``processes`` > 1 the runs go to that many child processes (at most one per
-    controller; :mod:`nftsmc_pin._processes`): forked on Linux, so that they inherit the
+    controller): forked on Linux, so that they inherit the
     loaded kernels instead of paying numba's start-up again. Each run is the same call with
     the same arguments as in the serial loop, so the results are bit for bit the serial
     ones; warnings and progress are relayed, and a run that fails is run again here so that

@@ -74,9 +74,9 @@ class Result:
     def save(self, path: str | os.PathLike, *, compress: bool = False) -> Path:
         """Write the run to an ``.npz`` file (NumPy's zip of ``.npy`` arrays), every sample kept.
 
-        The arrays of :data:`_ARRAYS`, ``q_final``, ``v_final`` and the settings (as a JSON
-        string) are stored as they are: uncompressed by default, because these samples
-        barely compress (a 10 kHz, 20 s run of the paper's arm: 24 MB raw, 18.8 MB
+        The arrays (``t``, ``q``, ``v``, ``tau``, ``q_ref``, ``v_ref``, ``e``, ``s``,
+        ``q_final``, ``v_final``) and the settings (a JSON string) are stored as they are:
+        uncompressed by default, because these samples barely compress (a 10 kHz, 20 s run of the paper's arm: 24 MB raw, 18.8 MB
         deflated) and deflating them costs most of a second per run. ``compress=True``
         deflates each array at zlib level 1 (NumPy's ``savez_compressed`` uses level 6,
         which is no smaller on such data and half as slow again). Either file is read by
