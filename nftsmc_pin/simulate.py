@@ -76,13 +76,13 @@ class Result:
 
         The arrays (``t``, ``q``, ``v``, ``tau``, ``q_ref``, ``v_ref``, ``e``, ``s``,
         ``q_final``, ``v_final``) and the settings (a JSON string) are stored as they are:
-        uncompressed by default, because these samples barely compress (a 10 kHz, 20 s run of the paper's arm: 24 MB raw, 18.8 MB
-        deflated) and deflating them costs most of a second per run. ``compress=True``
-        deflates each array at zlib level 1 (NumPy's ``savez_compressed`` uses level 6,
-        which is no smaller on such data and half as slow again). Either file is read by
-        :meth:`load` and by ``numpy.load``. The file is written under a temporary name and
-        renamed when complete, so an interrupted write never leaves a truncated file at
-        ``path``.
+        uncompressed by default, because these samples barely compress (a 10 kHz, 20 s run
+        of the paper's arm: 24 MB raw, 18.8 MB deflated) and deflating them costs most of a
+        second per run. ``compress=True`` deflates each array at zlib level 1 (NumPy's
+        ``savez_compressed`` uses level 6, which is no smaller on such data and half as
+        slow again). Either file is read by :meth:`load` and by ``numpy.load``. The file is
+        written under a temporary name and renamed when complete, so an interrupted write
+        never leaves a truncated file at ``path``.
 
         Args:
             path: the file; ``.npz`` is appended unless the name ends with it.
