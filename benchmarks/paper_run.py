@@ -100,6 +100,7 @@ STARTUP = {
 def main() -> None:
     # The paper's TSMC is under-sampled at these rates (docs/reproduction.md); that is known.
     warnings.simplefilter("ignore", DiscretizationWarning)
+    sys.stdout.reconfigure(line_buffering=True)  # each row as soon as it is measured
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true",
