@@ -56,11 +56,10 @@ def run_paper(
     """Simulate the paper's three controllers on its arm; one Result per controller.
 
     With ``processes`` > 1 the runs go to that many child processes (at most one per
-    controller): forked on Linux, so that they inherit the
-    loaded kernels instead of paying numba's start-up again. Each run is the same call with
-    the same arguments as in the serial loop, so the results are bit for bit the serial
-    ones; warnings and progress are relayed, and a run that fails is run again here so that
-    its genuine exception is raised.
+    controller): forked on Linux, so that they inherit the loaded kernels instead of paying
+    numba's start-up again. Each run is the same call with the same arguments as in the
+    serial loop, so the results are bit for bit the serial ones; warnings and progress are
+    relayed, and a run that fails is run again here so that its genuine exception is raised.
 
     Args:
         dt: control period [s] (and RK4 step, divided by ``substeps``).
@@ -76,7 +75,8 @@ def run_paper(
         processes: how many processes run the controllers (1: this one, serially).
 
     Raises:
-        InvalidInputError: an unknown controller, or ``processes`` not an integer >= 1.
+        InvalidInputError: an unknown or repeated controller, or ``processes`` not an
+            integer >= 1.
     """
     if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
         raise InvalidInputError(f"processes must be an integer >= 1; got {processes!r}")
@@ -84,6 +84,8 @@ def run_paper(
     if unknown:
         raise InvalidInputError(f"controllers must be among {tuple(PAPER_CONTROLLERS)}; got "
                                 f"{unknown}")
+    if len(set(controllers)) != len(controllers):
+        raise InvalidInputError(f"controllers must not repeat; got {list(controllers)}")
     if processes > 1 and len(controllers) > 1:
         # Check the gains and load the compiled kernels here, by making the controllers
         # (cheap), so that forked children inherit the kernels; each child then makes and

@@ -93,9 +93,11 @@ def test_processes_must_be_a_positive_integer(processes):
         run_paper(dt=1e-3, duration=0.01, processes=processes)
 
 
-def test_unknown_controller_is_refused():
+def test_unknown_or_repeated_controller_is_refused():
     with pytest.raises(InvalidInputError, match=r"controllers must be among .*'PID'"):
         run_paper(dt=1e-3, duration=0.01, controllers=("NFTSMC", "PID"))
+    with pytest.raises(InvalidInputError, match="controllers must not repeat"):
+        run_paper(dt=1e-3, duration=0.01, controllers=("SMC", "SMC"), processes=2)
 
 
 def _square(x, progress=None):
