@@ -65,11 +65,11 @@ def timed(call) -> float:
     return time.perf_counter() - start
 
 
-def process(args: list[str]) -> tuple[float, float]:
+def process(args: list[str], env: dict | None = None) -> tuple[float, float]:
     """Wall and CPU time (user + system, its children included) of one process [s]."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run(args, env=ENV, check=True, stdout=subprocess.DEVNULL,
+    subprocess.run(args, env=env or ENV, check=True, stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -105,6 +105,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true",
                         help="one repeat; only the whole process (figures on, off) and start-up")
+    parser.add_argument("--baseline", metavar="CHECKOUT",
+                        help="also time `nftsmc-pin paper` (figures on, off) of another source "
+                             "tree, e.g. `git archive <commit> | tar -x -C DIR` of an earlier "
+                             "version, for a before/after on the same machine")
     args = parser.parse_args()
     repeats = 1 if args.quick else args.repeats
     run_paper(dt=1e-3, duration=0.01)  # warm up: load the compiled kernels
@@ -112,17 +116,24 @@ def main() -> None:
     scratch = tempfile.mkdtemp(prefix="paper_run_")
     process(paper_command(scratch, "--duration", "0.01"))  # a first process fills OS caches
 
-    variants = {"whole process (figures and data)": (),
-                "whole process, figures off": ("--no-figures",)}
+    variants = {"whole process (figures and data)": ((), None),
+                "whole process, figures off": (("--no-figures",), None)}
     if not args.quick:
-        variants["whole process, one run after the other (--processes 1)"] = ("--processes", "1")
-        variants["whole process, figures off, --compress"] = ("--no-figures", "--compress")
+        variants["whole process, one run after the other (--processes 1)"] = (
+            ("--processes", "1"), None)
+        variants["whole process, figures off, --compress"] = (("--no-figures", "--compress"),
+                                                              None)
+    if args.baseline:
+        baseline = {**os.environ, "PYTHONPATH": str(Path(args.baseline).resolve())}
+        process(paper_command(scratch, "--duration", "0.01"), baseline)  # compile its kernels
+        variants[f"baseline {args.baseline}: whole process"] = ((), baseline)
+        variants[f"baseline {args.baseline}: figures off"] = (("--no-figures",), baseline)
     timings: dict[str, list] = {name: [] for name in variants}
     floors = []
     for _ in range(repeats):
         floors.append(timed(lambda: floor_seconds(steps)))
-        for name, options in variants.items():
-            timings[name].append(process(paper_command(scratch, *options)))
+        for name, (options, env) in variants.items():
+            timings[name].append(process(paper_command(scratch, *options), env))
     floor = min(floors)
     print(f"floor: {steps} steps of one pin.rnea + four pin.aba: {floor:.2f} s "
           f"({floor / steps * 1e6:.2f} us per step); best of {repeats}")
