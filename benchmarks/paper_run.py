@@ -44,6 +44,9 @@ ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(
     [str(CHECKOUT), *filter(None, [os.environ.get("PYTHONPATH")])])}
 
 
+EMPTY = tempfile.mkdtemp(prefix="paper_run_cwd_")
+
+
 def floor_seconds(steps: int) -> float:
     """A bare loop of one RNEA and four ABA calls per step on the paper's arm [s]."""
     model = nf.load_model(nf.paper_urdf())
@@ -66,11 +69,15 @@ def timed(call) -> float:
 
 
 def process(args: list[str], env: dict | None = None) -> tuple[float, float]:
-    """Wall and CPU time (user + system, its children included) of one process [s]."""
+    """Wall and CPU time (user + system, its children included) of one process [s].
+
+    It runs in an empty folder: ``python -m`` puts the working folder first on sys.path,
+    which must not shadow the source tree ``env``'s PYTHONPATH names.
+    """
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(args, env=env or ENV, check=True, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.DEVNULL)
+                   stderr=subprocess.DEVNULL, cwd=EMPTY)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
