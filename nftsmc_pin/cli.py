@@ -213,6 +213,7 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _paper(args: argparse.Namespace) -> int:
+    from ._processes import default_processes
     from .plots import paper_figures
     from .reproduction import PAPER_CONTROLLERS, format_table, run_paper, summarise
     from .scenario import gain_names
@@ -240,16 +241,17 @@ def _paper(args: argparse.Namespace) -> int:
               f"{args.duration:g} s at dt = {args.dt:g} s ({args.substeps} RK4 step(s) per "
               "period)", file=sys.stderr)
     try:
+        processes = args.processes or default_processes(len(args.controllers))
         results = run_paper(dt=args.dt, substeps=args.substeps, duration=args.duration,
                             arm=args.arm, gains=gains, controllers=tuple(args.controllers),
-                            progress=progress, **_paper_plant(args))
+                            progress=progress, processes=processes, **_paper_plant(args))
     except SimulationDivergedError as exc:
         name = exc.result.settings.get("controller", "run") if exc.result else "run"
         raise diverged(exc, out, f"{name.lower()}_diverged") from exc
     summary = summarise(results)
     written = [_write_json(out / "summary.json", summary)]
     for name, result in results.items():
-        written.append(result.save(out / f"{name.lower()}.npz"))
+        written.append(result.save(out / f"{name.lower()}.npz", compress=args.compress))
     if not args.no_figures:
         written += paper_figures(results, out)
     if args.html:
@@ -545,6 +547,14 @@ def build_parser() -> argparse.ArgumentParser:
                        choices=["NFTSMC", "TSMC", "SMC"],
                        help="which controllers to run (default: all three)")
     _add_plant_engine(paper, "pinocchio")
+    paper.add_argument("--processes", type=_positive_int, metavar="N",
+                       help="run the controllers in N processes, at most one each (default: "
+                            "one per controller when more than one CPU is usable; 1: one "
+                            "after the other in this process); results are the same")
+    paper.add_argument("--compress", action="store_true",
+                       help="deflate the .npz data (zlib level 1): about 20 %% smaller at "
+                            "10 kHz, about 0.7 s more per run; by default every sample is "
+                            "stored uncompressed")
     _add_run_outputs(paper, "results/paper", "the runs",
                      " (FILE_<controller>.html each with several controllers)")
     paper.set_defaults(handler=_paper)
