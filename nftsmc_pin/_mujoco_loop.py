@@ -9,7 +9,8 @@ External torques and friction enter through MuJoCo's passive-force callback, eva
 every stage of the integrator, so that they act as in our RK4: τ_ext at the stage times
 t, t + h/2, t + h/2 and t + h⁻ (the left limit, as :func:`disturbance_grid`), friction
 −b v − F_c tanh(v / v_s) at the stage velocity. The callback is process-wide in MuJoCo:
-runs that need it hold a lock, so concurrent threads take turns (processes do not); it acts
+runs that need it hold a lock alone (runs without it share it), so concurrent threads take
+turns with a hooked run (processes do not); it acts
 on its own run's data only and passes any other to the callback it replaced.
 """
 
@@ -25,7 +26,36 @@ from ._validation import as_vector, effort_limits, jsonable
 from .exceptions import InvalidInputError, NumericalError, SimulationDivergedError
 from .mujoco_plant import URDF_FRICTION_SMOOTHING, MujocoPlant, import_mujoco
 
-_CALLBACK_LOCK = threading.Lock()
+class _HookLock:
+    """MuJoCo's passive-force hook is one per process: a run that sets it holds this lock
+    alone; runs that step without it share the lock, so that no run steps while another
+    sets or clears the hook (MuJoCo then finds a hook half-removed: "py_mjcb_passive is
+    null"). Runs without the hook still run side by side."""
+
+    def __init__(self):
+        self._condition = threading.Condition()
+        self._sharing = 0  # runs stepping without the hook
+        self._alone = False  # a run that set the hook
+
+    def acquire(self, alone: bool) -> None:
+        with self._condition:
+            if alone:
+                self._condition.wait_for(lambda: not self._alone and self._sharing == 0)
+                self._alone = True
+            else:
+                self._condition.wait_for(lambda: not self._alone)
+                self._sharing += 1
+
+    def release(self, alone: bool) -> None:
+        with self._condition:
+            if alone:
+                self._alone = False
+            else:
+                self._sharing -= 1
+            self._condition.notify_all()
+
+
+_HOOK_LOCK = _HookLock()
 
 
 def mujoco_steps(plant: MujocoPlant, dt: float, substeps: int) -> tuple[int, float]:
@@ -182,9 +212,8 @@ def simulate_mujoco(
             time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=partial)
 
     step, absolute = mujoco.mj_step, np.abs
-    lock = _CALLBACK_LOCK if needs_callback else None
-    if lock is not None:
-        lock.acquire()
+    _HOOK_LOCK.acquire(alone=needs_callback)
+    if needs_callback:
         previous = mujoco.get_mjcb_passive()
         mujoco.set_mjcb_passive(passive)
     tau_columns, s_columns = slice(nq + nv, nq + 2 * nv), slice(nq + 2 * nv, None)
@@ -235,9 +264,9 @@ def simulate_mujoco(
             if continue_progress:
                 progress(k, steps)
     finally:
-        if lock is not None:
+        if needs_callback:
             mujoco.set_mjcb_passive(previous)
-            lock.release()
+        _HOOK_LOCK.release(alone=needs_callback)
     if progress is not None:
         progress(steps, steps)
     return _result(model, log, t, q_ref, v_ref, steps, q.copy(), v.copy(), settings_of(),

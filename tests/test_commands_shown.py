@@ -50,7 +50,7 @@ COVERED_ELSEWHERE = {
 #: Benchmark scripts and the arguments that make them small (they are smoke-run, not timed).
 BENCHMARKS = {
     "benchmarks/controller_step.py": ["--repeats", "1", "--number", "200"],
-    "benchmarks/paper_run.py": ["--repeats", "1"],
+    "benchmarks/paper_run.py": ["--quick", "--repeats", "1"],
     "benchmarks/monte_carlo.py": ["--quick"],
     "benchmarks/design_compare.py": ["--runs", "2", "--robots", "paper"],
     "benchmarks/mujoco_step.py": ["--quick"],
@@ -296,8 +296,20 @@ def test_pipeline_shown_runs(command, tmp_path):
     assert result.stdout.strip()
 
 
+def _benchmark_ids():
+    """One command per benchmark script (each is smoke-run with its BENCHMARKS arguments,
+    whatever options the page shows, so a second command of the same script adds nothing)."""
+    seen, ids = set(), []
+    for page, command in SHOWN:
+        script = shlex.split(command)[1] if rule(command) == "benchmark" else None
+        if script is not None and script not in seen:
+            seen.add(script)
+            ids.append(pytest.param(command, id=f"{page}: {command[:70]}"))
+    return ids
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("command", _ids("benchmark"))
+@pytest.mark.parametrize("command", _benchmark_ids())
 def test_benchmark_shown_runs(command, tmp_path, full_size):
     tokens = shlex.split(command)
     script = tokens[1]
