@@ -10,8 +10,10 @@ print as one line each, once per cause.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import sys
 import time
 import warnings
@@ -73,7 +75,8 @@ def _position_range(model: pin.Model, joint: pin.JointModel) -> str:
 
 def model_summary(model: pin.Model) -> str:
     """A table of the model's joints and the masses they move, for ``nftsmc-pin info``."""
-    header = ("joint", "type", "nq", "nv", "position range", "velocity", "effort", "mass [kg]")
+    header = ("joint", "type", "nq", "nv", "position range [rad|m]", "velocity [rad/s|m/s]",
+              "effort [N m|N]", "mass [kg]")
     rows = []
     for joint_id in range(1, model.njoints):
         joint = model.joints[joint_id]
@@ -826,6 +829,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except NftsmcError as exc:
         print(f"{prefix}: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:  # the reader of stdout went away (`| head`): not an error of ours
+        with contextlib.suppress(OSError):  # no second complaint when Python flushes stdout
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except OSError as exc:  # writing an output: full disk, permissions, a vanished folder
         where = f": {exc.filename}" if exc.filename else ""
         print(f"{prefix}: error: {exc.strerror or exc}{where}", file=sys.stderr)

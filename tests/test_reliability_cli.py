@@ -442,3 +442,14 @@ def test_paper_html_reports_where_the_files_are(capsys, tmp_path):
                  "--html", str(elsewhere)]) == 0
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last.endswith(f"; and {elsewhere}") and elsewhere.stat().st_size > 100_000
+
+
+def test_a_reader_that_goes_away_is_not_an_error():
+    """`nftsmc-pin info ur5 | head -1`: the closed pipe ends the command quietly, exit 0."""
+    proc = subprocess.Popen([sys.executable, "-m", "nftsmc_pin.cli", "info",
+                             str(nf.paper_urdf())], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # before the command prints anything: its first write breaks the pipe
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0, err
+    assert err == ""
