@@ -9,25 +9,13 @@ compute <= 5x rnea.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 import pinocchio as pin
+from _timing import median_time  # benchmarks/_timing.py, beside this script
 
 import nftsmc_pin as nf
 from nftsmc_pin.paper import NFTSMC_GAINS, SMC_GAINS, TSMC_GAINS
-
-
-def median_time(call, repeats: int, number: int) -> float:
-    """Median over ``repeats`` batches of the mean time of one call [s]."""
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(number):
-            call()
-        samples.append((time.perf_counter() - start) / number)
-    return statistics.median(samples)
 
 
 def time_robot(robot: str, model: pin.Model, repeats: int, number: int) -> None:

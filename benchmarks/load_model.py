@@ -10,24 +10,12 @@ neutral configuration.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import pinocchio as pin
+from _timing import median_time  # benchmarks/_timing.py, beside this script
 
 import nftsmc_pin as nf
 from nftsmc_pin import urdf_checks
-
-
-def median_time(call, repeats: int, number: int) -> float:
-    """Median over ``repeats`` batches of the mean time of one call [s]."""
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(number):
-            call()
-        samples.append((time.perf_counter() - start) / number)
-    return statistics.median(samples)
 
 
 def main() -> None:

@@ -18,7 +18,6 @@ inertia floor costs on the paper's arm.
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +25,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pinocchio as pin
+from _timing import median_time  # benchmarks/_timing.py, beside this script
 
 import nftsmc_pin as nf
 from nftsmc_pin.disturbance import Friction, SinusoidTorque
@@ -36,17 +36,6 @@ from nftsmc_pin.scenario import Scenario
 from nftsmc_pin.simulate import simulate
 from nftsmc_pin.study import monte_carlo
 from nftsmc_pin.study.montecarlo import Study
-
-
-def median_time(call, repeats: int, number: int) -> float:
-    """Median over ``repeats`` batches of the mean time of one call [s]."""
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(number):
-            call()
-        samples.append((time.perf_counter() - start) / number)
-    return statistics.median(samples)
 
 
 def floors(name: str, plant: MujocoPlant, repeats: int) -> None:
