@@ -521,7 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND",
-                                     parser_class=_parser_class())
+                                     parser_class=_Parser)  # the same for subcommands
     info = commands.add_parser("info", help="show a URDF model's joints, limits and masses")
     info.add_argument("urdf", help="path of the URDF file, or the name of an "
                                    "example-robot-data robot: ur5, panda, double_pendulum")
@@ -718,34 +718,30 @@ def _add_run_outputs(parser: argparse.ArgumentParser, out: str, runs: str, html_
                              "Ctrl-C (needs nftsmc-pin[viz])")
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number; got {text!r}")
-    return value
+def _option_type(convert, accept, rule: str):
+    """An argparse ``type``: ``convert(text)`` (float or int, never rounding) that ``accept``s.
+
+    Its errors read "not a number: '..'" (or "not an integer") and "<rule>; got '..'".
+    """
+    noun = "a number" if convert is float else "an integer"
+
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not {noun}: {text!r}") from None
+        if not accept(value):
+            raise argparse.ArgumentTypeError(f"{rule}; got {text!r}")
+        return value
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"a seed is an integer >= 0; got {text!r}")
-    return value
-
-
-def _weight(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"a weight is a finite number >= 0; got {text!r}")
-    return value
+_positive = _option_type(float, lambda x: math.isfinite(x) and x > 0, "must be a positive number")
+_positive_int = _option_type(int, lambda n: n >= 1, "must be an integer >= 1")
+_seed = _option_type(int, lambda n: n >= 0, "a seed is an integer >= 0")
+_weight = _option_type(float, lambda x: math.isfinite(x) and x >= 0,
+                       "a weight is a finite number >= 0")
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -774,21 +770,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
-def _parser_class():
-    """Subcommand parsers with the same help formatter and one-line errors."""
-    return _Parser
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1; got {text!r}")
-    return value
 
 
 #: Exit codes of :func:`main`.
