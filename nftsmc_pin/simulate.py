@@ -442,7 +442,7 @@ CHUNK = 8192
 
 def _simulate_on_mujoco(plant, controller, reference, q0, v0, duration, dt, substeps,
                         disturbance, friction, noise, actuator_limit, velocity_bound, progress,
-                        every, joint_dynamics):
+                        every, joint_dynamics, steps):
     """:func:`simulate` on a MuJoCo plant, after the checks both plants share."""
     from ._mujoco_loop import simulate_mujoco
 
@@ -458,7 +458,6 @@ def _simulate_on_mujoco(plant, controller, reference, q0, v0, duration, dt, subs
     _check_kinds(reference, disturbance, friction, noise)
     model = plant.model
     q0 = unit_configuration(model, "simulate", "q0", as_vector("q0", q0, model.nq))
-    steps = round(duration / dt)  # checked to be whole by _check_grid
     check_log_memory(steps, steps, 1, model.nq, model.nv, steps, substeps,
                      disturbance is not None, noise is not None)
     return simulate_mujoco(plant, controller, reference, q0, v0, duration, dt,
@@ -548,7 +547,8 @@ def simulate(
         if isinstance(plant, MujocoPlant):
             return _simulate_on_mujoco(plant, controller, reference, q0, v0, duration, dt,
                                        substeps, disturbance, friction, noise, actuator_limit,
-                                       velocity_bound, progress, every, joint_dynamics)
+                                       velocity_bound, progress, every, joint_dynamics,
+                                       steps)
     if joint_dynamics is None:
         joint_dynamics = True
     if not isinstance(plant, pin.Model):
