@@ -193,15 +193,14 @@ def monte_carlo(
         rows: dict = {} if store is None else store.rows
         pending = [task for task in tasks if task.key not in rows]
         done = len(tasks) - len(pending)
-        batchable = _not_batchable(study, nominal) is None
-        runner = _engine_for(engine, pending, study, batchable, workers=workers,
+        reason = _not_batchable(study, nominal)  # None: the batched simulator can run them
+        unbatchable = _sampled(study, BATCH_KEYS, False)
+        runner = _engine_for(engine, pending, study, reason, unbatchable, workers=workers,
                              address=address, batch_size=batch_size)
         if store is not None:
             store.start()
         try:
-            for row in _rows(runner, pending, nominal, batchable, batch_size,
-                             _sampled(study, BATCH_KEYS, False),
-                             _not_batchable(study, nominal)):
+            for row in _rows(runner, pending, nominal, batch_size, unbatchable, reason):
                 if store is None:
                     rows[(row["sample"], row["controller"])] = row
                 else:
@@ -248,16 +247,19 @@ def _not_batchable(study: Study, nominal) -> str | None:
     """Why the batched simulator cannot run this study's runs, or None if it can."""
     if getattr(study.scenario, "plant_engine", "pinocchio") != "pinocchio":
         return "MuJoCo steps the plant (the batched simulator is Pinocchio's)"
-    if nominal is None:
-        nominal = study.scenario.nominal_model()
     if nominal.nq != nominal.nv:
         return "the robot does not suit the batched simulator (nq != nv)"
     return None
 
 
-def _engine_for(engine, pending: list[Task], study: Study, batchable: bool, *, workers,
-                address, batch_size) -> SerialEngine:
-    """The engine that runs ``pending``: ``engine`` itself, or auto's choice (said once)."""
+def _engine_for(engine, pending: list[Task], study: Study, reason: str | None,
+                unbatchable: list[str], *, workers, address, batch_size) -> SerialEngine:
+    """The engine that runs ``pending``: ``engine`` itself, or auto's choice (said once).
+
+    ``reason`` is why the batched simulator cannot run the study (None: it can), and
+    ``unbatchable`` the sampled keys that give runs their own controller or reference.
+    """
+    batchable = reason is None
     if engine != "auto":
         return make_engine(engine, workers=workers, address=address, batch_size=batch_size)
     cores = workers or default_workers()
@@ -272,18 +274,21 @@ def _engine_for(engine, pending: list[Task], study: Study, batchable: bool, *, w
     elif shared:
         choice, said = "batched", f"batched ({what})"
     else:
-        others = _sampled(study, BATCH_KEYS, False)
-        why = (f"the runs cannot be batched: {', '.join(others)} sampled" if others and batchable
-               else _not_batchable(study, None))
+        why = (f"the runs cannot be batched: {', '.join(unbatchable)} sampled"
+               if unbatchable and batchable else reason)
         choice, said = (("processes", f"processes, {cores} workers, one run per task ({why})")
                         if cores > 1 else ("serial", f"serial (one core; {why})"))
     warnings.warn(f"engine auto: {said}", EngineNotice, stacklevel=3)
     return make_engine(choice, workers=workers, address=address, batch_size=batch_size)
 
 
-def _rows(engine: SerialEngine, pending: list[Task], nominal, batchable: bool,
-          batch_size: int, unbatchable: list[str], reason: str | None = None) -> Iterator[dict]:
-    """Rows of ``pending`` on ``engine``, as they finish."""
+def _rows(engine: SerialEngine, pending: list[Task], nominal, batch_size: int,
+          unbatchable: list[str], reason: str | None) -> Iterator[dict]:
+    """Rows of ``pending`` on ``engine``, as they finish.
+
+    ``reason`` and ``unbatchable`` are as :func:`_engine_for` takes them.
+    """
+    batchable = reason is None
     if not pending:
         return
     if isinstance(engine, BatchedEngine):
