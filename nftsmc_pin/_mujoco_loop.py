@@ -26,11 +26,15 @@ from ._validation import as_vector, effort_limits, jsonable
 from .exceptions import InvalidInputError, NumericalError, SimulationDivergedError
 from .mujoco_plant import URDF_FRICTION_SMOOTHING, MujocoPlant, import_mujoco
 
+
 class _HookLock:
-    """MuJoCo's passive-force hook is one per process: a run that sets it holds this lock
-    alone; runs that step without it share the lock, so that no run steps while another
-    sets or clears the hook (MuJoCo then finds a hook half-removed: "py_mjcb_passive is
-    null"). Runs without the hook still run side by side."""
+    """The lock around MuJoCo's passive-force hook, which is one per process.
+
+    A run that sets the hook holds the lock alone; runs that step without it share the
+    lock, so that no run steps while another sets or clears the hook (MuJoCo then finds a
+    hook half-removed: "py_mjcb_passive is null"). Runs without the hook still run side by
+    side.
+    """
 
     def __init__(self):
         self._condition = threading.Condition()
