@@ -517,7 +517,6 @@ def build_parser() -> argparse.ArgumentParser:
         description="Robust sliding-mode torque control (NFTSMC, TSMC, SMC) on Pinocchio.",
         epilog="Exit codes: 0 done, 1 the work failed (a run diverged, every run failed), "
                "2 invalid input or usage, 130 interrupted (Ctrl-C).",
-        formatter_class=_HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND",

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from . import dynamics
 from .dynamics import joint_of_dof as _joint_of_dof
 from .exceptions import ModelWarning, URDFModelError
 
@@ -260,9 +261,7 @@ def check_mass_matrix(model: pin.Model, source: str | os.PathLike) -> None:
         URDFModelError: naming the joint with no inertia behind it (M_ii = 0), or the
             joint that the null direction of M moves most.
     """
-    data = model.createData()
-    mass_matrix = pin.crba(model, data, pin.neutral(model))
-    mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T
+    mass_matrix = dynamics.mass_matrix(model, model.createData(), pin.neutral(model))
     diagonal = np.diag(mass_matrix)
     scale = float(np.abs(diagonal).max()) if diagonal.size else 0.0
     tolerance = MASS_MATRIX_RTOL * scale

@@ -34,6 +34,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 
+from .._processes import usable_cpus as default_workers  # the cores this process may use
 from ..exceptions import EngineUnavailableError, InvalidInputError, MissingExtraError
 from .store import release_inherited_locks
 
@@ -43,14 +44,6 @@ ENGINES = ("auto", "serial", "processes", "dask", "batched")
 DASK_CONNECT_TIMEOUT = 5.0
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def default_workers() -> int:
-    """The cores this process may use (the default number of workers and threads)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
 
 
 class SerialEngine:
