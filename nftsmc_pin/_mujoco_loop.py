@@ -252,20 +252,13 @@ def simulate_mujoco(
                 q, v = row[:nq].copy(), row[nq:nq + nv].copy()
                 raise diverged(k, "MuJoCo reported an unstable simulation (a bad position, "
                                "velocity or acceleration from this state) and reset its state")
-            if same_order:
-                if not absolute(v).max() <= velocity_bound:  # NaN fails too
-                    bad = np.flatnonzero(~(absolute(v) <= velocity_bound))
-                    raise diverged(k + 1, "state not finite or beyond the velocity bound "
-                                   f"({velocity_bound:g} rad/s)", joint=int(bad[0]))
-                continue_progress = progress is not None and k % report_every == 0
-            else:
+            if not same_order:  # (else q, v are MuJoCo's own arrays, already up to date)
                 q, v = plant.from_mujoco(d, q)
-                if not absolute(v).max() <= velocity_bound:
-                    bad = np.flatnonzero(~(absolute(v) <= velocity_bound))
-                    raise diverged(k + 1, "state not finite or beyond the velocity bound "
-                                   f"({velocity_bound:g} rad/s)", joint=int(bad[0]))
-                continue_progress = progress is not None and k % report_every == 0
-            if continue_progress:
+            if not absolute(v).max() <= velocity_bound:  # NaN fails too
+                bad = np.flatnonzero(~(absolute(v) <= velocity_bound))
+                raise diverged(k + 1, "state not finite or beyond the velocity bound "
+                               f"({velocity_bound:g} rad/s)", joint=int(bad[0]))
+            if progress is not None and k % report_every == 0:
                 progress(k, steps)
     finally:
         if needs_callback:

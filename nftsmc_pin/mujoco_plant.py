@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .dynamics import mass_matrix
 from .exceptions import InvalidInputError, MissingExtraError, UnsupportedModelError
 
 #: MuJoCo's integrators by the names :class:`MujocoPlant` accepts.
@@ -146,7 +147,7 @@ class MujocoPlant:
     # ----------------------------------------------------------------- building
 
     def _read(self, mujoco, edit):
-        from .model import check_xml, load_model, lock_configuration
+        from .model import load_model, lock_configuration
 
         if not self.path.is_file():
             from .exceptions import URDFNotFoundError
@@ -164,7 +165,6 @@ class MujocoPlant:
         else:
             from ._mujoco_urdf import POINT_MASS_FLOOR, locked_values, mujoco_urdf
 
-            check_xml(text, self.path)
             self.model = load_model(self.path, lock_joints=self.lock_joints)
             locked = {}
             if self.lock_joints:
@@ -277,8 +277,7 @@ class MujocoPlant:
             q = pin.normalize(self.model, q)
             v = generator.uniform(-1, 1, self.model.nv)
             mass, bias = self.mass_and_bias(mujoco, mj_data, q, v)
-            pin_mass = pin.crba(self.model, data, q)
-            pin_mass = np.triu(pin_mass) + np.triu(pin_mass, 1).T
+            pin_mass = mass_matrix(self.model, data, q)
             pin_bias = pin.rnea(self.model, data, q, v, np.zeros(self.model.nv))
             scale = max(1.0, np.abs(pin_mass).max(), np.abs(pin_bias).max())
             gap = max(np.abs(mass - pin_mass).max(), np.abs(bias - pin_bias).max())

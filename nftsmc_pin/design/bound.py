@@ -35,15 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..dynamics import mass_matrix
 from .budget import Uncertainty
-
-
-def _mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
-    """The full (symmetric) mass matrix: Pinocchio's CRBA fills the upper triangle only."""
-    mass = pin.crba(model, data, q).copy()
-    lower = np.tril_indices(model.nv, -1)
-    mass[lower] = mass.T[lower]
-    return mass
 
 
 def _masses_and_effects(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray):
@@ -135,11 +128,11 @@ class _Evaluator:
         self.b, self.f = budget.friction_high(model.nv)
 
     def nominal(self, q, v):
-        mass = _mass(self.model, self.data, q)
+        mass = mass_matrix(self.model, self.data, q)
         return mass, pin.nonLinearEffects(self.model, self.data, q, v).copy()
 
     def parts(self, plant, data, q, v, nominal_mass, nominal_n):
-        inverse = np.linalg.inv(_mass(plant, data, q))
+        inverse = np.linalg.inv(mass_matrix(plant, data, q))
         w = inverse @ (nominal_n - pin.nonLinearEffects(plant, data, q, v))
         c = np.abs(w) + np.abs(inverse) @ (self.d + self.b * np.abs(v) + self.f)
         e = inverse @ nominal_mass - np.eye(len(q))

@@ -26,9 +26,8 @@ import pinocchio as pin
 
 from .._validation import jsonable
 from ..disturbance import ConstantTorque, Friction, MeasurementNoise, SinusoidTorque, SumTorque
-from ..exceptions import InvalidInputError, SimulationDivergedError
+from ..exceptions import InvalidInputError
 from ..metrics import metrics
-from ..simulate import simulate
 from ..study.batched import simulate_batch
 from ..study.engines import ProcessEngine, SerialEngine, default_workers
 
@@ -188,19 +187,6 @@ def run_group(specs: list[dict], design=None) -> list[dict]:
                              noises=[c[2] for c in conditions], threads=1)
     return [_row(spec, result, design, plant, cond[0], cond[1])
             for spec, result, cond in zip(specs, results, conditions, strict=True)]
-
-
-def run_one(spec: dict, design=None) -> dict:
-    """One closed loop of a verification (the single-run simulator), reduced to its worst values."""
-    design = design if design is not None else _CURRENT["design"]
-    plant = design.budget.plant(design.model, spec["parameters"])
-    disturbance, friction, noise, q0, v0 = run_conditions(spec, design)
-    try:
-        result = simulate(plant, design.controller(), design.reference, q0, v0, design.duration,
-                          design.dt, disturbance=disturbance, friction=friction, noise=noise)
-    except SimulationDivergedError as exc:
-        result = exc
-    return _row(spec, result, design, plant, disturbance, friction)
 
 
 def _row(spec, result, design, plant, disturbance, friction) -> dict:
