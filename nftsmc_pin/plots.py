@@ -206,8 +206,10 @@ def plot_torques(results: dict[str, Result], path) -> Path:
     nv = _nv(results)
     names = list(results)
     colours = _colours(plt, names)
-    banded = {name: [chatters(r.t, r.tau[:, j], TORQUE_WINDOWS) for j in range(nv)]
-              for name, r in results.items()}
+    rough = {name: [roughness(r.t, r.tau[:, j], TORQUE_WINDOWS) for j in range(nv)]
+             for name, r in results.items()}  # once per curve: it decides and draws the band
+    banded = {name: [value > CHATTER_SHARE for value in values]
+              for name, values in rough.items()}
     if not any(any(flags) for flags in banded.values()):
         return _joint_panels(results, path, "Control torques", "τ{j} [N m]", lambda r: r.tau)
     figure, axes = plt.subplots(nv, 2, figsize=_panel_size(nv, 2), sharex=True, squeeze=False,
@@ -225,7 +227,7 @@ def plot_torques(results: dict[str, Result], path) -> Path:
                 mean_ax.plot(t_mid, mean, color=colours[name], lw=1.0, label=name)
             else:  # a diverged run's tail: drawn as it is
                 _draw(mean_ax, result.t, tau, TORQUE_WINDOWS, colours[name], name, 0.0)
-            _draw(band_ax, result.t, result.tau[:, j], TORQUE_WINDOWS, colours[name], name)
+            _draw(band_ax, result.t, tau, TORQUE_WINDOWS, colours[name], name, rough[name][j])
         for ax in (mean_ax, band_ax):
             ax.grid(alpha=0.3)
             ax.margins(x=0)
