@@ -93,6 +93,15 @@ class Objective:
         self.scenario, self.controller, self.names = scenario, controller, list(names)
         self.fixed, self.samples, self.cost = fixed, samples, cost
         self.failure_cost = failure_cost
+        self._nominal = None  # the robot, loaded once per process (samples never change it)
+
+    def __getstate__(self):  # to another process: without the loaded robot, which it reloads
+        return {**self.__dict__, "_nominal": None}
+
+    def _nominal_model(self, scenario: Scenario):
+        if self._nominal is None:
+            self._nominal = scenario.nominal_model()
+        return self._nominal
 
     def gains(self, x) -> dict:
         """The gains of vector ``x``: the fixed ones plus the tuned ``names``."""
@@ -106,12 +115,16 @@ class Objective:
         """The mean cost, the number of failed runs and the first failure's message."""
         from ..metrics import metrics
 
+        try:  # bad gains fail every sample alike
+            base = Scenario(**{**self.scenario, "controller": self.controller,
+                               "gains": self.gains(x)})
+        except NftsmcError as exc:
+            return self.failure_cost, len(self.samples), str(exc)
         total, failed, first = 0.0, 0, ""
         for sample in self.samples:
             try:
-                base = Scenario(**{**self.scenario, "controller": self.controller,
-                                   "gains": self.gains(x)})
-                value = self.cost(metrics(apply_sample(base, sample).run()))
+                nominal = self._nominal_model(base)
+                value = self.cost(metrics(apply_sample(base, sample).run(nominal=nominal)))
                 if not math.isfinite(value):
                     raise NftsmcError(f"the cost is {value}")
             except NftsmcError as exc:
