@@ -123,5 +123,5 @@ def sig(x, alpha: float, j: int | None = 2):
     if not np.isfinite(power).all():
         raise NumericalError(f"sig: |x|^alpha overflows float64 for alpha = {alpha:g} at "
                              f"|x| = {float(np.abs(x).max()):g}")
-    result = power * sign_j(x, j)
+    result = power * sign_j_values(x, check_order(j))  # x is checked above
     return float(result) if np.ndim(result) == 0 else result

@@ -347,8 +347,8 @@ def check_models(plant: pin.Model, controller) -> None:
                                 f"does not match the plant (nq = {plant.nq}, nv = {plant.nv})")
 
 
-def _check_grid(duration: float, dt: float, substeps: int) -> int:
-    """The number of control periods, after checking the grid's arguments.
+def _grid(duration: float, dt: float, substeps: int) -> tuple[int, float, float, int]:
+    """The number of control periods and the checked ``dt``, ``duration``, ``substeps``.
 
     ``dt`` and ``duration`` are real numbers (Python or NumPy, a float32 read as its
     shortest decimal: ``np.float32(1e-3)`` is 1 ms), ``substeps`` an integer (NumPy
@@ -359,11 +359,16 @@ def _check_grid(duration: float, dt: float, substeps: int) -> int:
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
         raise InvalidInputError(f"duration ({duration} s) must be a whole number of control "
                                 f"periods dt ({dt} s)")
-    return steps
+    return steps, dt, duration, substeps
+
+
+def _check_grid(duration: float, dt: float, substeps: int) -> int:
+    """The number of control periods, after checking the grid's arguments (see :func:`_grid`)."""
+    return _grid(duration, dt, substeps)[0]
 
 
 def _grid_values(duration, dt, substeps) -> tuple[float, float, int]:
-    """dt, duration as floats and substeps as an int, each checked (see :func:`_check_grid`)."""
+    """dt, duration as floats and substeps as an int, each checked (see :func:`_grid`)."""
     dt = _seconds("dt", dt)
     duration = _seconds("duration", duration)
     substeps = integer("", "substeps", substeps, 1)
@@ -534,8 +539,7 @@ def simulate(
             the controller overflowed; it carries the time, the joint, the state and the
             partial result.
     """
-    steps = _check_grid(duration, dt, substeps)
-    dt, duration, substeps = _grid_values(duration, dt, substeps)
+    steps, dt, duration, substeps = _grid(duration, dt, substeps)
     velocity_bound = _check_velocity_bound(velocity_bound)
     every = integer("simulate", "record_every", record_every, 1)
     if progress is not None and not callable(progress):
