@@ -177,7 +177,7 @@ def simulate_mujoco(
         index = stage[1]
         stage[1] = index + 1
         if friction_on:
-            velocity = qvel[dofs]
+            velocity = qvel if same_order else qvel[dofs]  # read only: no copy needed
             force = -viscous * velocity
             if has_coulomb:
                 force -= coulomb * np.tanh(velocity / smoothing)

@@ -216,6 +216,9 @@ class MujocoPlant:
         idx_q = [model.joints[j].idx_q for j in range(1, model.njoints)]
         self._idx_q = np.array(idx_q, dtype=np.intp)
         self._plain = ~self.continuous
+        # Pinocchio's q indices of the plain joints and of the continuous joints' cosines,
+        # worked out once: from_mujoco runs every control period.
+        self._plain_q, self._cos_q = self._idx_q[self._plain], self._idx_q[self.continuous]
         #: Pinocchio's q and v are MuJoCo's qpos and qvel as they are (same joints, order).
         self.same_order = bool(
             not self.continuous.any() and m.nq == model.nq
@@ -309,8 +312,8 @@ class MujocoPlant:
     def to_mujoco(self, data, q, v) -> None:
         """Write Pinocchio's (q, v) into the ``mujoco.MjData`` ``data``."""
         joint_q = np.empty(len(self._idx_q))
-        joint_q[self._plain] = q[self._idx_q[self._plain]]
-        starts = self._idx_q[self.continuous]
+        joint_q[self._plain] = q[self._plain_q]
+        starts = self._cos_q
         joint_q[self.continuous] = np.arctan2(q[starts + 1], q[starts])
         data.qpos[self.mj_qpos] = joint_q
         data.qvel[self.mj_dofs] = v
@@ -319,8 +322,8 @@ class MujocoPlant:
         """Pinocchio's (q, v) from the ``mujoco.MjData`` ``data`` (q written into ``q``)."""
         q = np.empty(self.model.nq) if q is None else q
         joint_q = data.qpos[self.mj_qpos]
-        q[self._idx_q[self._plain]] = joint_q[self._plain]
-        starts = self._idx_q[self.continuous]
+        q[self._plain_q] = joint_q[self._plain]
+        starts = self._cos_q
         angles = joint_q[self.continuous]
         q[starts], q[starts + 1] = np.cos(angles), np.sin(angles)
         return q, data.qvel[self.mj_dofs].copy()
