@@ -370,7 +370,13 @@ class MujocoPlant:
         return plant
 
     def _check_frames(self, mujoco) -> None:
-        """Check that each joint's MuJoCo body has Pinocchio's joint frame (at a random q)."""
+        """Check that each joint's MuJoCo body has Pinocchio's joint frame (at a random q).
+
+        Once it has passed, a plant (and the copies :meth:`with_inertias` makes, whose
+        kinematics are the same) does not check again: a study calls it for every run.
+        """
+        if getattr(self, "_frames_checked", False):
+            return
         q = pin.normalize(self.model, pin.randomConfiguration(
             self.model, -np.ones(self.model.nq), np.ones(self.model.nq)))
         data, mj_data = self.model.createData(), mujoco.MjData(self.mj_model)
@@ -385,6 +391,7 @@ class MujocoPlant:
                 raise UnsupportedModelError(
                     f"{self.path}: the MuJoCo body of joint {self.model.names[joint_id]!r} is "
                     f"not at its Pinocchio frame (gap {gap:.3g}); its inertia cannot be mapped")
+        self._frames_checked = True
 
     def settings(self) -> dict:
         """What the Result records about this plant (JSON-able)."""
