@@ -133,6 +133,7 @@ class MujocoPlant:
         self.integrator = integrator
         self.point_mass_inertia = point_mass_inertia
         self.lock_joints = (dict(lock_joints) if isinstance(lock_joints, Mapping)
+                            else [lock_joints] if isinstance(lock_joints, str)  # one joint
                             else list(lock_joints))
         self.format, spec = self._read(mujoco, edit)
         try:
@@ -147,7 +148,7 @@ class MujocoPlant:
     # ----------------------------------------------------------------- building
 
     def _read(self, mujoco, edit):
-        from .model import load_model, lock_configuration
+        from .model import load_model, load_unlocked, lock_configuration
 
         if not self.path.is_file():
             from .exceptions import URDFNotFoundError
@@ -168,8 +169,10 @@ class MujocoPlant:
             self.model = load_model(self.path, lock_joints=self.lock_joints)
             locked = {}
             if self.lock_joints:
-                full = load_model(self.path)
-                joint_ids, q_lock = lock_configuration(full, self.lock_joints)
+                # the full model as load_model locks it (mimic joints not refused before
+                # locking, which is how they are dealt with)
+                full, description = load_unlocked(self.path)
+                joint_ids, q_lock = lock_configuration(full, self.lock_joints, description)
                 locked = locked_values(full, q_lock, joint_ids)
             floor = (POINT_MASS_FLOOR if self.point_mass_inertia is None
                      else self.point_mass_inertia)
@@ -500,7 +503,8 @@ def cached_plant(path: str | os.PathLike, lock_joints=(), options: Mapping | Non
                                 f"{list(SCENARIO_OPTIONS)}")
     path = Path(path)
     locks = (tuple(sorted((k, repr(v)) for k, v in lock_joints.items()))
-             if isinstance(lock_joints, Mapping) else tuple(lock_joints))
+             if isinstance(lock_joints, Mapping)
+             else (lock_joints,) if isinstance(lock_joints, str) else tuple(lock_joints))
     try:
         stamp = path.stat().st_mtime_ns
     except OSError:

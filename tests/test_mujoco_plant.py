@@ -515,3 +515,18 @@ def test_simulate_arguments_a_mujoco_plant_cannot_honour_are_refused(plants):
     result = simulate(plant, law, None, q0, np.zeros(2), np.float32(0.01), np.float64(1e-3),
                       substeps=np.int64(1), joint_dynamics=True)
     assert result.settings["steps"] == 10
+
+
+def test_a_panda_with_its_mimic_fingers_locked_and_one_joint_named_as_a_string():
+    """Locking is how mimic joints are dealt with (load_model refuses them unlocked): the
+    MuJoCo plant accepts the Panda with its fingers locked, as load_model does, and a single
+    name locks that one joint, not its characters."""
+    fingers = ("panda_finger_joint1", "panda_finger_joint2")
+    panda = MujocoPlant(example_robot_urdf("panda"), lock_joints=fingers)
+    assert panda.model.nv == 7 == nf.load_model(example_robot_urdf("panda"),
+                                                lock_joints=fingers).nv
+    arm = MujocoPlant(nf.paper_urdf(), lock_joints="joint2")
+    assert list(arm.model.names)[1:] == ["joint1"]
+    law = NFTSMC(arm.model, **NFTSMC_GAINS)
+    result = simulate(arm, law, None, [0.2], [0.0], 0.05, 1e-3)
+    assert np.isfinite(result.q).all()
