@@ -28,6 +28,7 @@ from .._validation import jsonable
 from ..disturbance import ConstantTorque, Friction, MeasurementNoise, SinusoidTorque, SumTorque
 from ..exceptions import InvalidInputError
 from ..metrics import metrics
+from ..simulate import plant_friction_rows
 from ..study.batched import simulate_batch
 from ..study.engines import ProcessEngine, SerialEngine, default_workers
 
@@ -204,7 +205,9 @@ def _row(spec, result, design, plant, disturbance, friction) -> dict:
     # Δu at each instant, exactly: plant forward dynamics minus the nominal one of τ.
     ext = disturbance.torque(t, nv)
     v = result.v
-    tau_f = -spec["viscous"] * v - spec["coulomb"] * np.tanh(v / friction.smoothing)
+    # the friction the simulator applied: the run's, plus the URDF's <dynamics> of the plant
+    viscous, coulomb, smoothing = plant_friction_rows(plant, friction)
+    tau_f = -viscous * v - coulomb * np.tanh(v / smoothing)
     q_t, v_t = np.ascontiguousarray(result.q.T), np.ascontiguousarray(v.T)
     delta = (pin.abaInParallel(1, pin.ModelPool(plant, 1), q_t, v_t,
                                np.ascontiguousarray((result.tau + ext + tau_f).T))
