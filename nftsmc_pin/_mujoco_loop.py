@@ -116,6 +116,7 @@ def simulate_mujoco(
         _joint_of_dof,
         _PassiveController,
         _result,
+        _sampled,
         check_models,
         disturbance_grid,
         friction_rows,
@@ -139,7 +140,7 @@ def simulate_mujoco(
     if reference is None:
         q_ref, v_ref, a_ref = np.tile(q, (steps, 1)), np.zeros((steps, nv)), np.zeros((steps, nv))
     else:
-        q_ref, v_ref, a_ref = reference.sample(model, t)
+        q_ref, v_ref, a_ref = _sampled(reference, model, t)  # shapes and finiteness checked
     rows = friction_rows(friction, nv)
     viscous, coulomb, smoothing = rows
     urdf_coulomb = plant.coulomb

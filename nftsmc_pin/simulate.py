@@ -545,6 +545,11 @@ def simulate(
     if progress is not None and not callable(progress):
         raise InvalidInputError(f"simulate: progress must be None or a callable "
                                 f"progress(k, N); got {type(progress).__name__}")
+    if (controller is not None and not isinstance(controller, Controller)
+            and not callable(getattr(controller, "compute", None))):
+        raise InvalidInputError(f"simulate: controller must be None or have a method "
+                                f"compute(q, v, q_ref, v_ref, a_ref); got "
+                                f"{type(controller).__name__}")
     if not isinstance(plant, pin.Model):  # a MuJoCo plant? (mujoco is an optional extra)
         from .mujoco_plant import MujocoPlant
 
@@ -563,11 +568,7 @@ def simulate(
     warn_if_undersampled(controller, dt)
     if controller is None:
         controller = _PassiveController(nv)
-    elif not isinstance(controller, Controller):
-        if not callable(getattr(controller, "compute", None)):
-            raise InvalidInputError(f"simulate: controller must be None or have a method "
-                                    f"compute(q, v, q_ref, v_ref, a_ref); got "
-                                    f"{type(controller).__name__}")
+    elif not isinstance(controller, Controller):  # its compute was checked above
         controller = _CheckedController(controller, nv)
     check_models(plant, getattr(controller, "inner", controller))
     q = unit_configuration(plant, "simulate", "q0", as_vector("q0", q0, nq)).copy()

@@ -530,3 +530,19 @@ def test_a_panda_with_its_mimic_fingers_locked_and_one_joint_named_as_a_string()
     law = NFTSMC(arm.model, **NFTSMC_GAINS)
     result = simulate(arm, law, None, [0.2], [0.0], 0.05, 1e-3)
     assert np.isfinite(result.q).all()
+
+
+def test_a_mujoco_plant_gets_the_controller_and_reference_checks_of_ours(plants):
+    from nftsmc_pin.reference import Reference
+
+    class Flat(Reference):  # a user reference that returns the wrong shape
+        def sample(self, model, t):
+            return np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t))
+
+    plant = plants["two_link"]
+    law = NFTSMC(plant.model, **NFTSMC_GAINS)
+    q0 = np.array([0.1, 0.2])
+    with pytest.raises(InvalidInputError, match=r"controller must be None or have a method"):
+        simulate(plant, object(), None, q0, np.zeros(2), 0.01, 1e-3)
+    with pytest.raises(InvalidInputError, match=r"reference Flat: q_ref must have shape"):
+        simulate(plant, law, Flat(), q0, np.zeros(2), 0.01, 1e-3)
