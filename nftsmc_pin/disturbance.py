@@ -264,11 +264,22 @@ class MeasurementNoise:
         q_seed, v_seed = np.random.SeedSequence(_seed("MeasurementNoise", self.seed)).spawn(2)
         return np.random.default_rng(q_seed), np.random.default_rng(v_seed)
 
+    def sampler(self, nv: int):
+        """``draw(n) -> (noise_q, noise_v)``, each (n, nv): the next n samples of the streams.
+
+        Successive calls continue the streams, so a run drawn in stretches gets the same
+        noise as one drawn at once.
+        """
+        q_stream, v_stream = self.streams()
+        q_std = per_joint("noise", "q_std", self.q_std, nv)
+        v_std = per_joint("noise", "v_std", self.v_std, nv)
+
+        def draw(n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+            return (q_stream.standard_normal((n_steps, nv)) * q_std,
+                    v_stream.standard_normal((n_steps, nv)) * v_std)
+
+        return draw
+
     def draw(self, n_steps: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
         """Noise samples (n_steps, nv) for q and for v."""
-        q_stream, v_stream = self.streams()
-        noise_q = q_stream.standard_normal((n_steps, nv)) * per_joint("noise", "q_std",
-                                                                      self.q_std, nv)
-        noise_v = v_stream.standard_normal((n_steps, nv)) * per_joint("noise", "v_std",
-                                                                      self.v_std, nv)
-        return noise_q, noise_v
+        return self.sampler(nv)(n_steps)

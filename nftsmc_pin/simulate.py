@@ -585,10 +585,7 @@ def simulate(
     work = np.zeros((integrator.WORK_ROWS, nv))
     rows = plant_friction_rows(plant, friction, joint_dynamics)
     work[integrator.VISCOUS], work[integrator.COULOMB], work[integrator.SMOOTHING] = rows
-    if noise is not None:
-        q_stream, v_stream = noise.streams()
-        q_std = per_joint("noise", "q_std", noise.q_std, nv)
-        v_std = per_joint("noise", "v_std", noise.v_std, nv)
+    draw_noise = noise.sampler(nv) if noise is not None else None
     limit = effort_limits("simulate", "actuator_limit", plant, actuator_limit)
     floor = None if limit is None else -limit
     vector_space = nq == nv
@@ -655,11 +652,10 @@ def simulate(
             q_ref, v_ref, a_ref = _sampled(reference, plant, t)
         if disturbance is not None:
             ext = disturbance_grid(disturbance, first * substeps, stop * substeps, h, nv)
-        if noise is None:
+        if draw_noise is None:
             noise_q = None
         else:
-            noise_q = q_stream.standard_normal((stop - first, nv)) * q_std
-            noise_v = v_stream.standard_normal((stop - first, nv)) * v_std
+            noise_q, noise_v = draw_noise(stop - first)
         if every == 1:
             log_rows = range(first, stop)
             q_ref_rec[first:stop], v_ref_rec[first:stop] = q_ref, v_ref
