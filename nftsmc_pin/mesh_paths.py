@@ -314,7 +314,7 @@ def checked_geometry_urdf(xml_text: str, urdf_path: Path,
                                 f"{unsafe_meshes!r}")
     from .model import check_xml
 
-    check_xml(xml_text, urdf_path)  # this text may have been read again: no DTD, no entity
+    check_xml(xml_text, urdf_path)  # a caller's own text: no DTD, no entity
     roots = make_roots(urdf_path, package_dirs)
     root_element = ET.fromstring(xml_text)
     for link in root_element.iter("link"):

@@ -127,6 +127,17 @@ def load_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = Fal
         As :func:`load_model`, except for the checks made after locking (mimic joints, no
         actuated joint, a singular mass matrix).
     """
+    model, description, _ = read_unlocked(path, allow_nonphysical_inertia)
+    return model, description
+
+
+def read_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = False,
+                  ) -> tuple[pin.Model, urdf_checks.Description, str]:
+    """:func:`load_unlocked`, and the URDF text it read and checked.
+
+    For the viewer's geometry, so that the model and the meshes come from one reading of
+    the file.
+    """
     path = _as_path(path)
     xml_text = _read_urdf_text(path)
     description = urdf_checks.read_description(xml_text)
@@ -139,7 +150,7 @@ def load_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = Fal
     urdf_checks.check_description(description, path,
                                   allow_nonphysical_inertia=allow_nonphysical_inertia)
     _check_fixed_base(model, path)
-    return model, description
+    return model, description, xml_text
 
 
 def _as_path(path) -> Path:

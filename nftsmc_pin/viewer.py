@@ -46,7 +46,7 @@ import pinocchio as pin
 from ._validation import as_vector
 from .exceptions import InvalidInputError, MissingExtraError, NftsmcError, URDFModelError
 from .mesh_paths import checked_geometry_urdf
-from .model import load_unlocked, lock_configuration
+from .model import lock_configuration, read_unlocked
 
 #: The host the meshcat server listens on by default: this machine only.
 DEFAULT_HOST = "127.0.0.1"
@@ -137,9 +137,8 @@ def load_visual(
             bad ``unsafe_meshes``.
     """
     path = Path(urdf_path)
-    full, _ = load_unlocked(path)
-    checked = checked_geometry_urdf(path.read_text(encoding="utf-8"), path, package_dirs,
-                                    unsafe_meshes)
+    full, _, text = read_unlocked(path)  # the text the model was built from, checked
+    checked = checked_geometry_urdf(text, path, package_dirs, unsafe_meshes)
     geometry = []
     for kind in (pin.GeometryType.COLLISION, pin.GeometryType.VISUAL):
         try:  # every mesh path in ``checked`` is absolute and checked: no search path
