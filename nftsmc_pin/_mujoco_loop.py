@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ._validation import as_vector, effort_limits, jsonable
-from .exceptions import InvalidInputError, NumericalError, SimulationDivergedError
+from .exceptions import InvalidInputError, NumericalError
 from .mujoco_plant import URDF_FRICTION_SMOOTHING, MujocoPlant, import_mujoco
 
 
@@ -113,12 +113,12 @@ def simulate_mujoco(
     from .simulate import (
         _check_grid,
         _CheckedController,
-        _joint_of_dof,
         _PassiveController,
         _result,
         _sampled,
         check_models,
         disturbance_grid,
+        diverged_error,
         friction_rows,
         warn_if_undersampled,
     )
@@ -209,12 +209,7 @@ def simulate_mujoco(
 
     def diverged(k, message, joint=None):
         partial = _result(model, log, t, q_ref, v_ref, k, q, v, settings_of())
-        name = model.names[_joint_of_dof(model, joint)] if joint is not None else None
-        return SimulationDivergedError(
-            f"simulation diverged at t = {k * dt:.6g} s"
-            f"{'' if name is None else f', joint {name!r}'}:"
-            f" {message}; q = {q.tolist()}, v = {v.tolist()}",
-            time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=partial)
+        return diverged_error(model, k, dt, message, q, v, joint, partial)
 
     step, absolute = mujoco.mj_step, np.abs
     _HOOK_LOCK.acquire(alone=needs_callback)

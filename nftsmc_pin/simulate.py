@@ -445,6 +445,21 @@ def _check_velocity_bound(value) -> float:
 CHUNK = 8192
 
 
+def diverged_error(model: pin.Model, k: int, dt: float, message: str, q, v, dof=None,
+                   result=None) -> SimulationDivergedError:
+    """The error of a run stopped at control instant ``k``.
+
+    It carries the time, the joint of velocity coordinate ``dof`` (if one is to blame),
+    the state (q, v) and the partial ``result``.
+    """
+    name = model.names[_joint_of_dof(model, dof)] if dof is not None else None
+    return SimulationDivergedError(
+        f"simulation diverged at t = {k * dt:.6g} s"
+        f"{'' if name is None else f', joint {name!r}'}:"
+        f" {message}; q = {q.tolist()}, v = {v.tolist()}",
+        time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=result)
+
+
 def _simulate_on_mujoco(plant, controller, reference, q0, v0, duration, dt, substeps,
                         disturbance, friction, noise, actuator_limit, velocity_bound, progress,
                         every, joint_dynamics, steps):
@@ -620,13 +635,7 @@ def simulate(
     def diverged(k, message, joint=None):
         partial = _result(plant, log, t_rec, q_ref_rec, v_ref_rec, recorded(k), q, v,
                           _settings())
-        name = plant.names[_joint_of_dof(plant, joint)] if joint is not None else None
-        error = SimulationDivergedError(
-            f"simulation diverged at t = {k * dt:.6g} s"
-            f"{'' if name is None else f', joint {name!r}'}:"
-            f" {message}; q = {q.tolist()}, v = {v.tolist()}",
-            time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=partial)
-        return error
+        return diverged_error(plant, k, dt, message, q, v, joint, partial)
 
     def _settings():
         return jsonable({

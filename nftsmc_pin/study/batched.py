@@ -27,9 +27,9 @@ from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..simulate import (
     Result,
     _check_grid,
-    _joint_of_dof,
     check_models,
     disturbance_grid,
+    diverged_error,
     plant_friction_rows,
     warn_if_undersampled,
 )
@@ -152,8 +152,8 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
             if kernels.control_batch(law, q_meas, refs[0], v_meas, refs[1], refs[2], gains, out,
                                      codes, alive, guard_hits):
                 for b in np.flatnonzero(alive & (codes < 0)):
-                    failures[b] = _diverged(plant, k, dt, b, None, q[b], v[b], "the controller "
-                                            "overflowed or saw a non-finite state")
+                    failures[b] = diverged_error(plant, k, dt, "the controller overflowed or "
+                                                 "saw a non-finite state", q[b], v[b])
                     alive[b] = False
                     q[b], v[b] = q0[b], 0.0  # a harmless state for the parallel calls
             pin.rneaInParallel(threads, nominal_pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
@@ -173,9 +173,9 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                 if not integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, bad):
                     continue
                 for b in np.flatnonzero(alive & (bad >= 0)):
-                    failures[b] = _diverged(plant, k + 1, dt, b, int(bad[b]), q[b], v[b],
-                                            "state not finite or beyond the velocity bound "
-                                            f"({velocity_bound:g} rad/s)")
+                    failures[b] = diverged_error(plant, k + 1, dt, "state not finite or beyond "
+                                                 f"the velocity bound ({velocity_bound:g} "
+                                                 "rad/s)", q[b], v[b], int(bad[b]))
                     alive[b] = False
                     q[b], v[b] = q0[b], 0.0  # a harmless state for the parallel calls
 
@@ -229,10 +229,4 @@ def _aba_of_all(plant, plants, batch, threads, qs, vs, taus, acc):
     return each
 
 
-def _diverged(plant, k, dt, run, dof, q, v, message) -> SimulationDivergedError:
-    joint = None if dof is None else plant.names[_joint_of_dof(plant, dof)]
-    where = "" if joint is None else f", joint {joint!r}"
-    return SimulationDivergedError(
-        f"simulation diverged at t = {k * dt:.6g} s{where}: {message}; "
-        f"q = {q.tolist()}, v = {v.tolist()}", time=k * dt, joint=joint, q=q.copy(),
-        v=v.copy())
+
