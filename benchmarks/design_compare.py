@@ -1,6 +1,6 @@
 """The design page's comparison table and the design's speed figures (docs/design.md).
 
-For each robot of :mod:`nftsmc_pin.design.cases`: the designed SMC, TSMC and NFTSMC (exact
+For each robot of :mod:`nftsmc_pin.robust.cases`: the designed SMC, TSMC and NFTSMC (exact
 sign), an NFTSMC designed with the paper's smooth sign (j = 2), and the paper's Section IV-B
 gains of the three laws on the same budget, each checked by ``verify(n)``. Prints Markdown
 tables (one row per controller) and the wall time of every design and verification.
@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 from nftsmc_pin import paper
-from nftsmc_pin.design import design
-from nftsmc_pin.design.cases import CASES, case
+from nftsmc_pin.robust import design
+from nftsmc_pin.robust.cases import CASES, case
 
 PAPER_GAINS = {"nftsmc": paper.NFTSMC_GAINS, "smc": paper.SMC_GAINS, "tsmc": paper.TSMC_GAINS}
 

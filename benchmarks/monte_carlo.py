@@ -32,7 +32,7 @@ import pinocchio as pin
 import nftsmc_pin as nf
 from nftsmc_pin.exceptions import DiscretizationWarning, EngineNotice
 from nftsmc_pin.paper import Q0
-from nftsmc_pin.scenario import Scenario
+from nftsmc_pin.study.scenario import Scenario
 from nftsmc_pin.study import Study, monte_carlo
 
 SHIPPED = Path(__file__).resolve().parents[1] / "examples" / "data" / "paper_montecarlo.toml"

@@ -4,7 +4,7 @@ Run: ``python benchmarks/mujoco_step.py`` (needs the mujoco and test extras; abo
 minutes; ``--quick`` for a short look). Prints, on the paper's arm and a UR5:
 
 * the bare floors: one MuJoCo RK4 ``mj_step`` and our RK4 step's four ``pin.aba`` calls;
-* one control period of :func:`nftsmc_pin.simulate.simulate` (NFTSMC, dt = 1 ms, one
+* one control period of :func:`nftsmc_pin.sim.loop.simulate` (NFTSMC, dt = 1 ms, one
   integrator step per period) on each plant, without and with an external torque (which
   MuJoCo's loop applies through a Python passive-force callback, four calls a step);
 * a Monte Carlo study of the paper scenario (serial, and 2 processes) on each plant.
@@ -28,12 +28,12 @@ import pinocchio as pin
 from _timing import median_time  # benchmarks/_timing.py, beside this script
 
 import nftsmc_pin as nf
-from nftsmc_pin.disturbance import Friction, SinusoidTorque
-from nftsmc_pin.mujoco_plant import MujocoPlant
+from nftsmc_pin.sim.disturbance import Friction, SinusoidTorque
+from nftsmc_pin.mujoco.plant import MujocoPlant
 from nftsmc_pin.paper import NFTSMC_GAINS
-from nftsmc_pin.reference import SinusoidReference
-from nftsmc_pin.scenario import Scenario
-from nftsmc_pin.simulate import simulate
+from nftsmc_pin.sim.reference import SinusoidReference
+from nftsmc_pin.study.scenario import Scenario
+from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.study import monte_carlo
 from nftsmc_pin.study.montecarlo import Study
 

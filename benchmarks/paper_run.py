@@ -8,7 +8,7 @@ main rows, about 1 minute). It measures:
   against the floor: a plain Python loop making, per step, the calls a simulation cannot
   avoid, one ``pin.rnea`` (the controller) and four ``pin.aba`` (RK4), for the three runs'
   600 000 steps. Wall-clock time, each process timed from outside, with its CPU time;
-* **the figures**: :func:`nftsmc_pin.plots.paper_figures` on the three 10 kHz runs, in this
+* **the figures**: :func:`nftsmc_pin.viz.plots.paper_figures` on the three 10 kHz runs, in this
   process (matplotlib already imported: its import is in the start-up rows);
 * **the simulations alone**: the three runs at dt = 1 ms in this process, serial, against
   the floor of their 60 000 steps;
@@ -97,7 +97,7 @@ STARTUP = {
     "+ numpy, pinocchio": "import numpy, pinocchio",
     "+ numba imported": "import numpy, pinocchio, numba",
     "+ the kernels a paper run uses, loaded from numba's cache":
-        "import nftsmc_pin.simulate, nftsmc_pin as nf; "
+        "import nftsmc_pin.sim.loop, nftsmc_pin as nf; "
         "nf.SMC(nf.load_model(nf.paper_urdf()), lam=1.0, K=10.0, phi=0.01)",
     "(of which scipy.linalg, imported by numba's first kernel load)":
         "import numpy, pinocchio, numba, scipy.linalg",
@@ -169,7 +169,7 @@ def main() -> None:
         return
 
     results = run_paper()
-    from nftsmc_pin.plots import paper_figures
+    from nftsmc_pin.viz.plots import paper_figures
 
     paper_figures(results, scratch)  # imports matplotlib
     figures = min(timed(lambda: paper_figures(results, scratch)) for _ in range(repeats))

@@ -2,7 +2,7 @@
 
 import argparse
 
-from nftsmc_pin.plots import paper_figures
+from nftsmc_pin.viz.plots import paper_figures
 from nftsmc_pin.reproduction import format_table, run_paper, summarise
 
 parser = argparse.ArgumentParser(description=__doc__)

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from nftsmc_pin.metrics import convergence_time, metrics
+from nftsmc_pin.sim.metrics import convergence_time, metrics
 from nftsmc_pin.reproduction import run_paper
 
 

@@ -4,7 +4,7 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from nftsmc_pin.plots import plot_study_distributions
+from nftsmc_pin.viz.plots import plot_study_distributions
 from nftsmc_pin.study import Study, monte_carlo
 
 parser = argparse.ArgumentParser(description=__doc__)

@@ -4,7 +4,7 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from nftsmc_pin.plots import plot_tuning_history
+from nftsmc_pin.viz.plots import plot_tuning_history
 from nftsmc_pin.study import Cost, Study, tune
 
 parser = argparse.ArgumentParser(description=__doc__)

@@ -9,10 +9,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from nftsmc_pin.design import design
-from nftsmc_pin.design.cases import case
-from nftsmc_pin.design.verify import draw_runs, run_conditions
-from nftsmc_pin.simulate import simulate
+from nftsmc_pin.robust import design
+from nftsmc_pin.robust.cases import case
+from nftsmc_pin.robust.verify import draw_runs, run_conditions
+from nftsmc_pin.sim.loop import simulate
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--controller", default="smc", choices=["smc", "tsmc", "nftsmc"])

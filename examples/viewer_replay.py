@@ -12,7 +12,7 @@ parser.add_argument("--live", action="store_true",
                     help="also replay live in a meshcat viewer on 127.0.0.1 (Ctrl-C to stop)")
 args = parser.parse_args()
 
-from nftsmc_pin.viewer import export_html, replay, show  # noqa: E402 (needs the viz extra)
+from nftsmc_pin.viz.viewer import export_html, replay, show  # noqa: E402 (needs the viz extra)
 
 result = run_paper(dt=1e-3, duration=args.duration, controllers=("NFTSMC",))["NFTSMC"]
 # The reference is the translucent ghost; the orange line is the end-effector's path.

@@ -4,20 +4,66 @@ Implements the controller of L. Chaouech, M. Soltani, A. J. Telmoudi and A. Chaa
 "Scalar Sign Function-Based NFTSMC for 2-DOF Robotic Arms", and its baselines, for any
 fixed-base URDF.
 
-The two verbs are at the top level: ``nf.NFTSMC(model, ...).compute(...)`` and
-``nf.simulate(plant, controller, reference, q0, v0, duration, dt)``, with ``nf.metrics(result)``.
-``nftsmc_pin.simulate`` and ``nftsmc_pin.metrics`` stay the modules they always were (so
-``from nftsmc_pin.simulate import Result`` and ``import nftsmc_pin.metrics`` keep working);
-calling either module calls its function of the same name.
+Everything a user calls is here, each verb a function::
+
+    import nftsmc_pin as nf
+
+    model = nf.load_model("robot.urdf")
+    tau = nf.NFTSMC(model).compute(q, v, q_ref, v_ref, a_ref)
+    result = nf.simulate(model, nf.NFTSMC(model), reference, q0, v0, duration, dt)
+    nf.metrics(result)
+    table = nf.monte_carlo(study, ["nftsmc", "smc", MyLaw])
+    best = nf.tune("smc", study, bounds={"K": (1.0, 50.0)})
+    gains = nf.design(model, "nftsmc", nf.Uncertainty(payload=(0.0, 2.0)), dt=1e-3)
+
+The studies, the robust design and the MuJoCo plant are imported on first use (``nf.tune``
+loads SciPy's optimiser, ``nf.MujocoPlant`` needs the ``mujoco`` extra only to build a
+plant). docs/architecture.md maps the modules behind these names.
 """
 
-import sys as _sys
-import types as _types
+import importlib as _importlib
 
-from . import metrics as _metrics_module
-from . import simulate as _simulate_module
-from .controllers import NFTSMC, SMC, TSMC, ComputedTorque, Controller, NFTSMCTerms
-from .disturbance import (
+from . import _moved
+from .controllers.base import Controller
+from .controllers.computed_torque import ComputedTorque
+from .controllers.nftsmc import NFTSMC, NFTSMCTerms
+from .controllers.registry import law_names, register_law
+from .controllers.signs import sig, sign_j
+from .controllers.smc import SMC
+from .controllers.tsmc import TSMC
+from .exceptions import (
+    BudgetError,
+    DesignError,
+    DiscretizationWarning,
+    EngineNotice,
+    EngineUnavailableError,
+    InsufficientMemoryError,
+    InvalidGainError,
+    InvalidInputError,
+    MissingExtraError,
+    ModelError,
+    ModelWarning,
+    NftsmcError,
+    NonFiniteInputError,
+    NumericalError,
+    ResultsFileWarning,
+    ResultsWriteError,
+    RunFailedError,
+    SimulationDivergedError,
+    StudyLockedError,
+    UnsafeMeshPathError,
+    UnsupportedModelError,
+    URDFModelError,
+    URDFNotFoundError,
+    URDFParseError,
+    WorkerDiedError,
+)
+from .model.dynamics import coriolis_matrix, gravity, mass_matrix, nonlinear_effects
+from .model.loader import load_model
+from .model.perturb import add_payload, scale_inertias
+from .model.robots import example_robot_urdf
+from .paper import paper_urdf
+from .sim.disturbance import (
     ConstantTorque,
     ExternalTorque,
     Friction,
@@ -27,71 +73,74 @@ from .disturbance import (
     StepTorque,
     SumTorque,
 )
-from .dynamics import coriolis_matrix, gravity, mass_matrix, nonlinear_effects
-from .exceptions import (
-    InvalidGainError,
-    InvalidInputError,
-    ModelError,
-    NftsmcError,
-    NonFiniteInputError,
-    NumericalError,
-    UnsupportedModelError,
-    URDFModelError,
-    URDFNotFoundError,
-    URDFParseError,
-)
-from .metrics import Metrics
-from .model import load_model
-from .paper import paper_urdf
-from .reference import QuinticReference, Reference, SinusoidReference
-from .robots import example_robot_urdf
-from .signs import sig, sign_j
-from .simulate import Result
-
-
-class _CallableModule(_types.ModuleType):
-    """A module that, called, calls its function of the same name (``nf.simulate(...)``).
-
-    ``nftsmc_pin.simulate`` must stay a module (users import ``Result`` from it, pickle finds
-    classes through it, ``import nftsmc_pin.simulate as m`` reads the package attribute), and
-    ``nf.simulate(...)`` must run a simulation: the module object does both.
-    """
-
-    def _function(self):
-        return self.__dict__[self.__name__.rpartition(".")[2]]
-
-    def __call__(self, *args, **kwargs):
-        return self._function()(*args, **kwargs)
-
-    @property
-    def __signature__(self):  # inspect.signature(nf.simulate) shows the function's
-        import inspect
-
-        return inspect.signature(self._function())
-
-
-for _module in (_simulate_module, _metrics_module):
-    _module.__class__ = _CallableModule
-simulate = _sys.modules[__name__ + ".simulate"]
-metrics = _sys.modules[__name__ + ".metrics"]
-del _module
+from .sim.loop import simulate
+from .sim.metrics import Metrics, metrics
+from .sim.reference import QuinticReference, Reference, SinusoidReference
+from .sim.result import Result
 
 __version__ = "0.1.0"
+
+_moved.install()  # the old import paths of modules that moved (with a DeprecationWarning)
+
+#: Names loaded on first use: their module, and the name in it.
+_LAZY = {
+    "Cost": "nftsmc_pin.study.tune",
+    "Design": "nftsmc_pin.robust.guarantee",
+    "Guarantee": "nftsmc_pin.robust.guarantee",
+    "MujocoPlant": "nftsmc_pin.mujoco.plant",
+    "Scenario": "nftsmc_pin.study.scenario",
+    "Study": "nftsmc_pin.study.samples",
+    "StudyTable": "nftsmc_pin.study.table",
+    "TuneResult": "nftsmc_pin.study.tune",
+    "Uncertainty": "nftsmc_pin.robust.budget",
+    "VerifyReport": "nftsmc_pin.robust.verify",
+    "design": "nftsmc_pin.robust.designer",
+    "monte_carlo": "nftsmc_pin.study.montecarlo",
+    "tune": "nftsmc_pin.study.tune",
+    "verify": "nftsmc_pin.robust.verify",
+}
+
+
+def __getattr__(name: str):
+    """The names of :data:`_LAZY`, imported when first asked for."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(_importlib.import_module(module), name)
+    globals()[name] = value  # once: later lookups are plain attribute reads
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "NFTSMC",
     "SMC",
     "TSMC",
+    "BudgetError",
     "ComputedTorque",
     "ConstantTorque",
     "Controller",
+    "Cost",
+    "Design",
+    "DesignError",
+    "DiscretizationWarning",
+    "EngineNotice",
+    "EngineUnavailableError",
     "ExternalTorque",
     "Friction",
+    "Guarantee",
+    "InsufficientMemoryError",
     "InvalidGainError",
     "InvalidInputError",
     "MeasurementNoise",
     "Metrics",
+    "MissingExtraError",
     "ModelError",
+    "ModelWarning",
+    "MujocoPlant",
     "NFTSMCTerms",
     "NftsmcError",
     "NonFiniteInputError",
@@ -100,24 +149,45 @@ __all__ = [
     "RandomTorque",
     "Reference",
     "Result",
+    "ResultsFileWarning",
+    "ResultsWriteError",
+    "RunFailedError",
+    "Scenario",
+    "SimulationDivergedError",
     "SinusoidReference",
     "SinusoidTorque",
     "StepTorque",
+    "Study",
+    "StudyLockedError",
+    "StudyTable",
     "SumTorque",
+    "TuneResult",
     "URDFModelError",
     "URDFNotFoundError",
     "URDFParseError",
+    "Uncertainty",
+    "UnsafeMeshPathError",
     "UnsupportedModelError",
+    "VerifyReport",
+    "WorkerDiedError",
     "__version__",
+    "add_payload",
     "coriolis_matrix",
+    "design",
     "example_robot_urdf",
     "gravity",
+    "law_names",
     "load_model",
     "mass_matrix",
     "metrics",
+    "monte_carlo",
     "nonlinear_effects",
     "paper_urdf",
+    "register_law",
+    "scale_inertias",
     "sig",
     "sign_j",
     "simulate",
+    "tune",
+    "verify",
 ]

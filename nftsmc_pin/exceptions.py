@@ -83,7 +83,7 @@ class SimulationDivergedError(NumericalError):
         time: the simulated time at which the divergence was detected [s].
         joint: the name of the first joint whose state diverged.
         q, v: the plant state at that moment (as far as it was finite).
-        result: the run recorded up to that moment (a :class:`~nftsmc_pin.simulate.Result`).
+        result: the run recorded up to that moment (a :class:`~nftsmc_pin.sim.loop.Result`).
     """
 
     def __init__(self, message, *, time, joint, q, v, result=None):
@@ -100,6 +100,10 @@ class RunFailedError(NftsmcError, RuntimeError):
 
 class DiscretizationWarning(UserWarning):
     """A controller is sampled too slowly for its own dynamics (e.g. an unstable boundary layer)."""
+
+
+class BudgetError(InvalidInputError):
+    """An uncertainty budget is malformed (inverted range, negative mass, unknown frame)."""
 
 
 class DesignError(NftsmcError, ValueError):

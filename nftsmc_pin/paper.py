@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import as_vector
+from .checks import as_vector
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,9 @@ NFTSMC_GAINS = {"k1": 5.0, "k2": 0.8, "gamma": 1.5, "beta": 1.2, "rho": 0.7, "de
                 "K": 0.2, "j": 2}
 SMC_GAINS = {"lam": 1.0, "K": 10.0, "phi": 0.006}
 TSMC_GAINS = {"alpha": 1.45, "beta": 0.7, "K": 180.0, "phi": 0.004}
+#: The three controllers of Section IV by their laws' names, in Table II's order, and
+#: their gains.
+PAPER_GAINS = {"nftsmc": NFTSMC_GAINS, "tsmc": TSMC_GAINS, "smc": SMC_GAINS}
 
 #: Section IV-A initial state [rad], [rad/s] and duration [s].
 Q0 = np.array([math.pi / 3, math.pi / 3])
@@ -111,7 +114,7 @@ def eq25_reference():
     q_d1(t) = π/4 + π/6 sin(0.2π t), q_d2(t) = −π/3 + π/3 cos(0.2π t) [rad]: per-joint
     sinusoids of 0.1 Hz, the second shifted by a quarter period (cos = sin(· + π/2)).
     """
-    from .reference import SinusoidReference
+    from .sim.reference import SinusoidReference
 
     return SinusoidReference(offset=[math.pi / 4, -math.pi / 3],
                              amplitude=[math.pi / 6, math.pi / 3],
@@ -136,7 +139,7 @@ def two_link_model(reading: str = "tip", arm: TwoLinkArm = TABLE_I):
     import pinocchio as pin
 
     from .exceptions import InvalidInputError
-    from .model import load_model
+    from .model.loader import load_model
 
     if reading not in ARM_READINGS:
         raise InvalidInputError(f"reading must be one of {ARM_READINGS}; got {reading!r}")

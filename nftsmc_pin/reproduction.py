@@ -14,27 +14,26 @@ from collections.abc import Callable
 
 import pinocchio as pin
 
-from ._processes import run_jobs
-from .controllers import NFTSMC, SMC, TSMC
+from .controllers.registry import law_class, make_controller
 from .exceptions import InvalidInputError
-from .metrics import metrics
 from .paper import (
     DURATION,
-    NFTSMC_GAINS,
+    PAPER_GAINS,
     Q0,
-    SMC_GAINS,
     TABLE_II,
-    TSMC_GAINS,
     V0,
     eq25_reference,
     paper_urdf,
     two_link_model,
 )
-from .simulate import Result, simulate
+from .processes import run_jobs
+from .sim.loop import simulate
+from .sim.metrics import metrics
+from .sim.result import Result
 
-#: The three controllers of Section IV, in Table II's order, with the paper's gains.
-PAPER_CONTROLLERS = {"NFTSMC": (NFTSMC, NFTSMC_GAINS), "TSMC": (TSMC, TSMC_GAINS),
-                     "SMC": (SMC, SMC_GAINS)}
+#: The three controllers of Section IV by the names their results carry, in Table II's
+#: order: the laws (of the registry) the paper's gains are for.
+PAPER_CONTROLLERS = {law_class(key).name: key for key in PAPER_GAINS}
 
 #: :func:`run_paper`'s control period (the paper states none; 10 kHz approximates its
 #: continuous-time simulation, except for TSMC's boundary layer: docs/reproduction.md).
@@ -112,8 +111,8 @@ def run_paper(
 
 def _make_controller(nominal: pin.Model, name: str, gains: dict[str, dict] | None):
     """Controller ``name`` on ``nominal`` with the paper's gains and the overrides ``gains``."""
-    cls, paper_gains = PAPER_CONTROLLERS[name]
-    return cls(nominal, **{**paper_gains, **(gains or {}).get(name, {})})
+    key = PAPER_CONTROLLERS[name]
+    return make_controller(key, nominal, {**PAPER_GAINS[key], **(gains or {}).get(name, {})})
 
 
 def _run_one(name: str, options: dict, progress: Callable[[int, int], None] | None = None):

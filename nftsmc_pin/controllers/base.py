@@ -23,44 +23,43 @@ Inputs are real numbers (NumPy arrays of any real dtype, lists, tuples); None, b
 complex numbers and text are refused. On models with continuous (or spherical, planar)
 joints, ``q`` and ``q_ref`` are configurations whose (cos θ, sin θ) pairs must be unit
 vectors: a norm within 1e-6 of 1 is normalised, anything further refused
-(:mod:`nftsmc_pin._configuration`), so the torque never scales with the norm.
+(:mod:`nftsmc_pin.model.configuration`), so the torque never scales with the norm.
 """
 
 from __future__ import annotations
 
 import math
-from functools import cache
 
 import numpy as np
 import pinocchio as pin
 
-from .._configuration import UnitBlocks
-from .._validation import as_vector, effort_limits, gain_vector, real_number, require
-from ..dynamics import joint_of_dof as _joint_of_dof
-from ..exceptions import (
-    InvalidGainError,
-    InvalidInputError,
-    NumericalError,
-    UnsupportedModelError,
-)
+from ..checks import as_vector, effort_limits, gain_vector, real_number, require
+from ..exceptions import InvalidGainError, InvalidInputError, NumericalError, UnsupportedModelError
+from ..model.configuration import UnitBlocks
+from ..model.dynamics import joint_of_dof as _joint_of_dof
+from . import layout
 
 _STATE_NAMES = ("q", "v", "q_ref", "v_ref", "a_ref")
 _HUGE = 1e6  # an error, rate or acceleration beyond this is not one of a working loop
-
-
-@cache
-def _kernels():
-    """The compiled kernels module, imported on first use (numba start-up is not free)."""
-    from . import _kernels as kernels
-
-    return kernels
+#: Attributes rebuilt, not copied, when a controller is copied or unpickled: views into
+#: its own arrays, Pinocchio's workspace, the compiled kernels.
+_DERIVED = ("data", "_a_cmd", "_units", "_step", "_batch", "_ones")
 
 
 class Controller:
-    """Base class: a torque controller on a Pinocchio model (the *nominal* model).
+    """Base class of the library's compiled laws: a torque controller on a Pinocchio model.
 
-    Subclasses set ``_LAW`` and fill ``self._gains`` (one row per parameter, one column
-    per joint) in their constructor.
+    A law subclass sets :attr:`KERNEL` (its id in :mod:`.kernels`), :attr:`key` (its name
+    in :mod:`.registry`) and :attr:`name`, and fills ``self._gains`` (one row per
+    parameter, one column per joint) and ``self.gains`` in its constructor. A law of your
+    own need not subclass it: any class built as ``Law(model, **gains)`` with a
+    ``compute(q, v, q_ref, v_ref, a_ref)`` method runs in simulations and studies.
+
+    Copies (``copy.copy``, ``copy.deepcopy``, pickling) are independent controllers that
+    compute exactly what the original computes. One controller keeps per-call state (the
+    last call's diagnostics, Pinocchio's workspace), so it serves one thread at a time:
+    give each thread its own copy (a simulation refuses a controller already running in
+    another one).
 
     Args:
         model: the controller's nominal model (the plant may differ).
@@ -69,8 +68,17 @@ class Controller:
             positive limits [N m] or [N]; the torque is clipped to ±limit.
     """
 
-    _LAW: int
+    #: The law's id in the compiled kernels (:mod:`nftsmc_pin.controllers.kernels`).
+    KERNEL: int
+    #: The law's name in the registry and in studies' tables (``"nftsmc"``).
+    key = "controller"
+    #: The law's name in results and figures (``"NFTSMC"``).
     name = "controller"
+    #: The unit of the law's sliding variable s (for figures).
+    sliding_unit = ""
+    #: The compiled kernels (:mod:`.kernels`), bound by :mod:`.registry` when the package
+    #: loads (the kernels import the laws' compiled parts, so this module cannot import them).
+    _kernels = None
 
     def __init__(self, model: pin.Model, *, torque_limit=None):
         if not isinstance(model, pin.Model):
@@ -81,23 +89,45 @@ class Controller:
         if model.nv == 0:
             raise UnsupportedModelError(f"{type(self).__name__}: the model has no joint to control")
         self.model = model
-        self.data = model.createData()
         self.nq, self.nv = model.nq, model.nv
-        kernels = _kernels()
-        self._step = kernels.control_step
+        self._LAW = self.KERNEL
         # Every joint whose nq equals its nv is a vector space in Pinocchio (revolute,
         # prismatic, ...), where q ⊖ q_ref = q - q_ref: the kernel subtracts itself.
         self._vector_space = model.nq == model.nv
-        self._units = None if self._vector_space else UnitBlocks(model)
-        self._out = np.zeros((kernels.N_ROWS, self.nv))
-        self._a_cmd = self._out[kernels.A_CMD]
+        self._out = np.zeros((layout.N_ROWS, self.nv))
         self._last_q = np.zeros(self.nq)
-        self._ones = np.ones(self.nv)
         self._torque_limit = effort_limits(type(self).__name__, "torque_limit", model,
                                            torque_limit, error=InvalidGainError)
         self._torque_floor = None if self._torque_limit is None else -self._torque_limit
         self.guard_hits = 0
         self.calls = 0
+        self._bind()
+
+    def _bind(self) -> None:
+        """Make the attributes derived from the others (:data:`_DERIVED`)."""
+        self.data = self.model.createData()
+        self._a_cmd = self._out[layout.A_CMD]
+        self._units = None if self._vector_space else UnitBlocks(self.model)
+        self._step, self._batch = self._kernels.control_step, self._kernels.control_batch
+        self._ones = np.ones(self.nv)
+
+    # -- copies ---------------------------------------------------------------------------
+    def __getstate__(self) -> dict:
+        """The state to copy or pickle: everything but :data:`_DERIVED`."""
+        return {k: v for k, v in self.__dict__.items() if k not in _DERIVED}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
+
+    def __copy__(self):
+        """An independent controller: its own arrays and workspace, the same model."""
+        state = {k: (v.copy() if isinstance(v, np.ndarray) else v)
+                 for k, v in self.__getstate__().items()}
+        state["gains"] = dict(self.gains)
+        copy = object.__new__(type(self))
+        copy.__setstate__(state)
+        return copy
 
     # -- the hot path -------------------------------------------------------------------
     def compute(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
@@ -161,8 +191,7 @@ class Controller:
         return self._torque(q, v)
 
     def _diagnose(self, code, *state):
-        kernels = _kernels()
-        if code in (kernels.BAD_SIZE, kernels.NONFINITE_INPUT):
+        if code in (layout.BAD_SIZE, layout.NONFINITE_INPUT):
             sizes = (self.nq, self.nv, self.nq, self.nv, self.nv)
             for name, value, size in zip(_STATE_NAMES, state, sizes, strict=True):
                 as_vector(name, value, size)  # raises, naming the argument
@@ -205,17 +234,17 @@ class Controller:
     @property
     def sliding_variable(self) -> np.ndarray:
         """The sliding variable s of the last :meth:`compute` call (a copy), size nv."""
-        return self._out[_kernels().S].copy()
+        return self._out[layout.S].copy()
 
     @property
     def error(self) -> np.ndarray:
         """The tracking error e = q ⊖ q_ref of the last call (a copy), size nv."""
-        return self._out[_kernels().E].copy()
+        return self._out[layout.E].copy()
 
     @property
     def error_rate(self) -> np.ndarray:
         """The velocity error ė = v − v_ref of the last call (a copy), size nv."""
-        return self._out[_kernels().ED].copy()
+        return self._out[layout.ED].copy()
 
     @property
     def commanded_acceleration(self) -> np.ndarray:
@@ -229,9 +258,24 @@ class Controller:
         self.calls = 0
 
     def _last_state(self) -> tuple[np.ndarray, np.ndarray]:
-        kernels = _kernels()
-        q = self._out[kernels.Q].copy() if self._vector_space else self._last_q.copy()
-        return q, self._out[kernels.V].copy()
+        q = self._out[layout.Q].copy() if self._vector_space else self._last_q.copy()
+        return q, self._out[layout.V].copy()
+
+    # -- for loops and the robust design -------------------------------------------------
+    def sliding_view(self) -> np.ndarray:
+        """The row each :meth:`compute` writes s into: a live view, for loops that log s."""
+        return self._out[layout.S]
+
+    def control_batch(self, q, q_ref, v, v_ref, a_ref, out, codes, alive, guard_hits) -> int:
+        """The compiled law for a batch of states, on vector-space models (no RNEA).
+
+        ``q``, ``v`` are (B, nv), the references (B, nv) or (1, nv); ``out`` is
+        (N_ROWS, B, nv) (see :mod:`.layout`), ``codes`` (B,) each state's code, ``alive``
+        (B,) which states to evaluate, ``guard_hits`` (B,) summed into. Returns how many
+        states failed. The arithmetic is :meth:`compute`'s, state by state.
+        """
+        return self._batch(self._LAW, q, q_ref, v, v_ref, a_ref, self._gains, out, codes,
+                           alive, guard_hits)
 
     # -- construction helpers ---------------------------------------------------------------
     def _gain(self, name: str, value) -> np.ndarray:

@@ -1,11 +1,31 @@
-"""Computed-torque (inverse dynamics) PD control, a familiar baseline for studies."""
+"""Computed-torque (inverse dynamics) PD control, a familiar baseline for studies.
+
+One file holds the law: its "surface" (:func:`surface`: s = ė, reported for comparison),
+its compiled law for one joint (:func:`joint`), its class with its default gains, and its
+kernel id.
+"""
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
-from . import base
+from . import base, layout
+
+#: The law's id in the compiled kernels.
+KERNEL = 3
+
+
+def surface(e, ed):
+    """The reported variable's two parts, s = f(e) + g(ė) = 0 + ė (numbers or arrays)."""
+    return 0.0 * e, ed
+
+
+@nb.njit(inline="always", **layout.OPTIONS)
+def joint(e, ed, a_ref, gains, i, out):
+    """Joint i's commanded acceleration and s (and 0 guard hits). ``gains[:, i]`` = kp, kd."""
+    return a_ref - gains[0, i] * e - gains[1, i] * ed, ed, 0
 
 
 class ComputedTorque(base.Controller):
@@ -25,16 +45,23 @@ class ComputedTorque(base.Controller):
         torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
     """
 
+    KERNEL = KERNEL
+    key = "computed_torque"
     name = "ComputedTorque"
+    sliding_unit = "rad/s"
 
     def __init__(self, model: pin.Model, kp=100.0, kd=20.0, *, torque_limit=None):
         super().__init__(model, torque_limit=torque_limit)
-        self._LAW = base._kernels().COMPUTED_TORQUE
         kp, kd = self._gain("kp", kp), self._gain("kd", kd)
         self._require("kp", kp, kp >= 0, "kp >= 0")
         self._require("kd", kd, kd >= 0, "kd >= 0")
         self.gains = {"kp": kp, "kd": kd}
         self._gains = np.ascontiguousarray(np.vstack([kp, kd]))
+
+    @staticmethod
+    def sliding_surface(gains: dict, e, ed) -> tuple:
+        """(f(e), g(ė)) of :func:`surface` (the gains do not enter it)."""
+        return surface(e, ed)
 
     def _terms(self, e, ed):
         return [("the term kp e", self.gains["kp"] * e, ("kp",)),

@@ -1,15 +1,65 @@
-"""Non-singular fast terminal sliding mode control with the smooth sign (the paper's law)."""
+"""Non-singular fast terminal sliding mode control with the smooth sign (the paper's law).
+
+One file holds the law: its sliding surface (:func:`surface`, evaluated by the compiled
+kernel, by the controller's diagnostics and by the robust design), its compiled law for
+one joint (:func:`joint`), its class with its default gains (the paper's, Section IV-B),
+and its kernel id.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
-from ..dynamics import mass_matrix
-from ..signs import check_order, sign_j_values
-from . import base
+from ..model.dynamics import mass_matrix
+from . import base, layout
+from .signs import check_order, order_value, smooth_sign
+
+#: The law's id in the compiled kernels.
+KERNEL = 0
+# Its own rows of ``out``: the three accelerations whose torques are τ_eq, τ_sw, τ_c.
+A_EQ, A_SW, A_C = layout.EXTRA, layout.EXTRA + 1, layout.EXTRA + 2
+
+
+def surface(e, ed, k1, k2, gamma, beta, j):
+    r"""The sliding variable's two parts (eq. 8), s = f(e) + g(ė).
+
+    .. math::
+
+        f(e) = e + k_1 |e|^{\gamma} \operatorname{sign}_j(e), \qquad
+        g(\dot e) = k_2 |\dot e|^{\beta} \operatorname{sign}_j(\dot e)
+
+    with ``j`` the sign's order as a float (0: the exact sign). Numbers or arrays (NumPy
+    broadcasting, gains per joint).
+    """
+    return (e + k1 * np.abs(e) ** gamma * smooth_sign(e, j),
+            k2 * np.abs(ed) ** beta * smooth_sign(ed, j))
+
+
+_surface = nb.njit(inline="always", **layout.OPTIONS)(surface)
+
+
+@nb.njit(inline="always", **layout.OPTIONS)
+def joint(e, ed, a_ref, gains, i, out):
+    """Joint i's commanded acceleration and s (and 0 guard hits); writes the law's rows.
+
+    ``gains[:, i]`` = k1, k2, gamma, beta, rho + delta, K, j.
+    """
+    k1, k2, gamma, beta, j = gains[0, i], gains[1, i], gains[2, i], gains[3, i], gains[6, i]
+    f, g = _surface(e, ed, k1, k2, gamma, beta, j)
+    s = f + g
+    abs_e, abs_ed = abs(e), abs(ed)
+    a_eq = a_ref - (abs_ed ** (2.0 - beta) * (1.0 + k1 * gamma * abs_e ** (gamma - 1.0))
+                    * smooth_sign(ed, j) / (k2 * beta))
+    a_sw = -gains[4, i] * smooth_sign(s, j)
+    a_c = -gains[5, i] * s
+    out[A_EQ, i] = a_eq
+    out[A_SW, i] = a_sw
+    out[A_C, i] = a_c
+    return a_eq + a_sw + a_c, s, 0
 
 
 @dataclass(frozen=True)
@@ -68,13 +118,14 @@ class NFTSMC(base.Controller):
         torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
     """
 
-
+    KERNEL = KERNEL
+    key = "nftsmc"
     name = "NFTSMC"
+    sliding_unit = "rad"
 
     def __init__(self, model: pin.Model, k1=5.0, k2=0.8, gamma=1.5, beta=1.2, rho=0.7,
                  delta=0.1, K=0.2, j: int | None = 2, *, torque_limit=None):
         super().__init__(model, torque_limit=torque_limit)
-        self._LAW = base._kernels().NFTSMC
         k1, k2 = self._gain("k1", k1), self._gain("k2", k2)
         gamma, beta = self._gain("gamma", gamma), self._gain("beta", beta)
         rho, delta, K = self._gain("rho", rho), self._gain("delta", delta), self._gain("K", K)
@@ -90,21 +141,26 @@ class NFTSMC(base.Controller):
         self._require("k2", k2, np.isfinite(inverse),
                       "1/(k2 beta) finite in float64 (k2 >= 1e-308 or so)")
         self.j = check_order(j, "NFTSMC")
-        order = np.full(self.nv, 0.0 if self.j is None else float(self.j))
+        order = np.full(self.nv, order_value(self.j))
         self.gains = {"k1": k1, "k2": k2, "gamma": gamma, "beta": beta, "rho": rho,
                       "delta": delta, "K": K, "j": self.j}
         self._gains = np.ascontiguousarray(np.vstack([k1, k2, gamma, beta, rho + delta, K, order]))
 
+    @staticmethod
+    def sliding_surface(gains: dict, e, ed) -> tuple:
+        """(f(e), g(ė)) of :func:`surface` for gains as the constructor takes them."""
+        return surface(e, ed, gains["k1"], gains["k2"], gains["gamma"], gains["beta"],
+                       order_value(gains.get("j")))
+
     def _terms(self, e, ed):
-        g, j = self.gains, self.j
+        g = self.gains
+        f, h = self.sliding_surface(g, e, ed)
+        s = f + h
         abs_e, abs_ed = np.abs(e), np.abs(ed)
-        surface_e = g["k1"] * abs_e ** g["gamma"] * sign_j_values(e, j)
-        surface_ed = g["k2"] * abs_ed ** g["beta"] * sign_j_values(ed, j)
-        s = e + surface_e + surface_ed
         factor = 1.0 + g["k1"] * g["gamma"] * abs_e ** (g["gamma"] - 1.0)
         equivalent = abs_ed ** (2.0 - g["beta"]) * factor / (g["k2"] * g["beta"])
-        return [("the surface term k1 |e|^gamma sign_j(e)", surface_e, ("k1", "gamma")),
-                ("the surface term k2 |ė|^beta sign_j(ė)", surface_ed, ("k2", "beta")),
+        return [("the surface term k1 |e|^gamma sign_j(e)", f - e, ("k1", "gamma")),
+                ("the surface term k2 |ė|^beta sign_j(ė)", h, ("k2", "beta")),
                 ("the sliding variable s", s, ("k1", "k2")),
                 ("the factor 1 + k1 gamma |e|^(gamma-1)", factor, ("k1", "gamma")),
                 ("the equivalent control |ė|^(2-beta) (1 + k1 gamma |e|^(gamma-1)) "
@@ -117,9 +173,8 @@ class NFTSMC(base.Controller):
         Computed on demand (one CRBA and one RNEA call), so the hot path pays nothing:
         τ_sw = M a_sw, τ_c = M a_c and τ_eq = RNEA(q, v, a_eq) at the last state.
         """
-        kernels = base._kernels()
         q, v = self._last_state()
         mass = mass_matrix(self.model, self.data, q)
-        tau_eq = pin.rnea(self.model, self.data, q, v, self._out[kernels.A_EQ].copy())
-        return NFTSMCTerms(tau_eq=tau_eq, tau_sw=mass @ self._out[kernels.A_SW],
-                           tau_c=mass @ self._out[kernels.A_C])
+        tau_eq = pin.rnea(self.model, self.data, q, v, self._out[A_EQ].copy())
+        return NFTSMCTerms(tau_eq=tau_eq, tau_sw=mass @ self._out[A_SW],
+                           tau_c=mass @ self._out[A_C])

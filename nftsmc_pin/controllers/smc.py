@@ -1,11 +1,37 @@
-"""Conventional sliding mode control with a boundary layer (the paper's first baseline)."""
+"""Conventional sliding mode control with a boundary layer (the paper's first baseline).
+
+One file holds the law: its sliding surface (:func:`surface`), its compiled law for one
+joint (:func:`joint`), its class with its default gains (the paper's, Section IV-B), and
+its kernel id.
+"""
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
-from . import base
+from . import base, layout
+
+#: The law's id in the compiled kernels.
+KERNEL = 1
+
+
+def surface(e, ed, lam):
+    """The sliding variable's two parts, s = f(e) + g(ė) = λ e + ė (numbers or arrays)."""
+    return lam * e, ed
+
+
+_surface = nb.njit(inline="always", **layout.OPTIONS)(surface)
+
+
+@nb.njit(inline="always", **layout.OPTIONS)
+def joint(e, ed, a_ref, gains, i, out):
+    """Joint i's commanded acceleration and s (and 0 guard hits). ``gains[:, i]`` = lam, K, phi."""
+    lam = gains[0, i]
+    f, g = _surface(e, ed, lam)
+    s = f + g
+    return a_ref - lam * ed - gains[1, i] * layout.saturation(s / gains[2, i]), s, 0
 
 
 class SMC(base.BoundaryLayerController):
@@ -30,11 +56,13 @@ class SMC(base.BoundaryLayerController):
         torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
     """
 
+    KERNEL = KERNEL
+    key = "smc"
     name = "SMC"
+    sliding_unit = "rad/s"
 
     def __init__(self, model: pin.Model, lam=1.0, K=10.0, phi=0.006, *, torque_limit=None):
         super().__init__(model, torque_limit=torque_limit)
-        self._LAW = base._kernels().SMC
         lam, K, phi = self._gain("lam", lam), self._gain("K", K), self._gain("phi", phi)
         self._require("lam", lam, lam > 0, "lam > 0")
         self._require("K", K, K >= 0, "K >= 0")
@@ -42,8 +70,13 @@ class SMC(base.BoundaryLayerController):
         self.gains = {"lam": lam, "K": K, "phi": phi}
         self._gains = np.ascontiguousarray(np.vstack([lam, K, phi]))
 
+    @staticmethod
+    def sliding_surface(gains: dict, e, ed) -> tuple:
+        """(f(e), g(ė)) of :func:`surface` for gains as the constructor takes them."""
+        return surface(e, ed, gains["lam"])
+
     def _terms(self, e, ed):
-        lam = self.gains["lam"]
-        return [("the surface term lam e", lam * e, ("lam",)),
-                ("the sliding variable s = ė + lam e", ed + lam * e, ("lam",)),
-                ("the term lam ė", lam * ed, ("lam",))]
+        f, g = self.sliding_surface(self.gains, e, ed)
+        return [("the surface term lam e", f, ("lam",)),
+                ("the sliding variable s = ė + lam e", f + g, ("lam",)),
+                ("the term lam ė", self.gains["lam"] * ed, ("lam",))]

@@ -1,11 +1,53 @@
-"""Terminal sliding mode control with a boundary layer (the paper's second baseline)."""
+"""Terminal sliding mode control with a boundary layer (the paper's second baseline).
+
+One file holds the law: its sliding surface (:func:`surface`), its compiled law for one
+joint (:func:`joint`), its class with its default gains (the paper's, Section IV-B), and
+its kernel id.
+"""
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
-from . import base
+from . import base, layout
+from .signs import smooth_sign
+
+#: The law's id in the compiled kernels.
+KERNEL = 2
+#: Its own row of ``out``: 1.0 where the singularity guard acted at the last call.
+GUARD = layout.EXTRA
+
+
+def surface(e, ed, alpha, beta):
+    """The sliding variable's two parts, s = f(e) + g(ė) = α |e|^β sign(e) + ė."""
+    return alpha * np.abs(e) ** beta * smooth_sign(e, 0.0), ed
+
+
+_surface = nb.njit(inline="always", **layout.OPTIONS)(surface)
+
+
+@nb.njit(inline="always", **layout.OPTIONS)
+def joint(e, ed, a_ref, gains, i, out):
+    """Joint i's commanded acceleration, s and whether the guard acted (1 or 0).
+
+    ``gains[:, i]`` = alpha, beta, K, phi, eps.
+    """
+    alpha, beta, eps = gains[0, i], gains[1, i], gains[4, i]
+    f, g = _surface(e, ed, alpha, beta)
+    s = f + g
+    abs_e = abs(e)
+    hit = 0
+    if abs_e < eps:
+        abs_e = eps
+        hit = 1
+        out[GUARD, i] = 1.0
+    else:
+        out[GUARD, i] = 0.0
+    a_cmd = (a_ref - alpha * beta * abs_e ** (beta - 1.0) * ed
+             - gains[2, i] * layout.saturation(s / gains[3, i]))
+    return a_cmd, s, hit
 
 
 class TSMC(base.BoundaryLayerController):
@@ -37,12 +79,14 @@ class TSMC(base.BoundaryLayerController):
         torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
     """
 
+    KERNEL = KERNEL
+    key = "tsmc"
     name = "TSMC"
+    sliding_unit = "rad/s"
 
     def __init__(self, model: pin.Model, alpha=1.45, beta=0.7, K=180.0, phi=0.004,
                  eps=1e-6, *, torque_limit=None):
         super().__init__(model, torque_limit=torque_limit)
-        self._LAW = base._kernels().TSMC
         alpha, beta = self._gain("alpha", alpha), self._gain("beta", beta)
         K, phi, eps = self._gain("K", K), self._gain("phi", phi), self._gain("eps", eps)
         self._require("alpha", alpha, alpha > 0, "alpha > 0")
@@ -57,16 +101,20 @@ class TSMC(base.BoundaryLayerController):
         self.gains = {"alpha": alpha, "beta": beta, "K": K, "phi": phi, "eps": eps}
         self._gains = np.ascontiguousarray(np.vstack([alpha, beta, K, phi, eps]))
 
+    @staticmethod
+    def sliding_surface(gains: dict, e, ed) -> tuple:
+        """(f(e), g(ė)) of :func:`surface` for gains as the constructor takes them."""
+        return surface(e, ed, gains["alpha"], gains["beta"])
+
     def _terms(self, e, ed):
         g = self.gains
-        abs_e = np.abs(e)
-        surface = g["alpha"] * abs_e ** g["beta"] * np.sign(e)
-        factor = g["alpha"] * g["beta"] * np.maximum(abs_e, g["eps"]) ** (g["beta"] - 1.0) * ed
-        return [("the surface term alpha |e|^beta sign(e)", surface, ("alpha", "beta")),
-                ("the sliding variable s", ed + surface, ("alpha", "beta")),
+        f, h = self.sliding_surface(g, e, ed)
+        factor = g["alpha"] * g["beta"] * np.maximum(np.abs(e), g["eps"]) ** (g["beta"] - 1.0) * ed
+        return [("the surface term alpha |e|^beta sign(e)", f, ("alpha", "beta")),
+                ("the sliding variable s", f + h, ("alpha", "beta")),
                 ("the term alpha beta |e|^(beta-1) ė", factor, ("alpha", "beta", "eps"))]
 
     @property
     def guard_active(self) -> np.ndarray:
         """Boolean mask of the joints where the singularity guard acted at the last call."""
-        return self._out[base._kernels().GUARD] > 0.5
+        return self._out[GUARD] > 0.5

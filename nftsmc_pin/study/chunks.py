@@ -6,9 +6,10 @@ noise, seed) and in the plant's (payload, mass scale) can be advanced together b
 batched simulator (:mod:`.batched`), in parallel dynamics calls if they share their plant,
 with one ABA per run if not. Groups of at least ``min_batch`` runs are cut into *batched*
 chunks; the other runs (sampled gains or references: each run its own controller) go into
-*serial* chunks. A chunk loads the URDF once and
-pickles the scenario once, whatever its number of runs, so the per-task cost of an engine
-(pickling, re-reading the robot file) is paid once per chunk, not once per run.
+*serial* chunks, and so do the runs of laws of your own (the batched simulator compiles
+only the library's laws). A chunk loads the URDF once and pickles the scenario once,
+whatever its number of runs, so the per-task cost of an engine (pickling, re-reading the
+robot file) is paid once per chunk, not once per run.
 
 Every chunk gives the same rows as running its tasks one by one with
 :func:`~nftsmc_pin.study.runs.run_task`: the batched simulator's arithmetic is the serial one.
@@ -19,15 +20,14 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 
 import pinocchio as pin
 
+from ..controllers.registry import is_library_law
 from ..exceptions import NftsmcError
-from ..scenario import Scenario
-from .batched import simulate_batch
+from ..sim.batched import simulate_batch
 from .runs import Task, row_of, run_task, scenario_of
-from .store import file_sha256
+from .scenario import Scenario
 
 #: Sample keys runs sharing a plant may differ in.
 PER_RUN_KEYS = ("sample", "seed", "initial_error", "disturbance.", "friction.", "noise.")
@@ -46,10 +46,6 @@ MIN_BATCH = 2
 #: worker process, not per run (:func:`nominal_model_of`), and the rest of a task's cost
 #: (pickling a scenario of plain data, about a millisecond) vanishes against a run.
 SERIAL_CHUNK = 1
-
-#: The robots this process has loaded, by (path, SHA-256 of the file's bytes, locked joints):
-#: a changed file is a new key, so the cache never serves a stale model.
-_NOMINAL: dict[tuple, pin.Model] = {}
 
 
 @dataclass(frozen=True)
@@ -79,6 +75,11 @@ def plant_key(task: Task) -> tuple:
     return tuple(sorted((k, str(v)) for k, v in task.sample.items() if k.startswith("plant.")))
 
 
+def compiled(task: Task) -> bool:
+    """Whether the task's law is one of the library's (the batched simulator compiles those)."""
+    return is_library_law(task.scenario.get("controller"))
+
+
 def group_tasks(tasks: list[Task]) -> list[list[Task]]:
     """``tasks`` grouped by :func:`batch_key`, in first-seen order."""
     groups: dict = {}
@@ -103,7 +104,7 @@ def plan_chunks(tasks: list[Task], *, workers: int = 1, batch_size: int = 128,
         return []
     batched, serial = [], []
     for group in group_tasks(tasks):
-        if batch and len(group) >= min_batch:
+        if batch and len(group) >= min_batch and compiled(group[0]):
             size = batch_size
             if workers > 1:  # two chunks per worker or more, so that a worker slowed by
                 # others' load does not hold the study up alone
@@ -120,7 +121,8 @@ def shares_plants(tasks: list[Task], min_batch: int = MIN_BATCH) -> bool:
     """Whether most runs are in groups of ``min_batch`` or more that share a plant."""
     if not tasks:
         return False
-    batchable = sum(len(g) for g in group_tasks(tasks) if len(g) >= min_batch)
+    batchable = sum(len(g) for g in group_tasks(tasks)
+                    if len(g) >= min_batch and compiled(g[0]))
     return batchable >= len(tasks) / 2
 
 
@@ -144,17 +146,8 @@ def iter_chunk(chunk: Chunk, nominal: pin.Model | None = None) -> Iterator[dict]
 
 
 def nominal_model_of(task: Task) -> pin.Model:
-    """The task's robot, loaded once per process and file content (see :data:`_NOMINAL`)."""
-    scenario = task.scenario
-    urdf = scenario["urdf"]
-    key = (str(Path(urdf).resolve()), file_sha256(urdf), tuple(scenario.get("lock_joints", ())))
-    model = _NOMINAL.get(key)
-    if model is None:
-        model = Scenario(**scenario).nominal_model()
-        if len(_NOMINAL) >= 8:  # a few robots at most: forget the oldest
-            _NOMINAL.pop(next(iter(_NOMINAL)))
-        _NOMINAL[key] = model
-    return model
+    """The task's robot, loaded once per process and file content (see the model cache)."""
+    return Scenario(**task.scenario).cached_nominal_model()
 
 
 def run_chunk(chunk: Chunk) -> list[dict]:

@@ -11,7 +11,7 @@ Every engine offers the same two calls:
 study sends them *chunks* of runs (:mod:`nftsmc_pin.study.chunks`), each advanced by the
 batched simulator where its runs share a plant. The ``batched`` engine is not a map: it
 advances many runs of the same plant together in this process
-(:mod:`nftsmc_pin.study.batched`); its ``map`` (used by tuning) is the serial one. ``auto``
+(:mod:`nftsmc_pin.sim.batched`); its ``map`` (used by tuning) is the serial one. ``auto``
 is resolved by :func:`nftsmc_pin.study.montecarlo.monte_carlo` from the study (batched where
 runs share a plant, processes where they do not); as a map engine it means ``processes``
 on a machine with several cores, ``serial`` otherwise.
@@ -34,8 +34,10 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 
-from .._processes import usable_cpus as default_workers  # the cores this process may use
 from ..exceptions import EngineUnavailableError, InvalidInputError, MissingExtraError
+from ..processes import start_method
+from ..processes import usable_cpus as default_workers  # the cores this process may use
+from .chunks import MIN_BATCH
 from .store import release_inherited_locks
 
 ENGINES = ("auto", "serial", "processes", "dask", "batched")
@@ -88,8 +90,6 @@ class BatchedEngine(SerialEngine):
 
     def __init__(self, batch_size: int = 128, threads: int | None = 1,
                  min_batch: int | None = None):
-        from .chunks import MIN_BATCH
-
         for name, value in (("batch_size", batch_size), ("min_batch", min_batch)):
             if value is not None and (isinstance(value, bool) or not isinstance(value, int)
                                       or value < 1):
@@ -98,9 +98,19 @@ class BatchedEngine(SerialEngine):
         self.min_batch = MIN_BATCH if min_batch is None else min_batch
 
 
-def _die_with_parent(parent: int) -> None:
+#: What the process that started this worker gave every worker (``ProcessEngine(shared=)``).
+_SHARED = {}
+
+
+def worker_shared():
+    """In a worker of a :class:`ProcessEngine`, the object its ``shared`` argument gave."""
+    return _SHARED.get("value")
+
+
+def _die_with_parent(parent: int, shared=None) -> None:
     """Worker initializer: exit when the study's process dies; drop its inherited locks."""
     release_inherited_locks()
+    _SHARED["value"] = shared
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -123,17 +133,20 @@ def _watch_parent(parent: int) -> None:
 
 
 class ProcessEngine(SerialEngine):
-    """Runs on ``workers`` local processes (default: the usable cores)."""
+    """Runs on ``workers`` local processes (default: the usable cores).
+
+    The workers start as :func:`nftsmc_pin.processes.start_method` says (forked on Linux:
+    cheap, with the compiled kernels inherited). ``shared``, an object every task needs
+    (a design to verify), reaches each worker once, read there by :func:`worker_shared`.
+    """
 
     name = "processes"
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, shared=None):
         self.workers = workers or default_workers()
-        # fork keeps start-up cheap (the compiled kernels are inherited); spawn elsewhere.
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         self._pool = concurrent.futures.ProcessPoolExecutor(
-            self.workers, mp_context=multiprocessing.get_context(method),
-            initializer=_die_with_parent, initargs=(os.getpid(),))
+            self.workers, mp_context=multiprocessing.get_context(start_method()),
+            initializer=_die_with_parent, initargs=(os.getpid(), shared))
 
     def imap_unordered(self, fn, items):
         """Results as the workers finish them."""

@@ -2,25 +2,24 @@
 
 :func:`monte_carlo` draws ``n`` samples of a study's ranges (:mod:`.samples`), runs each
 controller on each sample with the chosen engine (:mod:`.engines`), appends every finished
-run to the results file (:mod:`.store`) and returns the table, one row per (sample,
-controller), sorted. The same seed gives the same samples, and so the same table, on every
-engine and worker count.
+run to the results file (:mod:`.store`) and returns the table (:mod:`.table`), one row per
+(sample, controller), sorted. The same seed gives the same samples, and so the same table,
+on every engine and worker count. A controller is a law's name, a law of your own (its
+class, or ``"module:Class"``): rows carry its label (:mod:`nftsmc_pin.controllers.registry`).
 """
 
 from __future__ import annotations
 
-import csv
 import os
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
-
+from ..controllers.registry import is_library_law, law_label, law_names, law_spec
 from ..exceptions import EngineNotice, InvalidInputError, WorkerDiedError
-from ..scenario import CONTROLLERS, Scenario, read_toml
+from ..model.cache import file_sha256
 from .chunks import (
     BATCH_KEYS,
     MIN_BATCH,
@@ -32,102 +31,18 @@ from .chunks import (
 )
 from .engines import ENGINES, BatchedEngine, SerialEngine, default_workers, make_engine
 from .runs import Task
-from .samples import check_ranges, draw_samples, flatten_ranges
-from .store import ResultsFile, file_sha256, result_versions
+from .samples import Study, draw_samples
+from .scenario import Scenario
+from .store import ResultsFile, result_versions
+from .table import StudyTable
 
-
-@dataclass
-class Study:
-    """A scenario and the ranges its runs are sampled from."""
-
-    scenario: Scenario
-    ranges: dict = field(default_factory=dict)
-
-    def __post_init__(self):
-        self.ranges = check_ranges(self.ranges)
-
-    @classmethod
-    def from_dict(cls, values: dict, base: Path | None = None) -> Study:
-        """A scenario's keys plus a ``[sample]`` table of ranges."""
-        values = dict(values)
-        ranges = flatten_ranges(values.pop("sample", {}))
-        return cls(Scenario.from_dict(values, base=base), ranges)
-
-    @classmethod
-    def from_toml(cls, path: str | os.PathLike) -> Study:
-        """Read a study file (see :mod:`nftsmc_pin.study.samples` for the ``[sample]`` table)."""
-        return cls.from_dict(read_toml(path, "study"), base=Path(path).parent)
-
-
-@dataclass
-class StudyTable:
-    """The rows of a study, one per (sample, controller), sorted by sample then controller."""
-
-    rows: list[dict]
-    controllers: tuple[str, ...]
-
-    @property
-    def columns(self) -> list[str]:
-        """Every column name, in first-seen order."""
-        names: dict[str, None] = {}
-        for row in self.rows:
-            names.update(dict.fromkeys(row))
-        return list(names)
-
-    def select(self, controller: str | None = None, status: str | None = None) -> list[dict]:
-        """The rows of one controller and/or status."""
-        return [r for r in self.rows if (controller is None or r["controller"] == controller)
-                and (status is None or r["status"] == status)]
-
-    def column(self, name: str, controller: str | None = None) -> list:
-        """One column's values (None where a row lacks it), optionally of one controller."""
-        return [row.get(name) for row in self.select(controller)]
-
-    def totals(self, metric: str) -> dict[str, list[float]]:
-        """Per controller, ``metric`` (e.g. "iae") summed over joints, for its finished runs."""
-        totals = {}
-        for name in self.controllers:
-            values = []
-            for row in self.select(name, status="ok"):
-                joints = [v for k, v in row.items()
-                          if k.startswith(f"{metric}_") and k[len(metric) + 1:].isdigit()]
-                if joints and all(v is not None for v in joints):
-                    values.append(float(sum(joints)))
-            totals[name] = values
-        return totals
-
-    def summary(self) -> dict:
-        """Per controller: runs by status, and mean and quantiles of IAE and effort (Σ joints)."""
-        summary = {}
-        iae, effort = self.totals("iae"), self.totals("effort")
-        for name in self.controllers:
-            rows = self.select(name)
-            entry = {"runs": len(rows), **{status: sum(r["status"] == status for r in rows)
-                                           for status in ("ok", "diverged", "error")}}
-            for key, values in (("iae", iae[name]), ("effort", effort[name])):
-                if values:
-                    p10, median, p90 = np.quantile(values, [0.1, 0.5, 0.9]).tolist()
-                    entry[key] = {"mean": float(np.mean(values)), "p10": p10, "median": median,
-                                  "p90": p90, "max": max(values)}
-            summary[name] = entry
-        return summary
-
-    def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write the table as CSV (lists such as per-joint initial errors as 'a;b')."""
-        path = Path(path)
-        columns = self.columns
-        with path.open("w", newline="") as stream:
-            writer = csv.writer(stream)
-            writer.writerow(columns)
-            for row in self.rows:
-                writer.writerow([";".join(map(str, v)) if isinstance(v, list) else
-                                 ("" if v is None else v) for v in (row.get(c) for c in columns)])
-        return path
+#: The controllers a study runs by default.
+DEFAULT_CONTROLLERS = ("nftsmc", "tsmc", "smc")
 
 
 def monte_carlo(
     study: Study | str | os.PathLike,
-    controllers: Sequence[str] = ("nftsmc", "tsmc", "smc"),
+    controllers: Sequence = DEFAULT_CONTROLLERS,
     n: int = 100,
     seed: int = 0,
     *,
@@ -142,9 +57,12 @@ def monte_carlo(
     """Run every controller on ``n`` sampled conditions; one row per run.
 
     Args:
-        study: a :class:`Study` or the path of its TOML file.
-        controllers: keys of :data:`nftsmc_pin.scenario.CONTROLLERS`; the study's
-            ``[gains]`` apply to its own ``controller`` only, the others keep the paper's.
+        study: a :class:`~nftsmc_pin.study.samples.Study` or the path of its TOML file.
+        controllers: the laws to run, each a registered name (``"nftsmc"``, ``"smc"``, ...),
+            a law of your own (a class built as ``Law(model, **gains)`` with a ``compute``
+            method) or ``"module:Class"``; none twice. The study's ``[gains]`` apply to its
+            own ``controller`` only, the others keep their defaults. Worker processes and
+            Dask workers import a law of your own by its module.
         n: number of samples (each run by every controller).
         seed: the samples' seed.
         engine: "auto", "serial", "processes", "dask", "batched", or an engine object.
@@ -152,9 +70,9 @@ def monte_carlo(
             batching its chunks, when there are several cores; in this process otherwise)
             and sends the others to worker processes one by one; it says which in
             one :class:`~nftsmc_pin.exceptions.EngineNotice`. Runs can be batched when they
-            share controller gains and reference: their plants may differ (sampled
-            payload, mass scale), then each gets its own ABA. ``batched`` runs the runs it
-            cannot batch serially, with a notice.
+            share controller gains and reference and their law is one of the library's:
+            their plants may differ (sampled payload, mass scale), then each gets its own
+            ABA. ``batched`` runs the runs it cannot batch serially, with a notice.
         workers: worker processes (processes, dask's LocalCluster).
         address: a Dask scheduler's address (engine "dask"); None starts a LocalCluster.
         batch_size: most runs advanced together by the batched simulator.
@@ -167,75 +85,141 @@ def monte_carlo(
         The table (failed runs included, with their status and error).
 
     Raises:
-        InvalidInputError: bad arguments, or ``out`` holds another study.
+        InvalidInputError: bad arguments (an unknown or repeated controller, a law that
+            cannot be found again by the engine's workers), or ``out`` holds another study.
         StudyLockedError: another study is running in ``out``.
         ResultsWriteError: the results file could not be written (what is on disk is whole).
         EngineUnavailableError: the engine could not start (no Dask scheduler at ``address``).
     """
     if not isinstance(study, Study):
         study = Study.from_toml(study)
-    unknown = [c for c in controllers if c not in CONTROLLERS]
-    if unknown or not controllers:
-        raise InvalidInputError(f"unknown controller(s) {unknown}; choose from "
-                                f"{sorted(CONTROLLERS)}")
+    laws = study_laws(controllers, engine)
     if isinstance(engine, str) and engine not in ENGINES:
         raise InvalidInputError(f"unknown engine {engine!r}; choose from {ENGINES}")
-    base = asdict(study.scenario)
     nominal = study.scenario.nominal_model()
-    samples = draw_samples(study.ranges, n, seed, nominal.nv)
-    scenarios = {name: _for_controller(base, study.scenario, name) for name in controllers}
-    tasks = [Task(scenarios[name], name, sample) for sample in samples for name in controllers]
+    tasks = study_tasks(study, laws, n, seed, nominal.nv)
     store = None
     if out is not None:
-        store = ResultsFile(Path(out) / "runs.jsonl", study_header(study, n, seed, controllers),
+        store = ResultsFile(Path(out) / "runs.jsonl", study_header(study, n, seed, laws),
                             resume=resume, expected={task.key: task.sample for task in tasks})
     try:
         rows: dict = {} if store is None else store.rows
         pending = [task for task in tasks if task.key not in rows]
-        done = len(tasks) - len(pending)
-        reason = _not_batchable(study, nominal)  # None: the batched simulator can run them
-        unbatchable = _sampled(study, BATCH_KEYS, False)
-        runner = _engine_for(engine, pending, study, reason, unbatchable, workers=workers,
-                             address=address, batch_size=batch_size)
-        if store is not None:
-            store.start()
-        try:
-            for row in _rows(runner, pending, nominal, batch_size, unbatchable, reason):
-                if store is None:
-                    rows[(row["sample"], row["controller"])] = row
-                else:
-                    store.append(row)
-                done += 1
-                if progress is not None:
-                    progress(done, len(tasks))
-        except BrokenProcessPool as exc:
-            kept = (f"the {len(rows)} finished run(s) are in {store.path}: --resume continues"
-                    if store is not None else "no output folder: the finished runs are lost")
-            raise WorkerDiedError(f"a worker process died during the study (killed, or out of "
-                                  f"memory?); {kept}") from exc
-        finally:
-            runner.close()
+        plan = BatchPlan.of(study, nominal, laws)
+        runner = _engine_for(engine, pending, plan, workers=workers, address=address,
+                             batch_size=batch_size)
+        _run(runner, pending, nominal, batch_size, plan, rows, store, progress, len(tasks))
     finally:
         if store is not None:
             store.close()
-    order = {name: i for i, name in enumerate(controllers)}
+    order = {label: i for i, (label, _) in enumerate(laws)}
     table = sorted(rows.values(), key=lambda r: (r["sample"], order[r["controller"]]))
-    return StudyTable(rows=table, controllers=tuple(controllers))
+    return StudyTable(rows=table, controllers=tuple(label for label, _ in laws))
 
 
-def study_header(study: Study, n: int, seed: int, controllers: Sequence[str]) -> dict:
-    """The study's definition by content, the first line of its results file."""
+def study_laws(controllers, engine=None) -> list[tuple[str, str]]:
+    """(label, spec) of each controller: its rows' name and what its runs store.
+
+    Raises:
+        InvalidInputError: no controller, an unknown one, one given twice (by the same
+            label), or a law defined in ``__main__`` for Dask workers, which cannot import it.
+    """
+    if isinstance(controllers, str | type):
+        controllers = [controllers]
+    controllers = list(controllers)
+    if not controllers:
+        raise InvalidInputError(f"unknown controller(s) []: give at least one of "
+                                f"{', '.join(law_names())}, or a law of your own (a class or "
+                                "module:Class)")
+    laws = [(law_label(law), law_spec(law)) for law in controllers]
+    labels = [label for label, _ in laws]
+    twice = sorted({label for label in labels if labels.count(label) > 1})
+    if twice:
+        raise InvalidInputError(f"controller(s) {twice} given twice: each controller runs once "
+                                "per sample (the same controllers in another order are the "
+                                "same study)")
+    if engine == "dask":
+        local = [spec for _, spec in laws if spec.startswith("__main__:")]
+        if local:
+            raise InvalidInputError(f"the law {local[0].split(':', 1)[1]} is defined in the "
+                                    "script that runs the study (__main__): Dask workers "
+                                    "cannot import it; put it in a module of its own on "
+                                    "PYTHONPATH")
+    return laws
+
+
+def study_tasks(study: Study, laws: list[tuple[str, str]], n: int, seed: int,
+                nv: int) -> list[Task]:
+    """Every run of the study, sample by sample: one task per (sample, controller)."""
+    base = asdict(study.scenario)
+    own = law_spec(study.scenario.controller) if _known(study.scenario.controller) else None
+    scenarios = {label: {**base, "controller": spec,
+                         "gains": base["gains"] if spec == own else {}}
+                 for label, spec in laws}
+    samples = draw_samples(study.ranges, n, seed, nv)
+    return [Task(scenarios[label], label, sample) for sample in samples for label, _ in laws]
+
+
+def _known(law) -> bool:
+    try:
+        law_spec(law)
+    except InvalidInputError:
+        return False
+    return True
+
+
+def study_header(study: Study, n: int, seed: int, laws) -> dict:
+    """The study's definition by content, the first line of its results file.
+
+    ``laws`` are (label, spec) pairs, or labels (the library's laws). Laws of your own are
+    recorded by their import path (``"laws"``), so that resuming runs the same code.
+    """
+    laws = [(law, law) if isinstance(law, str) else tuple(law) for law in laws]
     scenario = asdict(study.scenario)
     scenario["urdf"] = str(Path(scenario["urdf"]).resolve())  # for the reader; not compared
-    return {"scenario": scenario, "urdf_sha256": file_sha256(study.scenario.urdf),
-            "ranges": {k: list(v) for k, v in study.ranges.items()}, "n": n, "seed": seed,
-            "controllers": list(controllers), "versions": result_versions()}
+    header = {"scenario": scenario, "urdf_sha256": file_sha256(study.scenario.urdf),
+              "ranges": {k: list(v) for k, v in study.ranges.items()}, "n": n, "seed": seed,
+              "controllers": [label for label, _ in laws], "versions": result_versions()}
+    own = {label: spec for label, spec in laws if label != spec}
+    if own:
+        header["laws"] = own
+    return header
 
 
-def _for_controller(base: dict, scenario: Scenario, name: str) -> dict:
-    """The scenario data for controller ``name``: its gains only if it is the study's own."""
-    return {**base, "controller": name, "gains": base["gains"] if name == scenario.controller
-            else {}}
+# -- where the runs go --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class BatchPlan:
+    """What keeps a study's runs from the batched simulator.
+
+    Attributes:
+        reason: why none of them can be batched (the plant's engine, the robot), or None.
+        unbatchable: the sampled keys that give runs their own controller or reference.
+        uncompiled: labels of the laws that are not the library's (their runs are serial).
+        plants: the sampled keys of the plant (each run on its own plant: one ABA per run).
+    """
+
+    reason: str | None
+    unbatchable: tuple[str, ...]
+    uncompiled: tuple[str, ...]
+    plants: tuple[str, ...]
+
+    @classmethod
+    def of(cls, study: Study, nominal, laws) -> BatchPlan:
+        """The plan of ``study`` on its robot ``nominal`` with ``laws`` (label, spec)."""
+        reason = None
+        if getattr(study.scenario, "plant_engine", "pinocchio") != "pinocchio":
+            reason = "MuJoCo steps the plant (the batched simulator is Pinocchio's)"
+        elif nominal.nq != nominal.nv:
+            reason = "the robot does not suit the batched simulator (nq != nv)"
+        return cls(reason, tuple(_sampled(study, BATCH_KEYS, False)),
+                   tuple(label for label, spec in laws if not is_library_law(spec)),
+                   tuple(_sampled(study, ("plant.",), True)))
+
+    @property
+    def batchable(self) -> bool:
+        """Whether the batched simulator can run any of the study's runs."""
+        return self.reason is None
 
 
 def _sampled(study: Study, prefixes: tuple[str, ...], inside: bool) -> list[str]:
@@ -243,30 +227,15 @@ def _sampled(study: Study, prefixes: tuple[str, ...], inside: bool) -> list[str]
     return sorted(k for k in study.ranges if k.startswith(prefixes) == inside)
 
 
-def _not_batchable(study: Study, nominal) -> str | None:
-    """Why the batched simulator cannot run this study's runs, or None if it can."""
-    if getattr(study.scenario, "plant_engine", "pinocchio") != "pinocchio":
-        return "MuJoCo steps the plant (the batched simulator is Pinocchio's)"
-    if nominal.nq != nominal.nv:
-        return "the robot does not suit the batched simulator (nq != nv)"
-    return None
-
-
-def _engine_for(engine, pending: list[Task], study: Study, reason: str | None,
-                unbatchable: list[str], *, workers, address, batch_size) -> SerialEngine:
-    """The engine that runs ``pending``: ``engine`` itself, or auto's choice (said once).
-
-    ``reason`` is why the batched simulator cannot run the study (None: it can), and
-    ``unbatchable`` the sampled keys that give runs their own controller or reference.
-    """
-    batchable = reason is None
+def _engine_for(engine, pending: list[Task], plan: BatchPlan, *, workers, address,
+                batch_size) -> SerialEngine:
+    """The engine that runs ``pending``: ``engine`` itself, or auto's choice (said once)."""
     if engine != "auto":
         return make_engine(engine, workers=workers, address=address, batch_size=batch_size)
     cores = workers or default_workers()
-    shared = batchable and shares_plants(pending)
-    plants = _sampled(study, ("plant.",), True)
-    what = (f"each run on its own plant, {', '.join(plants)} sampled: one ABA per run"
-            if plants else "the runs share their plant")
+    shared = plan.batchable and shares_plants(pending)
+    what = (f"each run on its own plant, {', '.join(plan.plants)} sampled: one ABA per run"
+            if plan.plants else "the runs share their plant")
     if len(pending) < 2:
         choice, said = "serial", f"serial ({len(pending)} run to do)"
     elif shared and cores > 1 and len(pending) >= 2 * MIN_BATCH:
@@ -274,42 +243,78 @@ def _engine_for(engine, pending: list[Task], study: Study, reason: str | None,
     elif shared:
         choice, said = "batched", f"batched ({what})"
     else:
-        why = (f"the runs cannot be batched: {', '.join(unbatchable)} sampled"
-               if unbatchable and batchable else reason)
+        why = (plan.reason if not plan.batchable
+               else f"the runs cannot be batched: {', '.join(plan.unbatchable)} sampled"
+               if plan.unbatchable
+               else f"the runs cannot be batched: laws of your own ({', '.join(plan.uncompiled)})")
         choice, said = (("processes", f"processes, {cores} workers, one run per task ({why})")
                         if cores > 1 else ("serial", f"serial (one core; {why})"))
     warnings.warn(f"engine auto: {said}", EngineNotice, stacklevel=3)
     return make_engine(choice, workers=workers, address=address, batch_size=batch_size)
 
 
-def _rows(engine: SerialEngine, pending: list[Task], nominal, batch_size: int,
-          unbatchable: list[str], reason: str | None) -> Iterator[dict]:
-    """Rows of ``pending`` on ``engine``, as they finish.
+def _run(runner: SerialEngine, pending: list[Task], nominal, batch_size: int, plan: BatchPlan,
+         rows: dict, store: ResultsFile | None, progress, total: int) -> None:
+    """Run ``pending`` on ``runner``, each row to ``rows`` (and the store) as it finishes."""
+    done = total - len(pending)
+    if store is not None:
+        store.start()
+    try:
+        for row in _rows(runner, pending, nominal, batch_size, plan):
+            if store is None:
+                rows[(row["sample"], row["controller"])] = row
+            else:
+                store.append(row)
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    except BrokenProcessPool as exc:
+        kept = (f"the {len(rows)} finished run(s) are in {store.path}: --resume continues"
+                if store is not None else "no output folder: the finished runs are lost")
+        raise WorkerDiedError(f"a worker process died during the study (killed, or out of "
+                              f"memory?); {kept}") from exc
+    finally:
+        runner.close()
 
-    ``reason`` and ``unbatchable`` are as :func:`_engine_for` takes them.
-    """
-    batchable = reason is None
+
+def _rows(engine: SerialEngine, pending: list[Task], nominal, batch_size: int,
+          plan: BatchPlan) -> Iterator[dict]:
+    """Rows of ``pending`` on ``engine``, as they finish."""
     if not pending:
         return
     if isinstance(engine, BatchedEngine):
         chunks = plan_chunks(pending, batch_size=engine.batch_size, min_batch=engine.min_batch,
-                             batch=batchable, threads=engine.threads)
-        alone = sum(len(c.tasks) for c in chunks if not c.batched)
+                             batch=plan.batchable, threads=engine.threads)
+        alone = [task for chunk in chunks if not chunk.batched for task in chunk.tasks]
         if alone:
-            keys = ", ".join(unbatchable)
-            why = (f"cannot be batched: {reason}" if not batchable
-                   else f"each have their own controller or reference ({keys} sampled)"
-                   if unbatchable and engine.min_batch <= 2
-                   else f"are in groups of fewer than {engine.min_batch} runs with the same "
-                        f"controller and reference" + (f" ({keys} sampled)" if keys else ""))
-            warnings.warn(f"engine batched: {alone} of {len(pending)} runs {why}; they run "
-                          "serially in this process", EngineNotice, stacklevel=3)
+            warnings.warn(f"engine batched: {len(alone)} of {len(pending)} runs "
+                          f"{_why_alone(alone, engine, plan)}; they run serially in this "
+                          "process", EngineNotice, stacklevel=4)
         for chunk in chunks:
             yield from iter_chunk(chunk, nominal)
     elif type(engine) is SerialEngine:
         yield from iter_chunk(Chunk(tuple(pending)), nominal)
     else:  # worker processes or a Dask cluster: one task per chunk
         chunks = plan_chunks(pending, workers=engine.workers, batch_size=batch_size,
-                             batch=batchable, threads=1)
+                             batch=plan.batchable, threads=1)
         for rows in engine.imap_unordered(run_chunk, chunks):
             yield from rows
+
+
+def _why_alone(alone: list[Task], engine: BatchedEngine, plan: BatchPlan) -> str:
+    """Why the batched engine runs ``alone`` serially, in a few words."""
+    if not plan.batchable:
+        return f"cannot be batched: {plan.reason}"
+    own = sorted({task.controller for task in alone} & set(plan.uncompiled))
+    if own and all(task.controller in own for task in alone):
+        return (f"are of laws of your own ({', '.join(own)}), which the batched simulator "
+                "does not compile")
+    keys = ", ".join(plan.unbatchable)
+    if plan.unbatchable and engine.min_batch <= 2:
+        return f"each have their own controller or reference ({keys} sampled)"
+    return (f"are in groups of fewer than {engine.min_batch} runs with the same controller "
+            "and reference" + (f" ({keys} sampled)" if keys else ""))
+
+
+__all__ = ["DEFAULT_CONTROLLERS", "BatchPlan", "monte_carlo", "study_header", "study_laws",
+           "study_tasks"]

@@ -13,18 +13,18 @@ from dataclasses import dataclass
 import pinocchio as pin
 
 from ..exceptions import NftsmcError, SimulationDivergedError
-from ..metrics import PER_JOINT, metrics
-from ..scenario import Scenario
-from ..simulate import Result
+from ..sim.metrics import PER_JOINT, metrics
+from ..sim.result import Result
 from .samples import apply_sample
+from .scenario import Scenario
 
 
 @dataclass(frozen=True)
 class Task:
     """What one run needs; picklable, so it can go to another process or a Dask worker."""
 
-    scenario: dict  # the study's base scenario, as plain data
-    controller: str
+    scenario: dict  # the study's base scenario, as plain data, with this run's controller
+    controller: str  # the label of its rows (the controller's name in the table)
     sample: dict
 
     @property
@@ -34,9 +34,8 @@ class Task:
 
 
 def scenario_of(task: Task) -> Scenario:
-    """The sampled scenario of ``task``, with its controller."""
-    base = Scenario(**{**task.scenario, "controller": task.controller})
-    return apply_sample(base, task.sample)
+    """The sampled scenario of ``task``, with its controller (a name or ``module:Class``)."""
+    return apply_sample(Scenario(**task.scenario), task.sample)
 
 
 def metric_columns(result: Result) -> dict:
@@ -65,6 +64,8 @@ def run_task(task: Task, nominal: pin.Model | None = None) -> dict:
     """Run one task to its row; never raises for a failing run (it is recorded).
 
     ``nominal`` (the scenario's robot, loaded once by the caller) saves re-reading the URDF.
+    A law that raises an error of its own (not the library's) makes an ``error`` row with
+    where it happened, like any other failure.
     """
     try:
         result = scenario_of(task).run(nominal=nominal)

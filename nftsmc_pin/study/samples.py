@@ -1,6 +1,6 @@
 """Sampling the conditions of a study: which plant, disturbance and start each run gets.
 
-A study file is a scenario (:mod:`nftsmc_pin.scenario`) plus a ``[sample]`` table whose
+A study file is a scenario (:mod:`nftsmc_pin.study.scenario`) plus a ``[sample]`` table whose
 nested keys mirror the scenario's and give uniform ranges ``[low, high]``::
 
     [sample]
@@ -17,19 +17,21 @@ Sample i is a flat dict of dotted keys (``"plant.payload"``), drawn from its own
 (child i of ``numpy.random.SeedSequence(seed)``) in one fixed order, so the same seed gives
 the same samples whatever the engine, the number of workers or the number of runs. Each
 sample also carries a ``seed`` of its own for the scenario's random parts (noise, random
-torque).
+torque). A :class:`Study` is a scenario and its ranges.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from dataclasses import asdict
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import InvalidInputError
-from ..scenario import Scenario
+from .scenario import Scenario, read_toml
 
 #: Keys drawn once per joint (a per-joint vector) rather than once per run.
 PER_JOINT_KEYS = frozenset({"initial_error"})
@@ -134,3 +136,26 @@ def apply_sample(scenario: Scenario, sample: dict) -> Scenario:
     if "random" in values["disturbance"]:
         values["disturbance"]["random_seed"] = sample["seed"]
     return Scenario(**values)
+
+
+@dataclass
+class Study:
+    """A scenario and the ranges its runs are sampled from."""
+
+    scenario: Scenario
+    ranges: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.ranges = check_ranges(self.ranges)
+
+    @classmethod
+    def from_dict(cls, values: dict, base: Path | None = None) -> Study:
+        """A scenario's keys plus a ``[sample]`` table of ranges."""
+        values = dict(values)
+        ranges = flatten_ranges(values.pop("sample", {}))
+        return cls(Scenario.from_dict(values, base=base), ranges)
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> Study:
+        """Read a study file (see :mod:`nftsmc_pin.study.samples` for the ``[sample]`` table)."""
+        return cls.from_dict(read_toml(path, "study"), base=Path(path).parent)

@@ -25,19 +25,13 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import hashlib
 import json
 import os
 import warnings
 from pathlib import Path
 
-from .._validation import jsonable
-from ..exceptions import (
-    InvalidInputError,
-    ResultsFileWarning,
-    ResultsWriteError,
-    StudyLockedError,
-)
+from ..checks import jsonable
+from ..exceptions import InvalidInputError, ResultsFileWarning, ResultsWriteError, StudyLockedError
 
 try:
     import fcntl
@@ -58,14 +52,6 @@ def release_inherited_locks() -> None:
         with contextlib.suppress(OSError):
             os.close(fd)
     _HELD_LOCKS.clear()
-
-
-def file_sha256(path: str | os.PathLike) -> str | None:
-    """SHA-256 of a file's bytes (hex), or None if it cannot be read (the run will say why)."""
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError:
-        return None
 
 
 def result_versions() -> dict[str, str]:

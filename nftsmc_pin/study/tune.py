@@ -8,14 +8,13 @@ once from the seed, the same for every x), of
     J = \sum_j \mathrm{IAE}_j + w_e \sum_j \int \tau_j^2\,dt
         + w_c \sum_j \mathrm{TV}(\tau_j)/T,
 
-(IAE, control effort and the chattering index of :mod:`nftsmc_pin.metrics`); a run that
+(IAE, control effort and the chattering index of :mod:`nftsmc_pin.sim.metrics`); a run that
 fails costs ``failure_cost``. ``scipy.optimize.differential_evolution`` searches the
 bounds, its population evaluated on the chosen engine (its ``workers=`` map).
 """
 
 from __future__ import annotations
 
-import inspect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -23,12 +22,12 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from ..controllers.registry import default_gains, gain_names, law_class, law_spec
 from ..exceptions import InvalidInputError, NftsmcError, RunFailedError
-from ..metrics import Metrics
-from ..scenario import CONTROLLERS, Scenario
+from ..sim.metrics import Metrics, metrics
 from .engines import make_engine
-from .montecarlo import Study
-from .samples import apply_sample, draw_samples
+from .samples import Study, apply_sample, draw_samples
+from .scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -93,15 +92,6 @@ class Objective:
         self.scenario, self.controller, self.names = scenario, controller, list(names)
         self.fixed, self.samples, self.cost = fixed, samples, cost
         self.failure_cost = failure_cost
-        self._nominal = None  # the robot, loaded once per process (samples never change it)
-
-    def __getstate__(self):  # to another process: without the loaded robot, which it reloads
-        return {**self.__dict__, "_nominal": None}
-
-    def _nominal_model(self, scenario: Scenario):
-        if self._nominal is None:
-            self._nominal = scenario.nominal_model()
-        return self._nominal
 
     def gains(self, x) -> dict:
         """The gains of vector ``x``: the fixed ones plus the tuned ``names``."""
@@ -112,9 +102,11 @@ class Objective:
         return self.outcome(x)[0]
 
     def outcome(self, x) -> tuple[float, int, str]:
-        """The mean cost, the number of failed runs and the first failure's message."""
-        from ..metrics import metrics
+        """The mean cost, the number of failed runs and the first failure's message.
 
+        A run that fails, by an error of the library's or of a law of your own, costs
+        ``failure_cost``.
+        """
         try:  # bad gains fail every sample alike
             base = Scenario(**{**self.scenario, "controller": self.controller,
                                "gains": self.gains(x)})
@@ -123,19 +115,22 @@ class Objective:
         total, failed, first = 0.0, 0, ""
         for sample in self.samples:
             try:
-                nominal = self._nominal_model(base)
+                nominal = base.cached_nominal_model()  # once per process (a sample keeps it)
                 value = self.cost(metrics(apply_sample(base, sample).run(nominal=nominal)))
                 if not math.isfinite(value):
                     raise NftsmcError(f"the cost is {value}")
             except NftsmcError as exc:
                 value, failed = self.failure_cost, failed + 1
                 first = first or str(exc)
+            except Exception as exc:  # a law of your own failed: the run fails, said
+                value, failed = self.failure_cost, failed + 1
+                first = first or f"{type(exc).__name__}: {exc}"
             total += value
         return total / len(self.samples), failed, first
 
 
 def tune(
-    controller: str,
+    controller,
     study: Study | str,
     bounds: dict[str, tuple[float, float]],
     *,
@@ -153,11 +148,13 @@ def tune(
     """Minimise ``cost`` over ``bounds`` of ``controller``'s gains with differential evolution.
 
     Args:
-        controller: a key of :data:`nftsmc_pin.scenario.CONTROLLERS`.
+        controller: the law whose gains are tuned: a registered name (``"smc"``), a law of
+            your own (its class, or ``"module:Class"``, which worker processes import).
         study: the scenario and its sample ranges (a :class:`Study` or a TOML path).
         bounds: ``{gain: (low, high)}`` for the tuned gains (scalars, the same on every
-            joint); the other gains keep the study's or the paper's values.
-        cost: a function of one run's :class:`~nftsmc_pin.metrics.Metrics`, e.g. :class:`Cost`.
+            joint); the other gains keep the study's (when the study is of this law) or
+            the law's defaults.
+        cost: a function of one run's :class:`~nftsmc_pin.sim.metrics.Metrics`, e.g. :class:`Cost`.
         n_scenarios: samples the cost is averaged over.
         seed: seed of the samples and of the optimiser.
         maxiter: differential evolution's number of generations.
@@ -174,19 +171,18 @@ def tune(
     """
     if not isinstance(study, Study):
         study = Study.from_toml(study)
-    if controller not in CONTROLLERS:
-        raise InvalidInputError(f"unknown controller {controller!r}; choose from "
-                                f"{sorted(CONTROLLERS)}")
+    cls, spec = law_class(controller), law_spec(controller)
     if not bounds:
         raise InvalidInputError("bounds must name at least one gain: {name: (low, high)}")
-    cls, defaults = CONTROLLERS[controller]
-    fixed = {**defaults, **(study.scenario.gains if study.scenario.controller == controller
-                            else {})}
+    own = _same_law(study.scenario.controller, spec)
+    defaults = default_gains(cls)
+    defaults.pop("torque_limit", None)  # a saturation, not a gain to tune
+    fixed = {**defaults, **(study.scenario.gains if own else {})}
     names = list(bounds)
-    known = [p for p in inspect.signature(cls).parameters if p not in ("model", "torque_limit")]
+    known = [p for p in gain_names(cls) if p not in ("torque_limit", "**")]
     limits = []
     for name in names:
-        if name not in known:
+        if name not in known and "**" not in gain_names(cls):
             raise InvalidInputError(f"bounds: {cls.__name__} has no gain {name!r}; its gains: "
                                     f"{known}")
         try:
@@ -200,7 +196,7 @@ def tune(
         limits.append((low, high))
     nominal = study.scenario.nominal_model()
     samples = draw_samples(study.ranges, n_scenarios, seed, nominal.nv)
-    objective = Objective(asdict(study.scenario), controller, names, fixed, samples, cost,
+    objective = Objective(asdict(study.scenario), spec, names, fixed, samples, cost,
                           failure_cost)
     start = np.array([float(np.mean(fixed[n])) if n in fixed else np.mean(limits[i])
                       for i, n in enumerate(names)])
@@ -256,3 +252,11 @@ def tune(
                       evaluations=int(result.nfev), message=str(result.message),
                       runs=tally["runs"], failed_runs=tally["failed"],
                       first_error=tally["first"], generations=int(result.nit))
+
+
+def _same_law(a, b) -> bool:
+    """Whether two laws (names, classes, ``module:Class``) are the same law."""
+    try:
+        return law_spec(a) == law_spec(b)
+    except InvalidInputError:
+        return False

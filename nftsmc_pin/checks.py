@@ -1,0 +1,301 @@
+"""Argument checks shared by the library (sizes, finiteness, gains).
+
+These run on the slow paths only: constructors, and the diagnosis after a fast path
+found something wrong.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+
+import numpy as np
+
+from .exceptions import InvalidGainError, InvalidInputError, NonFiniteInputError
+
+
+def _kind(value) -> str:
+    """What ``value`` is when it is not real numbers, for messages (``text``, ...)."""
+    if value is None:
+        return "None"
+    if isinstance(value, bool | np.bool_):
+        return "a boolean"
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (TypeError, ValueError):
+        return "a ragged sequence"
+    return {"b": "booleans", "c": "complex", "U": "text", "S": "bytes",
+            "O": "not real numbers", "M": "dates", "m": "time spans",
+            "V": "raw records"}.get(kind, "not real numbers")
+
+
+def _got(value) -> str:
+    """``repr(value)`` (shortened) and what it is: ``'ab' (text, not real numbers)``."""
+    kind = _kind(value)
+    suffix = "" if kind == "None" else f" ({kind}, not real numbers)"
+    return f"{_short(value)}{suffix}"
+
+
+def real_array(value) -> np.ndarray | None:
+    """``value`` as a float64 array if it holds real numbers only, else None.
+
+    Real numbers are Python and NumPy integers and floats (any precision). Refused (None):
+    ``None``, booleans, complex numbers (even with a zero imaginary part: NumPy would drop
+    it with only a warning), strings (NumPy would parse ``"1.5"``), ragged or other objects.
+    """
+    if value is None or isinstance(value, bool | np.bool_ | str | bytes):
+        return None
+    if isinstance(value, list | tuple) and _holds_bool_or_none(value):
+        return None  # NumPy would read [1.0, True] as [1.0, 1.0] and [1, None] as objects
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested sequences
+        return None
+    kind = array.dtype.kind
+    if kind == "O":
+        if not all(isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)
+                   for x in array.flat):
+            return None
+    elif kind not in "iuf":
+        return None
+    try:
+        return np.asarray(array, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        return None
+
+
+def _holds_bool_or_none(values) -> bool:
+    for x in values:
+        if x is None or isinstance(x, bool | np.bool_):
+            return True
+        if isinstance(x, list | tuple) and _holds_bool_or_none(x):
+            return True
+    return False
+
+
+def as_vector(name: str, value, size: int) -> np.ndarray:
+    """Return ``value`` as a contiguous float64 vector of length ``size``.
+
+    Raises:
+        InvalidInputError: the value is not real numbers (None, booleans, complex numbers,
+            text) or has another shape.
+        NonFiniteInputError: the value contains NaN or infinity.
+    """
+    if (type(value) is np.ndarray and value.dtype == np.float64 and value.flags.c_contiguous
+            and value.flags.writeable):  # the common case, kept cheap (manifold hot path)
+        array = value
+    else:
+        array = real_array(value)
+        if array is None:
+            raise InvalidInputError(f"{name} must be a numeric vector of size {size}; got "
+                                    f"{_got(value)}")
+        array = np.ascontiguousarray(array)
+        if not array.flags.writeable:  # the compiled kernels take writable arrays only
+            array = array.copy()
+    if array.shape != (size,):
+        raise InvalidInputError(f"{name} must have shape ({size},); got shape {array.shape}")
+    if not np.isfinite(array).all():
+        bad = np.flatnonzero(~np.isfinite(array)).tolist()
+        raise NonFiniteInputError(f"{name} is not finite at index {bad}: {array.tolist()}")
+    return array
+
+
+def _short(value, limit: int = 120) -> str:
+    text = " ".join(repr(value.item() if isinstance(value, np.generic) else value).split())
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _scalar(value):
+    """A 0-d NumPy array as its scalar (``np.array(1e-3)`` is the number 1e-3)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value[()]
+    return value
+
+
+def real_number(owner: str, name: str, value, constraint: str, unit: str = "") -> float:
+    """``value`` as a Python float if it is one real number (NumPy scalars included).
+
+    A float of less than double precision (``np.float32(1e-3)``) is read as its shortest
+    decimal (0.001), the value its writer meant, not its binary neighbour
+    (0.0010000000474974513).
+
+    Raises:
+        InvalidInputError: None, a bool, a complex number, text, an array...
+    """
+    where = f"{owner}: " if owner else ""
+    unit = f" [{unit}]" if unit else ""
+    value = _scalar(value)
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise InvalidInputError(f"{where}{name} must be a real number with {constraint}{unit}; "
+                                f"got {_short(value)} ({type(value).__name__})")
+    if isinstance(value, np.floating) and value.dtype.itemsize < 8:
+        return float(str(value))
+    try:
+        return float(value)
+    except OverflowError:  # a huge Python integer
+        return math.inf if value > 0 else -math.inf
+
+
+def positive_number(owner: str, name: str, value, unit: str = "") -> float:
+    """``value`` as a float if it is one finite real number > 0 (NumPy scalars included).
+
+    The one check of "a positive finite number" (periods, durations, tolerances, bandwidths):
+    a float32 is read as its shortest decimal, as :func:`real_number` does.
+
+    Raises:
+        InvalidInputError: ``{owner}: {name} must be a finite number > 0 [{unit}]; got ...``
+            for None, a bool, text, an array, NaN, infinity, zero or a negative number.
+    """
+    try:
+        number = real_number(owner, name, value, f"{name} > 0", unit)
+    except InvalidInputError:
+        number = math.nan
+    if not (math.isfinite(number) and number > 0):
+        where = f"{owner}: " if owner else ""
+        kind = "" if isinstance(_scalar(value), numbers.Real) and not isinstance(
+            value, bool | np.bool_) else f" ({type(value).__name__})"
+        unit_text = f" [{unit}]" if unit else ""
+        raise InvalidInputError(f"{where}{name} must be a finite number > 0{unit_text}; got "
+                                f"{_short(value)}{kind}")
+    return number
+
+
+def integer(owner: str, name: str, value, minimum: int, maximum: int | None = None) -> int:
+    """``value`` as a Python int in [minimum, maximum].
+
+    NumPy integers are accepted; bools and floats (even 2.0) are refused, so that nothing
+    is truncated.
+
+    Raises:
+        InvalidInputError: not an integer, or out of range.
+    """
+    where = f"{owner}: " if owner else ""
+    bounds = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+    value = _scalar(value)
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise InvalidInputError(f"{where}{name} must be an integer {bounds}; got "
+                                f"{_short(value)} ({type(value).__name__})")
+    value = int(value)
+    if value < minimum or (maximum is not None and value > maximum):
+        raise InvalidInputError(f"{where}{name} must be an integer {bounds}; got {value}")
+    return value
+
+
+def gain_vector(owner: str, name: str, value, nv: int) -> np.ndarray:
+    """Normalise a gain given as a scalar or a length-``nv`` array to a length-``nv`` vector.
+
+    Raises:
+        InvalidGainError: the gain is not real numbers (None, a bool, a complex number,
+            text), not finite, or of another length.
+    """
+    array = real_array(value)
+    if array is None:
+        raise InvalidGainError(
+            f"{owner}: {name} must be a number or an array of length nv = {nv}; "
+            f"got {_got(value)}"
+        )
+    if array.ndim == 0:
+        array = np.full(nv, float(array))
+    elif array.shape != (nv,):
+        raise InvalidGainError(
+            f"{owner}: {name} must be a scalar or an array of length nv = {nv}; "
+            f"got shape {array.shape}"
+        )
+    if not np.isfinite(array).all():
+        raise InvalidGainError(f"{owner}: {name} must be finite; got {array.tolist()}")
+    return np.ascontiguousarray(array)
+
+
+def require(owner: str, name: str, values: np.ndarray, ok: np.ndarray, constraint: str,
+            error=InvalidGainError) -> None:
+    """Raise ``error`` naming the first entry of ``values`` where ``ok`` fails."""
+    if ok.all():
+        return
+    index = int(np.flatnonzero(~ok)[0])
+    same = np.array_equal(values, np.full(values.shape, values.flat[0]), equal_nan=True)
+    shown = name if values.size == 1 or same else f"{name}[{index}]"
+    raise error(f"{owner}: {shown} must satisfy {constraint}; got {values[index]:g}")
+
+
+def per_joint(owner: str, name: str, value, nv: int, finite: bool = True) -> np.ndarray:
+    """A scalar or length-nv option as a length-nv float vector (no sign constraint).
+
+    Raises:
+        InvalidInputError: another shape, or not real numbers.
+        NonFiniteInputError: NaN or infinity (unless ``finite`` is false).
+    """
+    array = real_option(owner, name, value, finite=finite)
+    if array.ndim == 0:
+        return np.full(nv, float(array))
+    if array.shape != (nv,):
+        raise InvalidInputError(f"{owner}: {name} must be a scalar or have nv = {nv} entries; "
+                                f"got shape {array.shape}")
+    return array
+
+
+def real_option(owner: str, name: str, value, finite: bool = True) -> np.ndarray:
+    """A scalar or 1-D option of real numbers, its size not yet known (checked in use).
+
+    Raises:
+        InvalidInputError: not real numbers, or more than one dimension.
+        NonFiniteInputError: NaN or infinity (unless ``finite`` is false).
+    """
+    array = real_array(value)
+    if array is None:
+        raise InvalidInputError(f"{owner}: {name} must be a number or a vector of numbers "
+                                f"(one per joint); got {_got(value)}")
+    if array.ndim > 1:
+        raise InvalidInputError(f"{owner}: {name} must be a scalar or a vector (one per "
+                                f"joint); got shape {array.shape}")
+    if finite and not np.isfinite(array).all():
+        raise NonFiniteInputError(f"{owner}: {name} must be finite; got {array.tolist()}")
+    return array
+
+
+def jsonable(value):
+    """Plain data that ``json.dumps(..., allow_nan=False)`` takes.
+
+    Lists for arrays and tuples, Python numbers for NumPy scalars, strings for paths, None
+    for NaN and infinity.
+    """
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def effort_limits(owner: str, name: str, model, value, error=InvalidInputError):
+    """Torque limits from ``value``: None, ``"urdf"`` or positive numbers [N m] or [N].
+
+    ``"urdf"`` takes ``model.effortLimit``, where 0 (urdfdom's value for a joint without
+    ``<limit>``) means unlimited. Returns a length-nv array with inf where unlimited, or
+    None when there is no limit at all.
+
+    Raises:
+        error: another string, a wrong size, a non-positive limit (the class given).
+    """
+    if value is None:
+        return None
+    if isinstance(value, str):
+        if value != "urdf":
+            raise error(f"{owner}: {name} must be None, 'urdf' or positive numbers; "
+                        f"got {value!r}")
+        effort = np.array(model.effortLimit, dtype=np.float64)
+        limit = np.where(effort > 0.0, effort, np.inf)
+    else:
+        try:
+            limit = per_joint(owner, name, value, model.nv, finite=False)
+        except InvalidInputError as exc:
+            raise error(str(exc)) from None
+        require(owner, name, limit, limit > 0.0, f"{name} > 0", error=error)  # NaN fails
+    return None if np.isinf(limit).all() else limit

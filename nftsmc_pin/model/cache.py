@@ -1,0 +1,62 @@
+"""Robots loaded once per process, keyed by the content of their file.
+
+Studies run thousands of runs of a few robots: each worker process loads a robot (or
+compiles its MuJoCo model) on its first run and reuses it. The key is the file's resolved
+path, the SHA-256 of its bytes and the options the object was built with, so a changed
+file is a new key and the cache never serves a stale robot. The few most recent objects
+are kept (:data:`SIZE`); the cache is safe to use from several threads.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+from collections import OrderedDict
+from collections.abc import Callable
+from pathlib import Path
+from typing import TypeVar
+
+T = TypeVar("T")
+
+#: How many objects the cache keeps (the oldest is forgotten first).
+SIZE = 8
+
+_CACHE: OrderedDict = OrderedDict()
+_LOCK = threading.Lock()
+
+
+def file_sha256(path: str | os.PathLike) -> str | None:
+    """SHA-256 of a file's bytes (hex), or None if it cannot be read (its user will say why)."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def cached(kind: str, path: str | os.PathLike, options: tuple, build: Callable[[], T]) -> T:
+    """The object ``build()`` made for ``path`` with ``options``, made once per content.
+
+    Args:
+        kind: what is cached (``"model"``, ``"mujoco"``), part of the key.
+        path: the robot file whose content is the key.
+        options: hashable options it was built with (locked joints, plant options).
+        build: makes the object; an error it raises is passed on, nothing cached.
+    """
+    key = (kind, str(Path(path).resolve()), file_sha256(path), options)
+    with _LOCK:
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            return _CACHE[key]
+    value = build()
+    with _LOCK:
+        _CACHE[key] = value
+        while len(_CACHE) > SIZE:
+            _CACHE.popitem(last=False)
+    return value
+
+
+def clear() -> None:
+    """Forget every cached object."""
+    with _LOCK:
+        _CACHE.clear()

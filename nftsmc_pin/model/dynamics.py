@@ -1,0 +1,56 @@
+"""The rigid-body dynamics terms of eq. 1, M(q) v̇ + C(q, v) v + G(q) = τ, from Pinocchio.
+
+Thin, checked wrappers: each validates sizes and finiteness, then calls one Pinocchio
+algorithm. ``q`` has size ``model.nq``, ``v`` size ``model.nv``; matrices are
+``nv x nv``. Units follow the model: [kg m^2] and [kg] entries of M, [N m] or [N] torques.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..checks import as_vector
+
+
+def mass_matrix(model: pin.Model, data: pin.Data, q) -> np.ndarray:
+    """Joint-space inertia matrix M(q), full and symmetric (CRBA).
+
+    Pinocchio's CRBA may fill only the upper triangle; the lower one is mirrored here.
+    """
+    q = as_vector("q", q, model.nq)
+    upper = np.triu(pin.crba(model, data, q))
+    return upper + np.triu(upper, 1).T
+
+
+def coriolis_matrix(model: pin.Model, data: pin.Data, q, v) -> np.ndarray:
+    """Coriolis and centrifugal matrix C(q, v), with Ṁ − 2C skew-symmetric.
+
+    This is the factorisation Pinocchio computes (``computeCoriolisMatrix``); on the
+    paper's arm it equals eq. 3's C entry by entry.
+    """
+    q = as_vector("q", q, model.nq)
+    v = as_vector("v", v, model.nv)
+    return pin.computeCoriolisMatrix(model, data, q, v).copy()
+
+
+def gravity(model: pin.Model, data: pin.Data, q) -> np.ndarray:
+    """Generalised gravity torque G(q) [N m], the torque that holds the robot still."""
+    q = as_vector("q", q, model.nq)
+    return pin.computeGeneralizedGravity(model, data, q).copy()
+
+
+def nonlinear_effects(model: pin.Model, data: pin.Data, q, v) -> np.ndarray:
+    """Nonlinear effects C(q, v) v + G(q) [N m] (RNEA with zero acceleration)."""
+    q = as_vector("q", q, model.nq)
+    v = as_vector("v", v, model.nv)
+    return pin.nonLinearEffects(model, data, q, v).copy()
+
+
+def joint_of_dof(model: pin.Model, dof: int) -> int:
+    """The id of the joint that owns velocity coordinate ``dof`` (0, the universe, if none does)."""
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        if joint.idx_v <= dof < joint.idx_v + joint.nv:
+            return joint_id
+    return 0

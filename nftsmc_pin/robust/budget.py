@@ -1,0 +1,272 @@
+r"""The uncertainty budget a robust design is made for, and the plants inside it.
+
+A budget says how far the robot may be from the controller's nominal model and what acts
+on it that the controller does not know:
+
+* a link-mass scale range, for all moving bodies together or one range per body
+  (masses and rotational inertias scaled alike, centres of mass fixed:
+  :func:`nftsmc_pin.model.perturb.scale_inertias`);
+* a payload mass range [kg] at a frame (:func:`nftsmc_pin.model.perturb.add_payload`);
+* viscous [N m s/rad] and Coulomb [N m] friction ranges, per joint or for all;
+* a bound on the external torque per joint [N m], :math:`|\tau_{ext,i}| \le d_i`;
+* optionally measurement noise (simulated by ``verify``, *not* covered by the bound);
+
+plus the operating region the guarantee is stated for: the joint-position box (default:
+the URDF limits) and the initial tracking error (:math:`|e_i(0)| \le e_{0,i}`,
+:math:`|\dot e_i(0)| \le \dot e_{0,i}`), from which the design derives the speed region.
+
+Every physical parameter enters M(q) and n(q, v) linearly, so the budget's extreme
+plants are the vertices of its parameter box (:meth:`Uncertainty.vertices`); the bound is
+also evaluated on plants drawn inside the box (:meth:`Uncertainty.sample_plants`),
+because M⁻¹ makes Δu a rational, not a linear, function of the parameters.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..checks import jsonable
+from ..exceptions import BudgetError
+from ..model.perturb import add_payload, scale_inertias
+
+#: More vertices than this are sampled instead of enumerated (2^k grows fast).
+MAX_VERTICES = 256
+
+
+def _range(name: str, value, *, low: float | None = None, strict: bool = False) -> tuple:
+    """(lo, hi) floats from a number or a pair; lo <= hi, lo >= ``low`` (> if ``strict``)."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise BudgetError(f"Uncertainty: {name} must be a number or a (low, high) pair; "
+                          f"got {value!r}") from exc
+    if array.ndim == 0:
+        array = np.array([array, array])
+    if array.shape != (2,):
+        raise BudgetError(f"Uncertainty: {name} must be a number or a (low, high) pair; "
+                          f"got {value!r}")
+    lo, hi = float(array[0]), float(array[1])
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise BudgetError(f"Uncertainty: {name} must be finite; got ({lo}, {hi})")
+    if lo > hi:
+        raise BudgetError(f"Uncertainty: {name} is an inverted range: low {lo:g} > high {hi:g}")
+    if low is not None and (lo <= low if strict else lo < low):
+        relation = ">" if strict else ">="
+        raise BudgetError(f"Uncertainty: {name} must be {relation} {low:g}; got low = {lo:g}")
+    return lo, hi
+
+
+def _ranges(name: str, value, *, low: float | None = None, strict: bool = False):
+    """One (lo, hi) pair, or a list of pairs (one per joint or body)."""
+    array = np.asarray(value, dtype=object)
+    if array.ndim == 2:
+        return [_range(f"{name}[{i}]", pair, low=low, strict=strict)
+                for i, pair in enumerate(value)]
+    return _range(name, value, low=low, strict=strict)
+
+
+def _nonneg(name: str, value):
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise BudgetError(f"Uncertainty: {name} must be a number >= 0 or one per joint; "
+                          f"got {value!r}") from exc
+    if array.ndim > 1 or not np.isfinite(array).all() or (array < 0).any():
+        raise BudgetError(f"Uncertainty: {name} must be finite and >= 0 (a number or one per "
+                          f"joint); got {value!r}")
+    return array
+
+
+@dataclass
+class Uncertainty:
+    """An uncertainty budget and the operating region of a robust design.
+
+    Attributes:
+        mass_scale: (low, high) factor on every moving body's mass and inertia, or a list of
+            one (low, high) per body (``model.njoints - 1`` of them) [-], low > 0.
+        payload: (low, high) point mass [kg] at ``payload_frame``, low >= 0.
+        payload_frame: the frame carrying the payload; None: the model's last frame.
+        payload_offset: the payload's position in that frame [m].
+        viscous: (low, high) viscous friction [N m s/rad], for all joints or one pair each.
+        coulomb: (low, high) Coulomb friction [N m], for all joints or one pair each.
+        disturbance: bound d on |τ_ext| per joint [N m] (a number or one per joint).
+        noise_q, noise_v: measurement-noise standard deviations [rad], [rad/s]; simulated by
+            :meth:`~nftsmc_pin.robust.Design.verify` but not covered by the bound.
+        q_range: (low, high) joint-position box of the region, each a number or one per
+            joint [rad]; None: the URDF limits.
+        initial_error: bound on |e(0)| per joint [rad] the guarantee covers.
+        initial_rate: bound on |ė(0)| per joint [rad/s].
+    """
+
+    mass_scale: object = (1.0, 1.0)
+    payload: object = (0.0, 0.0)
+    payload_frame: str | None = None
+    payload_offset: tuple = (0.0, 0.0, 0.0)
+    viscous: object = (0.0, 0.0)
+    coulomb: object = (0.0, 0.0)
+    disturbance: object = 0.0
+    noise_q: float = 0.0
+    noise_v: float = 0.0
+    q_range: object = None
+    initial_error: object = 0.05
+    initial_rate: object = 0.0
+
+    def __post_init__(self):
+        self.mass_scale = _ranges("mass_scale", self.mass_scale, low=0.0, strict=True)
+        self.payload = _range("payload", self.payload, low=0.0)
+        self.viscous = _ranges("viscous", self.viscous, low=0.0)
+        self.coulomb = _ranges("coulomb", self.coulomb, low=0.0)
+        self.disturbance = _nonneg("disturbance", self.disturbance)
+        self.initial_error = _nonneg("initial_error", self.initial_error)
+        self.initial_rate = _nonneg("initial_rate", self.initial_rate)
+        for name in ("noise_q", "noise_v"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise BudgetError(f"Uncertainty: {name} must be a number >= 0; got {value!r}")
+        offset = np.asarray(self.payload_offset, dtype=float)
+        if offset.shape != (3,) or not np.isfinite(offset).all():
+            raise BudgetError(f"Uncertainty: payload_offset must be 3 finite numbers [m]; "
+                              f"got {self.payload_offset!r}")
+        self.payload_offset = tuple(offset.tolist())
+
+    # -- per-model views ---------------------------------------------------------------------
+    def check(self, model: pin.Model) -> None:
+        """Check the budget against ``model``: sizes, the payload frame, physical bodies.
+
+        Raises:
+            BudgetError: a per-body or per-joint list of the wrong length, an unknown
+                frame, a q_range that is inverted or outside the model's size.
+        """
+        if isinstance(self.mass_scale, list) and len(self.mass_scale) != model.njoints - 1:
+            raise BudgetError(f"Uncertainty: mass_scale has {len(self.mass_scale)} ranges; the "
+                              f"model has {model.njoints - 1} moving bodies")
+        for name in ("viscous", "coulomb"):
+            value = getattr(self, name)
+            if isinstance(value, list) and len(value) != model.nv:
+                raise BudgetError(f"Uncertainty: {name} has {len(value)} ranges; the model has "
+                                  f"nv = {model.nv} joints")
+        for name in ("disturbance", "initial_error", "initial_rate"):
+            value = getattr(self, name)
+            if value.ndim == 1 and value.shape != (model.nv,):
+                raise BudgetError(f"Uncertainty: {name} has {value.size} entries; the model "
+                                  f"has nv = {model.nv} joints")
+        if self.payload_frame is not None and not model.existFrame(self.payload_frame):
+            known = ", ".join(f.name for f in model.frames)
+            raise BudgetError(f"Uncertainty: payload_frame {self.payload_frame!r} is not a "
+                              f"frame of the model (frames: {known})")
+        self.q_box(model)
+
+    def per_joint(self, name: str, nv: int) -> np.ndarray:
+        """``disturbance``, ``initial_error`` or ``initial_rate`` as a length-nv vector."""
+        value = getattr(self, name)
+        return np.full(nv, float(value)) if value.ndim == 0 else value.astype(float)
+
+    def friction_high(self, nv: int) -> tuple[np.ndarray, np.ndarray]:
+        """The upper viscous b̄ and Coulomb F̄ per joint: |τ_f,i| <= b̄_i |v_i| + F̄_i."""
+        return self._high(self.viscous, nv), self._high(self.coulomb, nv)
+
+    @staticmethod
+    def _high(value, nv):
+        return (np.array([hi for _, hi in value]) if isinstance(value, list)
+                else np.full(nv, value[1]))
+
+    @staticmethod
+    def _low(value, nv):
+        return (np.array([lo for lo, _ in value]) if isinstance(value, list)
+                else np.full(nv, value[0]))
+
+    def q_box(self, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+        """The joint-position box (low, high) [rad] of the region (vector-space models)."""
+        nq = model.nq
+        if self.q_range is None:
+            lo = np.array(model.lowerPositionLimit, dtype=float)
+            hi = np.array(model.upperPositionLimit, dtype=float)
+            lo[~np.isfinite(lo)] = -np.pi
+            hi[~np.isfinite(hi)] = np.pi
+            return lo, hi
+        try:
+            lo, hi = (np.broadcast_to(np.asarray(x, dtype=float), (nq,)).copy()
+                      for x in self.q_range)
+        except (TypeError, ValueError) as exc:
+            raise BudgetError(f"Uncertainty: q_range must be (low, high), each a number or "
+                              f"nq = {nq} numbers; got {self.q_range!r}") from exc
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()) or (lo > hi).any():
+            raise BudgetError(f"Uncertainty: q_range must be finite with low <= high; got "
+                              f"low = {lo.tolist()}, high = {hi.tolist()}")
+        return lo, hi
+
+    # -- plants ----------------------------------------------------------------------------
+    def _parameter_box(self, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of the parameter vector: mass scale(s), then payload."""
+        if isinstance(self.mass_scale, list):
+            lo = [r[0] for r in self.mass_scale]
+            hi = [r[1] for r in self.mass_scale]
+        else:
+            lo, hi = [self.mass_scale[0]], [self.mass_scale[1]]
+        return np.array([*lo, self.payload[0]]), np.array([*hi, self.payload[1]])
+
+    def plant(self, model: pin.Model, parameters) -> pin.Model:
+        """The plant of one parameter vector (mass scale(s), payload) as a model copy."""
+        parameters = np.asarray(parameters, dtype=float)
+        scales = parameters[:-1] if isinstance(self.mass_scale, list) else parameters[0]
+        plant = scale_inertias(model, scales)
+        if parameters[-1] != 0.0:
+            plant = add_payload(plant, parameters[-1], self.payload_frame, self.payload_offset)
+        return plant
+
+    def vertices(self, model: pin.Model, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The corners of the parameter box (repeated corners merged), one row each.
+
+        With more than :data:`MAX_VERTICES` corners, that many are drawn at random
+        (``rng``), the all-low and all-high corners always included.
+        """
+        lo, hi = self._parameter_box(model)
+        free = np.flatnonzero(hi > lo)
+        if 2 ** len(free) <= MAX_VERTICES:
+            rows = []
+            for bits in itertools.product((0, 1), repeat=len(free)):
+                row = lo.copy()
+                row[free] = np.where(np.array(bits, dtype=bool), hi[free], lo[free])
+                rows.append(row)
+            return np.array(rows)
+        rng = rng or np.random.default_rng(0)
+        bits = rng.integers(0, 2, size=(MAX_VERTICES - 2, len(lo))).astype(bool)
+        rows = np.where(bits, hi, lo)
+        return np.vstack([lo, hi, rows])
+
+    def sample_parameters(self, model: pin.Model, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` parameter vectors drawn uniformly inside the box."""
+        lo, hi = self._parameter_box(model)
+        return lo + (hi - lo) * rng.random((n, len(lo)))
+
+    def sample_friction(self, nv: int, rng: np.random.Generator, vertex: bool = False):
+        """Viscous and Coulomb coefficients per joint: uniform, or the highest at a vertex."""
+        vlo, vhi = self._low(self.viscous, nv), self._high(self.viscous, nv)
+        clo, chi = self._low(self.coulomb, nv), self._high(self.coulomb, nv)
+        if vertex:
+            return vhi, chi
+        return vlo + (vhi - vlo) * rng.random(nv), clo + (chi - clo) * rng.random(nv)
+
+    def to_dict(self) -> dict:
+        """The budget as JSON-able data (the ``budget`` entry of a design's JSON)."""
+        keys = ("mass_scale", "payload", "payload_frame", "payload_offset", "viscous",
+                "coulomb", "disturbance", "noise_q", "noise_v", "q_range", "initial_error",
+                "initial_rate")
+        return jsonable({k: getattr(self, k) for k in keys})
+
+    @classmethod
+    def from_dict(cls, values: dict) -> Uncertainty:
+        """The inverse of :meth:`to_dict`."""
+        known = {"mass_scale", "payload", "payload_frame", "payload_offset", "viscous",
+                 "coulomb", "disturbance", "noise_q", "noise_v", "q_range", "initial_error",
+                 "initial_rate"}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise BudgetError(f"Uncertainty: unknown budget key(s) {unknown}; known: "
+                              f"{sorted(known)}")
+        return cls(**values)

@@ -1,0 +1,150 @@
+r"""Reference trajectories: q_ref(t), v_ref(t), a_ref(t) with analytic derivatives.
+
+A reference describes a displacement δ(t) in the tangent space (size nv) around a base
+configuration (by default the model's neutral one), q_ref = base ⊕ δ =
+``pin.integrate(model, base, δ)``. For revolute, prismatic and continuous joints (the
+groups Rⁿ and SO(2), which commute) v_ref = δ̇ and a_ref = δ̈ exactly. On vector-space
+models whose neutral configuration is zero, q_ref = δ: the paper's eq. 25 is written so.
+
+Each reference evaluates a whole time grid in one vectorised call (:meth:`sample`), so a
+simulation pays nothing per step for it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..checks import as_vector, per_joint, real_number, real_option
+from ..exceptions import InvalidInputError
+from ..model.configuration import unit_configuration
+
+
+@dataclass
+class Reference:
+    """Base class: subclasses implement :meth:`displacement`.
+
+    Attributes:
+        base: the configuration the displacement is applied to (size nq), or None for
+            the model's neutral configuration.
+    """
+
+    def displacement(self, t: np.ndarray, nv: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """δ(t), δ̇(t), δ̈(t), each of shape (len(t), nv)."""
+        raise NotImplementedError
+
+    def sample(self, model: pin.Model, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_ref (len(t), nq), v_ref and a_ref (len(t), nv) on the time grid ``t`` [s].
+
+        Raises:
+            InvalidInputError: ``t`` is not finite real numbers; ``base`` has another size
+                or (continuous joints) a (cos, sin) pair that is not a unit vector.
+        """
+        if not isinstance(model, pin.Model):
+            raise InvalidInputError(f"{type(self).__name__}: model must be a pinocchio.Model; "
+                                    f"got {type(model).__name__}")
+        owner = type(self).__name__
+        t = np.atleast_1d(real_option(owner, "t", t))
+        with np.errstate(over="ignore", invalid="ignore"):
+            delta, rate, accel = self.displacement(t, model.nv)
+        for name, values in (("its displacement", delta), ("v_ref", rate), ("a_ref", accel)):
+            finite = np.isfinite(values)
+            if not finite.all():
+                k, i = np.argwhere(~finite)[0]
+                raise InvalidInputError(
+                    f"{owner}: {name} is not finite at t = {t[k]:g} s, joint {int(i)} "
+                    f"({values[k, i]}): its parameters overflow float64 ({self!r})")
+        base = getattr(self, "base", None)
+        if base is None and model.nq == model.nv and not pin.neutral(model).any():
+            return delta, rate, accel
+        q0 = pin.neutral(model) if base is None else unit_configuration(
+            model, type(self).__name__, "base", as_vector("base", base, model.nq))
+        q_ref = np.array([pin.integrate(model, q0, d) for d in delta])
+        return q_ref, rate, accel
+
+    def at(self, model: pin.Model, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_ref, v_ref, a_ref at one instant ``t`` [s] (vectors)."""
+        q_ref, v_ref, a_ref = self.sample(model, [t])
+        return q_ref[0], v_ref[0], a_ref[0]
+
+
+def _per_joint(name: str, value, nv: int) -> np.ndarray:
+    return per_joint("reference", name, value, nv)
+
+
+def _check_options(owner: str, reference, names) -> None:
+    """Each named field: a finite real number or a vector of them; ``base`` None or reals."""
+    for name in names:
+        real_option(owner, name, getattr(reference, name))
+    if reference.base is not None:
+        real_option(owner, "base", reference.base)
+
+
+def _time(owner: str, name: str, value, positive: bool = False) -> float:
+    number = real_number(owner, name, value, f"{name} > 0" if positive else "finite", "s")
+    if not math.isfinite(number) or (positive and not number > 1e-150):  # 1/T² finite
+        floor = " and >= 1e-150, so that 1/duration^2 is finite" if positive else ""
+        raise InvalidInputError(f"{owner}: {name} must be {'> 0' if positive else 'finite'} "
+                                f"[s]{floor}; got {value!r}")
+    return number
+
+
+@dataclass
+class SinusoidReference(Reference):
+    """δ_i(t) = offset_i + amplitude_i sin(2π frequency_i t + phase_i), per joint.
+
+    Units: offset and amplitude [rad] or [m], frequency [Hz], phase [rad].
+    """
+
+    offset: object = 0.0
+    amplitude: object = 0.0
+    frequency: object = 0.0
+    phase: object = 0.0
+    base: object = None
+
+    def __post_init__(self):
+        _check_options("SinusoidReference", self, ("offset", "amplitude", "frequency", "phase"))
+
+    def displacement(self, t, nv):
+        """See :meth:`Reference.displacement`."""
+        offset = _per_joint("offset", self.offset, nv)
+        amplitude = _per_joint("amplitude", self.amplitude, nv)
+        omega = 2 * math.pi * _per_joint("frequency", self.frequency, nv)
+        angle = np.outer(t, omega) + _per_joint("phase", self.phase, nv)
+        sine, cosine = np.sin(angle), np.cos(angle)
+        return offset + amplitude * sine, amplitude * omega * cosine, -amplitude * omega**2 * sine
+
+
+@dataclass
+class QuinticReference(Reference):
+    """A smooth point-to-point move: zero velocity and acceleration at both ends.
+
+    δ(t) = start + (goal − start) p(τ), τ = clip((t − t_start) / duration, 0, 1),
+    p(τ) = 10τ³ − 15τ⁴ + 6τ⁵. Units: start, goal [rad] or [m]; t_start, duration [s].
+    """
+
+    start: object = 0.0
+    goal: object = 0.0
+    duration: float = 1.0
+    t_start: float = 0.0
+    base: object = None
+
+    def __post_init__(self):
+        _check_options("QuinticReference", self, ("start", "goal"))
+        _time("QuinticReference", "duration", self.duration, positive=True)
+        _time("QuinticReference", "t_start", self.t_start)
+
+    def displacement(self, t, nv):
+        """See :meth:`Reference.displacement`."""
+        duration = _time("QuinticReference", "duration", self.duration, positive=True)
+        t_start = _time("QuinticReference", "t_start", self.t_start)
+        start, goal = _per_joint("start", self.start, nv), _per_joint("goal", self.goal, nv)
+        tau = np.clip((t - t_start) / duration, 0.0, 1.0)[:, None]
+        p = tau**3 * (10 - 15 * tau + 6 * tau**2)  # τ clipped: p' and p'' vanish outside
+        dp = 30 * tau**2 * (1 - tau) ** 2 / duration
+        ddp = 60 * tau * (1 - tau) * (1 - 2 * tau) / duration**2
+        span = goal - start
+        return start + span * p, span * dp, span * ddp

@@ -1,0 +1,404 @@
+"""A closed-loop experiment as data: robot, controller, reference, perturbations, timing.
+
+A :class:`Scenario` is what ``nftsmc-pin simulate`` runs, read from a TOML file and/or
+command-line options, and what studies will sample. Every field has a default, so a
+scenario names only what differs. Every value is checked on construction: a value of the
+wrong type (``urdf = 5``, ``payload = "heavy"``, a seed of -1 or 2.7, an unknown gain) is an
+:class:`~nftsmc_pin.exceptions.InvalidInputError` naming the key. Example TOML (every key
+optional but ``urdf``, a path or an example-robot-data name such as ``"ur5"``)::
+
+    urdf = "urdf/two_link.urdf"
+    controller = "nftsmc"              # nftsmc | smc | tsmc | computed_torque | module:Class
+    duration = 5.0                     # [s]
+    dt = 1e-3                          # [s] control period
+    plant_engine = "pinocchio"         # or "mujoco": MuJoCo steps the robot (docs/mujoco.md)
+    [gains]                            # the controller's keyword arguments
+    K = 0.5
+    k1 = [5.0, 4.0]
+    [reference]                        # sinusoid | quintic | hold
+    kind = "sinusoid"
+    amplitude = 0.3                    # [rad]
+    frequency = 0.2                    # [Hz]
+    [plant]
+    payload = 0.5                      # [kg] at payload_frame (default: the last frame)
+    mass_scale = 1.2
+    [disturbance]                      # constant, step, step_time, sine, sine_frequency,
+    sine = 2.0                         # random, random_seed [N m, s, Hz]
+    sine_frequency = 1.0
+    [friction]
+    viscous = 0.1
+    coulomb = 0.2
+    [noise]
+    q_std = 1e-4
+    v_std = 1e-3
+    seed = 1
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..checks import jsonable, per_joint
+from ..controllers.registry import check_gain_names, law_class, law_names, make_controller
+from ..exceptions import InvalidInputError
+from ..model.cache import cached
+from ..model.loader import load_model
+from ..model.perturb import add_payload, scale_inertias
+from ..model.robots import EXAMPLE_ROBOTS, example_robot_urdf
+from ..sim.disturbance import (
+    ConstantTorque,
+    Friction,
+    MeasurementNoise,
+    RandomTorque,
+    SinusoidTorque,
+    StepTorque,
+    SumTorque,
+)
+from ..sim.loop import simulate
+from ..sim.reference import QuinticReference, SinusoidReference
+from ..sim.result import Result
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+_SECTIONS = {"reference", "plant", "disturbance", "friction", "noise", "gains", "mujoco"}
+
+#: Keys of the sections whose values are not numbers (or lists of numbers), and their kind.
+_TEXT_KEYS = {("reference", "kind"), ("plant", "payload_frame")}
+#: Keys that take one number, not one per joint.
+_SCALAR_KEYS = {("plant", "payload"), ("disturbance", "step_time")}
+#: Keys that take a non-negative integer (seeds of random generators).
+_SEED_KEYS = {("disturbance", "random_seed"), ("noise", "seed")}
+#: Gains that take an integer (the sign function's order j; None is the exact sign).
+_INTEGER_GAINS = {"j"}
+
+
+def _kind(value) -> str:
+    return f"{value!r} ({type(value).__name__})"
+
+
+def _is_number(value) -> bool:
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and not isinstance(value, np.bool_))
+
+
+def _is_numbers(value) -> bool:
+    """A number, or a non-empty list (or 1-D array) of numbers."""
+    if isinstance(value, np.ndarray):
+        return value.ndim <= 1 and value.size > 0 and np.issubdtype(value.dtype, np.number)
+    if isinstance(value, (list, tuple)):
+        return bool(value) and all(_is_number(item) for item in value)
+    return _is_number(value)
+
+
+def _integral(value) -> bool:
+    return _is_number(value) and math.isfinite(value) and float(value).is_integer()
+
+
+def check_scenario_values(values: dict) -> None:
+    """Check the types of a scenario's values, naming the key of the first wrong one.
+
+    Numbers are real numbers or lists of them (one per joint); text keys are strings; seeds
+    are non-negative integers (2.7 is refused, not truncated); ``j`` is an integer or None.
+
+    Raises:
+        InvalidInputError: a value of the wrong type, e.g. ``urdf = 5`` or
+            ``payload = "heavy"``.
+    """
+    def fail(key: str, wanted: str, value) -> None:
+        raise InvalidInputError(f"scenario {key} must be {wanted}; got {_kind(value)}")
+
+    if "urdf" in values and not isinstance(values["urdf"], (str, os.PathLike)):
+        fail("'urdf'", "the path of a URDF file (a string)", values["urdf"])
+    if "controller" in values and not isinstance(values["controller"], str):
+        fail("'controller'", f"one of {', '.join(law_names())} or module:Class",
+             values["controller"])
+    locked = values.get("lock_joints", [])
+    if not (isinstance(locked, str) or (isinstance(locked, (list, tuple))
+                                        and all(isinstance(n, str) for n in locked))):
+        fail("'lock_joints'", "a list of joint names", locked)
+    for key in ("duration", "dt"):
+        if key in values and not (_is_number(values[key]) and math.isfinite(values[key])
+                                  and values[key] > 0):
+            fail(f"'{key}'", "a positive number [s]", values[key])
+    if "substeps" in values and not (_integral(values["substeps"]) and values["substeps"] >= 1):
+        fail("'substeps'", "an integer >= 1", values["substeps"])
+    if "initial_error" in values and not _is_numbers(values["initial_error"]):
+        fail("'initial_error'", "a number or a list of numbers [rad]", values["initial_error"])
+    limit = values.get("actuator_limit")
+    if not (limit is None or limit == "urdf" or _is_numbers(limit)):
+        fail("'actuator_limit'", "'urdf', a number or a list of numbers [N m]", limit)
+    for section in _SECTIONS & set(values):
+        table = values[section]
+        if not isinstance(table, dict):
+            fail(f"[{section}]", "a table of keys", table)
+        for key, value in table.items():
+            name = f"[{section}] {key}"
+            if (section, key) in _TEXT_KEYS:
+                if not isinstance(value, str):
+                    fail(name, "a string", value)
+            elif (section, key) in _SEED_KEYS:
+                if not (_integral(value) and value >= 0):
+                    fail(name, "a non-negative integer (a seed)", value)
+            elif (section, key) in _SCALAR_KEYS:
+                if not _is_number(value):
+                    fail(name, "a number", value)
+            elif section == "gains" and key in _INTEGER_GAINS:
+                if not (value is None or _integral(value)):
+                    fail(name, "an integer (or none: the exact sign)", value)
+            elif section == "gains" and value is None:
+                continue  # e.g. torque_limit = none; the controller checks its own gains
+            elif not _is_numbers(value):
+                fail(name, "a number or a list of numbers", value)
+
+
+@dataclass
+class Scenario:
+    """One closed-loop experiment; :meth:`run` simulates it.
+
+    Attributes:
+        urdf: the robot's URDF (both the controller's nominal model and the plant's base).
+        lock_joints: joints locked at their neutral position (e.g. the Panda's fingers).
+        controller: a law's name (:func:`~nftsmc_pin.controllers.registry.law_names`), or
+            ``"module:Class"`` for a law of your own.
+        gains: the controller's keyword arguments; unnamed ones keep its defaults (the
+            paper's values for the library's laws).
+        reference: ``{"kind": "sinusoid", "offset", "amplitude", "frequency", "phase"}``,
+            ``{"kind": "quintic", "start", "goal", "move_time", "t_start"}`` or
+            ``{"kind": "hold"}``; angles [rad], frequency [Hz], times [s]. Around the
+            neutral configuration, in the tangent space.
+        initial_error: q0 = q_ref(0) ⊕ initial_error [rad] (scalar or per joint); v0 = v_ref(0).
+        plant: ``payload`` [kg], ``payload_frame``, ``mass_scale`` (scalar or per body).
+        disturbance: ``constant``, ``step`` (from ``step_time``), ``sine`` (at
+            ``sine_frequency`` Hz) and ``random`` (std, with ``random_seed``) [N m].
+        friction: ``viscous`` [N m s/rad], ``coulomb`` [N m].
+        noise: ``q_std`` [rad], ``v_std`` [rad/s], ``seed``.
+        duration, dt, substeps: simulated time and control period [s], RK4 steps per period.
+        actuator_limit: None, "urdf" or limits [N m] applied to the plant's input.
+        plant_engine: ``"pinocchio"`` (our RK4 on Pinocchio) or ``"mujoco"`` (a
+            :class:`~nftsmc_pin.mujoco.plant.MujocoPlant` of the same URDF; the ``plant``
+            perturbations are written into its inertias).
+        mujoco: the MuJoCo plant's options (``contacts``, ``joint_limits``, ``damping``,
+            ``integrator``, ``timestep``, ``point_mass_inertia``).
+    """
+
+    urdf: str
+    lock_joints: list = field(default_factory=list)
+    controller: str = "nftsmc"
+    gains: dict = field(default_factory=dict)
+    reference: dict = field(default_factory=lambda: {"kind": "sinusoid", "amplitude": 0.3,
+                                                      "frequency": 0.2})
+    initial_error: object = 0.1
+    plant: dict = field(default_factory=dict)
+    disturbance: dict = field(default_factory=dict)
+    friction: dict = field(default_factory=dict)
+    noise: dict = field(default_factory=dict)
+    duration: float = 5.0
+    dt: float = 1e-3
+    substeps: int = 1
+    actuator_limit: object = None
+    plant_engine: str = "pinocchio"
+    mujoco: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        check_scenario_values(vars(self))
+        self.urdf = str(self.urdf)  # a Path is welcome; plain data is what studies store
+        if isinstance(self.lock_joints, str):  # one name is one joint
+            self.lock_joints = [self.lock_joints]
+        self._check_gain_names()
+
+    @classmethod
+    def from_dict(cls, values: dict, base: Path | None = None) -> Scenario:
+        """Build a scenario from plain data (a parsed TOML file), checking the keys.
+
+        A relative ``urdf`` is taken relative to ``base`` (the TOML file's folder) when it
+        exists there; a name of :data:`nftsmc_pin.model.robots.EXAMPLE_ROBOTS` that is not a file
+        (``urdf = "ur5"``) is that robot of example-robot-data.
+        """
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise InvalidInputError(f"unknown scenario key(s) {unknown}; known: {sorted(known)}")
+        if "urdf" not in values:
+            raise InvalidInputError("a scenario needs 'urdf', the path of the robot's URDF")
+        check_scenario_values(values)
+        values = dict(values)
+        if base is not None and not Path(values["urdf"]).is_absolute():
+            candidate = base / values["urdf"]
+            if candidate.exists():
+                values["urdf"] = str(candidate)
+        if values["urdf"] in EXAMPLE_ROBOTS and not Path(values["urdf"]).exists():
+            values["urdf"] = str(example_robot_urdf(values["urdf"]))
+        return cls(**values)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scenario:
+        """Read a scenario from a TOML file."""
+        return cls.from_dict(read_toml(path, "scenario"), base=Path(path).parent)
+
+    def nominal_model(self) -> pin.Model:
+        """The controller's model, loaded from the URDF."""
+        return load_model(self.urdf, lock_joints=self.lock_joints)
+
+    def cached_nominal_model(self) -> pin.Model:
+        """:meth:`nominal_model`, loaded once per process and file content (studies' workers).
+
+        The model is shared: treat it as read-only.
+        """
+        return cached("model", self.urdf, tuple(self.lock_joints), self.nominal_model)
+
+    def plant_model(self, nominal: pin.Model) -> pin.Model:
+        """The simulated robot: the nominal model with the ``plant`` perturbations."""
+        options = dict(self.plant)
+        unknown = sorted(set(options) - {"payload", "payload_frame", "mass_scale"})
+        if unknown:
+            raise InvalidInputError(f"unknown [plant] key(s) {unknown}")
+        plant = scale_inertias(nominal, options.get("mass_scale", 1.0))
+        if options.get("payload"):
+            plant = add_payload(plant, float(options["payload"]), options.get("payload_frame"))
+        return plant
+
+    def engine_plant(self, plant: pin.Model):
+        """The plant ``simulate`` steps: ``plant`` itself, or its MuJoCo counterpart."""
+        if self.plant_engine == "pinocchio":
+            if self.mujoco:
+                raise InvalidInputError("scenario [mujoco] options need plant_engine = 'mujoco'")
+            return plant
+        if self.plant_engine != "mujoco":
+            raise InvalidInputError(f"plant_engine must be 'pinocchio' or 'mujoco'; got "
+                                    f"{self.plant_engine!r}")
+        from ..mujoco.plant import cached_plant
+
+        mujoco_plant = cached_plant(self.urdf, self.lock_joints, self.mujoco)
+        return mujoco_plant.with_inertias(plant) if self.plant else mujoco_plant
+
+    def make_controller(self, nominal: pin.Model):
+        """The controller on the nominal model, with its defaults unless overridden.
+
+        Raises:
+            InvalidInputError: an unknown controller or gain (the message lists the known).
+        """
+        return make_controller(self.controller, nominal, self.gains)
+
+    def _check_gain_names(self) -> None:
+        try:
+            cls = law_class(self.controller)
+        except InvalidInputError:
+            return  # make_controller says why (an unknown name, a module not found)
+        check_gain_names(cls, self.gains)
+
+    def make_reference(self):
+        """The reference trajectory object of :mod:`nftsmc_pin.sim.reference`."""
+        spec = dict(self.reference)
+        kind = spec.pop("kind", "sinusoid")
+        try:
+            if kind == "sinusoid":
+                return SinusoidReference(**spec)
+            if kind == "quintic":
+                if "move_time" in spec:
+                    spec["duration"] = spec.pop("move_time")
+                return QuinticReference(**spec)
+        except TypeError as exc:
+            raise InvalidInputError(f"bad [reference] keys for kind {kind!r}: {exc}") from exc
+        if kind == "hold" and not spec:  # the neutral configuration, held
+            return SinusoidReference()
+        raise InvalidInputError(f"unknown reference kind {kind!r} (sinusoid, quintic, hold) or "
+                                f"extra keys {sorted(spec)}")
+
+    def make_disturbance(self):
+        """The sum of the ``disturbance`` entries, or None."""
+        spec = dict(self.disturbance)
+        parts = []
+        if "constant" in spec:
+            parts.append(ConstantTorque(spec.pop("constant")))
+        if "step" in spec:
+            parts.append(StepTorque(spec.pop("step"), float(spec.pop("step_time", 0.0))))
+        if "sine" in spec:
+            parts.append(SinusoidTorque(spec.pop("sine"), spec.pop("sine_frequency", 1.0)))
+        if "random" in spec:
+            parts.append(RandomTorque(spec.pop("random"), seed=int(spec.pop("random_seed", 0))))
+        for key, owner in (("random_seed", "random"), ("sine_frequency", "sine"),
+                           ("step_time", "step")):
+            if key in spec:
+                raise InvalidInputError(f"[disturbance] {key} belongs to '{owner}', which is "
+                                        "not set")
+        if spec:
+            raise InvalidInputError(f"unknown [disturbance] key(s) {sorted(spec)}")
+        return SumTorque(parts) if parts else None
+
+    def prepare(self, nominal: pin.Model | None = None) -> Prepared:
+        """Build everything a run needs (``nominal`` saves reloading the URDF)."""
+        nominal = self.nominal_model() if nominal is None else nominal
+        engine_plant = self.engine_plant(self.plant_model(nominal))
+        plant = getattr(engine_plant, "model", engine_plant)  # Pinocchio's view of it
+        reference = self.make_reference()
+        q_ref0, v_ref0, _ = reference.at(plant, 0.0)
+        error = per_joint("scenario", "initial_error", self.initial_error, plant.nv)
+        try:
+            friction = Friction(**self.friction) if self.friction else None
+            noise = MeasurementNoise(**self.noise) if self.noise else None
+        except TypeError as exc:
+            raise InvalidInputError(f"bad [friction] or [noise] keys: {exc}") from exc
+        return Prepared(plant=engine_plant, controller=self.make_controller(nominal),
+                        reference=reference, q0=pin.integrate(plant, q_ref0, error),
+                        v0=v_ref0, disturbance=self.make_disturbance(), friction=friction,
+                        noise=noise)
+
+    def run(self, progress=None, nominal: pin.Model | None = None) -> Result:
+        """Load the models, build everything and simulate (the settings record the scenario)."""
+        run = self.prepare(nominal)
+        result = simulate(run.plant, run.controller, run.reference, run.q0, run.v0,
+                          self.duration, self.dt, substeps=self.substeps,
+                          disturbance=run.disturbance, friction=run.friction, noise=run.noise,
+                          actuator_limit=self.actuator_limit, progress=progress)
+        result.settings["scenario"] = jsonable(dataclasses.asdict(self))
+        return result
+
+
+@dataclass
+class Prepared:
+    """The objects of one run of a scenario, ready for :func:`~nftsmc_pin.sim.loop.simulate`."""
+
+    plant: object  # a pin.Model or a MujocoPlant
+    controller: object
+    reference: object
+    q0: np.ndarray
+    v0: np.ndarray
+    disturbance: object
+    friction: object
+    noise: object
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """The tables of a TOML file.
+
+    Raises:
+        InvalidInputError: the file is missing, a folder, unreadable, not text (UTF-8) or
+            not valid TOML.
+    """
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise InvalidInputError(f"{what} file not found: {path}") from exc
+    except IsADirectoryError as exc:
+        raise InvalidInputError(f"{what} file {path} is a folder, not a TOML file") from exc
+    except UnicodeDecodeError as exc:
+        raise InvalidInputError(f"{what} file {path} is not a text (UTF-8) TOML file: "
+                                f"byte {exc.start} is {exc.object[exc.start:exc.start + 1]!r}"
+                                ) from exc
+    except OSError as exc:
+        raise InvalidInputError(f"{what} file {path} cannot be read: {exc.strerror}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInputError(f"{path}: not valid TOML: {exc}") from exc

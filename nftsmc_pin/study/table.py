@@ -1,0 +1,81 @@
+"""A study's table: one row per (sample, controller), with its status and metrics.
+
+:class:`StudyTable` is what :func:`~nftsmc_pin.study.montecarlo.monte_carlo` returns: the
+rows sorted by sample then controller (in the order the controllers were given), their
+columns, per-controller selections and totals, a summary and a CSV export.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class StudyTable:
+    """The rows of a study, one per (sample, controller), sorted by sample then controller."""
+
+    rows: list[dict]
+    controllers: tuple[str, ...]
+
+    @property
+    def columns(self) -> list[str]:
+        """Every column name, in first-seen order."""
+        names: dict[str, None] = {}
+        for row in self.rows:
+            names.update(dict.fromkeys(row))
+        return list(names)
+
+    def select(self, controller: str | None = None, status: str | None = None) -> list[dict]:
+        """The rows of one controller and/or status."""
+        return [r for r in self.rows if (controller is None or r["controller"] == controller)
+                and (status is None or r["status"] == status)]
+
+    def column(self, name: str, controller: str | None = None) -> list:
+        """One column's values (None where a row lacks it), optionally of one controller."""
+        return [row.get(name) for row in self.select(controller)]
+
+    def totals(self, metric: str) -> dict[str, list[float]]:
+        """Per controller, ``metric`` (e.g. "iae") summed over joints, for its finished runs."""
+        totals = {}
+        for name in self.controllers:
+            values = []
+            for row in self.select(name, status="ok"):
+                joints = [v for k, v in row.items()
+                          if k.startswith(f"{metric}_") and k[len(metric) + 1:].isdigit()]
+                if joints and all(v is not None for v in joints):
+                    values.append(float(sum(joints)))
+            totals[name] = values
+        return totals
+
+    def summary(self) -> dict:
+        """Per controller: runs by status, and mean and quantiles of IAE and effort (Σ joints)."""
+        summary = {}
+        iae, effort = self.totals("iae"), self.totals("effort")
+        for name in self.controllers:
+            rows = self.select(name)
+            entry = {"runs": len(rows), **{status: sum(r["status"] == status for r in rows)
+                                           for status in ("ok", "diverged", "error")}}
+            for key, values in (("iae", iae[name]), ("effort", effort[name])):
+                if values:
+                    p10, median, p90 = np.quantile(values, [0.1, 0.5, 0.9]).tolist()
+                    entry[key] = {"mean": float(np.mean(values)), "p10": p10, "median": median,
+                                  "p90": p90, "max": max(values)}
+            summary[name] = entry
+        return summary
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write the table as CSV (lists such as per-joint initial errors as 'a;b')."""
+        path = Path(path)
+        columns = self.columns
+        with path.open("w", newline="") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(columns)
+            for row in self.rows:
+                writer.writerow([";".join(map(str, v)) if isinstance(v, list) else
+                                 ("" if v is None else v) for v in (row.get(c) for c in columns)])
+        return path

@@ -1,0 +1,1 @@
+"""Figures of runs and studies, and the 3-D viewer (meshcat, the optional extra ``viz``)."""

@@ -1,0 +1,172 @@
+"""A run as one self-contained HTML animation that opens offline (:func:`export_html`)."""
+
+from __future__ import annotations
+
+import html
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .meshcat_server import DEFAULT_HOST, MeshcatServer, connect, disconnect, import_meshcat
+from .scene import (
+    DEFAULT_PATH_FRAME,
+    check_result,
+    draw_paths,
+    frame_indices,
+    load_ghost,
+    load_robot,
+    load_visual,
+    path_frame_id,
+    set_camera,
+    view_for,
+)
+
+# meshcat 0.3's page creates the viewer on this line, then queues one asynchronous
+# ``fetch(...).then(... viewer.handle_command_bytearray ...)`` per scene command.
+_VIEWER_LINE = 'var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));'
+
+# Inserted right after it. The commands' fetches resolve in no fixed order and the meshes
+# take a while to parse, while meshcat stores the animation at the scene's root, so its
+# command usually arrives first: the animation would play, or finish, while the meshes
+# load, and the static poses handled after it would overwrite what the animation mixer
+# wrote (three.js's mixer skips writing a value equal to its previous one, so a finished
+# animation would not repair them). Here the animation is held back until every other
+# command is handled, then loaded, and either played or, with an address ending in
+# ``#t=SECONDS``, paused at that time. ``document.body.dataset.nftsmcReady`` is set then.
+_PAGE_SCRIPT = """
+(function () {
+    var total = %d, handled = 0, held = null;
+    var handle = viewer.handle_command_bytearray.bind(viewer);
+    var setAnimation = viewer.set_animation.bind(viewer);
+    viewer.set_animation = function (animations, options) { held = [animations, options]; };
+    function ready() {
+        viewer.set_animation = setAnimation;
+        var match = /(?:^#|&)t=([0-9.eE+-]+)/.exec(window.location.hash);
+        var time = match ? parseFloat(match[1]) : NaN;
+        if (held !== null) {
+            setAnimation(held[0], held[1]);
+            var animator = viewer.animator;
+            if (isFinite(time)) {
+                animator.pause();
+                animator.seek(time);
+                animator.display_progress(Math.min(Math.max(time, 0), animator.duration));
+            }
+        }
+        document.body.dataset.nftsmcReady = "1";
+    }
+    viewer.handle_command_bytearray = function (bytes) {
+        try { handle(bytes); } finally { handled += 1; if (handled === total) ready(); }
+    };
+})();
+"""
+
+
+def _add_page_script(page: str) -> str:
+    """Play the animation once the scene is loaded, or pause it at ``#t=``; see above.
+
+    A page that is not meshcat 0.3's (no such viewer line) is returned unchanged.
+    """
+    if page.count(_VIEWER_LINE) != 1:
+        return page
+    commands = page.split(_VIEWER_LINE, 1)[1].count('fetch("data:')
+    return page.replace(_VIEWER_LINE, _VIEWER_LINE + _PAGE_SCRIPT % commands, 1)
+
+
+def export_html(
+    result,
+    path: str | os.PathLike,
+    urdf_path: str | os.PathLike,
+    *,
+    fps: float = 30,
+    ghost: bool = True,
+    path_frame: str | None = DEFAULT_PATH_FRAME,
+    lock_joints: Iterable[str] | Mapping[str, float | Iterable[float]] = (),
+    camera: Sequence[float] | None = None,
+    center: Sequence[float] | None = None,
+    title: str | None = None,
+    unsafe_meshes: str = "error",
+) -> Path:
+    """Write a run as one self-contained HTML animation that opens offline.
+
+    The run is subsampled to ``fps`` frames per simulated second and stored as a meshcat
+    animation (``meshcat.animation.Animation``) that plays once, in real time, as soon as
+    the page has loaded the scene, and then rests on the last frame; meshcat's panel
+    (*Open Controls*, *Animations*) replays, pauses and scrubs it. Opened as
+    ``FILE.html#t=1.5``, the page instead shows the animation paused at 1.5 s of simulated
+    time (from the run's start).
+    The file embeds the viewer's JavaScript and every mesh: about 1 MB for the paper's
+    arm, 10 MB for a UR5. A meshcat server is started on 127.0.0.1 to assemble the file
+    and stopped before this function returns.
+
+    Args:
+        result: a :class:`~nftsmc_pin.sim.loop.Result`.
+        path: the HTML file to write.
+        urdf_path: the robot the run was simulated on.
+        fps: frames per simulated second.
+        ghost: draw the reference configuration as a translucent ghost.
+        path_frame: the frame whose path is drawn (see :func:`replay`).
+        lock_joints: joints locked in the simulated model.
+        camera: the camera's position [m]; None: from the direction (0.45, -1, 0.5) of
+            ``center``, far enough to keep the whole run in view.
+        center: the point at the centre of the view [m] (see :func:`set_camera`); None:
+            the middle of the run's bounding box.
+        title: the page's title; None: the controller and the robot.
+        unsafe_meshes: ``"error"`` (default) refuses a robot with a mesh, texture or
+            material path outside its package folders, whose bytes would otherwise be
+            embedded in the page; ``"skip"`` leaves such meshes out, with a warning each
+            (see :func:`load_visual`).
+
+    Returns:
+        The path written.
+
+    Raises:
+        MissingExtraError: meshcat is not installed.
+        InvalidInputError: a result that does not fit the model, a bad fps, or an unknown
+            ``path_frame``.
+        UnsafeMeshPathError: a mesh path outside the robot's package folders.
+        NftsmcError: the meshcat server did not start.
+    """
+    meshcat = import_meshcat()
+    model, collision_model, visual_model = load_visual(urdf_path, lock_joints=lock_joints,
+                                                       unsafe_meshes=unsafe_meshes)
+    check_result(result, model)
+    q, q_ref = np.asarray(result.q), np.asarray(result.q_ref)
+    frames = frame_indices(result.t, fps)
+    frame_id = path_frame_id(model, path_frame)
+    if camera is None or center is None:
+        auto_camera, auto_center = view_for(model, np.vstack([q[frames], q_ref[frames]]))
+        center = auto_center if center is None else center
+        camera = auto_camera - auto_center + center if camera is None else camera
+    with MeshcatServer(DEFAULT_HOST) as server:
+        vis = connect(server.zmq_url)
+        try:
+            robot = load_robot(vis, model, None, visual_model)  # no hidden collision meshes
+            reference = load_ghost(vis, model, collision_model, visual_model) if ghost else None
+            draw_paths(vis, model, frame_id, q[frames], q_ref[frames] if ghost else None)
+            set_camera(vis, camera, center)
+            shown = [(robot, q)] + ([(reference, q_ref)] if reference is not None else [])
+            for visualizer, configurations in shown:  # the pose before the animation starts
+                visualizer.display(configurations[frames[0]])
+            if len(frames) > 1:
+                animation = meshcat.animation.Animation(default_framerate=fps)
+                elapsed = np.asarray(result.t, dtype=np.float64) - result.t[0]
+                for k in frames:  # keyframes at the samples' own times (in frames of 1/fps)
+                    with animation.at_frame(vis, float(elapsed[k] * fps)) as frame:
+                        for visualizer, configurations in shown:
+                            visualizer.viewer = frame  # display() records into the frame
+                            visualizer.display(configurations[k])
+                for visualizer, _ in shown:
+                    visualizer.viewer = vis
+                vis.set_animation(animation, play=True, repetitions=1)
+            page = vis.static_html()
+        finally:
+            disconnect(vis)
+    if title is None:
+        title = f"{result.settings.get('controller', 'run')} on {model.name} (nftsmc-pin)"
+    page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(_add_page_script(page), encoding="utf-8")
+    return path

@@ -1,0 +1,252 @@
+"""Figures: decimation to the pixels (extremes kept exactly), and what each figure shows."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PolyCollection
+from PIL import Image
+
+from nftsmc_pin.viz import plots
+from nftsmc_pin.viz.decimation import column_envelope, decimate, decimation_indices
+from nftsmc_pin.exceptions import InvalidInputError
+from nftsmc_pin.sim.result import Result
+
+# --------------------------------------------------------------------------- decimation
+
+
+def _chattering(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    """A slow sine, a random walk and a ±1 switch every sample (TSMC's torque, in small)."""
+    t = np.arange(n) * 1e-4
+    y = np.sin(t) + 0.01 * np.cumsum(rng.standard_normal(n)) + np.where(np.arange(n) % 2, 1, -1)
+    return t, y
+
+
+def test_every_bucket_keeps_its_extremes_and_ends(rng):
+    t, y = _chattering(100_003, rng)
+    columns = 500
+    index = decimation_indices(t, y, columns)
+    kept = np.zeros(t.size, dtype=bool)
+    kept[index] = True
+    # A second implementation: membership by comparison, extremes by Python's min and max.
+    edges = [t[0] + (t[-1] - t[0]) * i / columns for i in range(columns + 1)]
+    for i in range(columns):
+        inside = (t >= edges[i]) & ((t < edges[i + 1]) if i < columns - 1 else (t <= edges[-1]))
+        members = np.flatnonzero(inside)
+        assert members.size, f"bucket {i} is empty"
+        values = y[members].tolist()
+        shown = y[members[kept[members]]].tolist()
+        assert min(shown) == min(values) and max(shown) == max(values), f"bucket {i}"
+        assert kept[members[0]] and kept[members[-1]], f"bucket {i} lost an end"
+    assert y[index].max() == y.max() and y[index].min() == y.min()
+    assert index.size <= 4 * columns
+
+
+def test_decimated_times_stay_in_order_and_values_are_samples(rng):
+    t, y = _chattering(50_000, rng)
+    t = np.repeat(t[::2], 2)  # non-decreasing with repeated instants
+    td, yd = decimate(t, y, 300)
+    index = decimation_indices(t, y, 300)
+    assert np.all(np.diff(index) > 0)
+    assert np.all(np.diff(td) >= 0)
+    np.testing.assert_array_equal(td, t[index])
+    np.testing.assert_array_equal(yd, y[index])
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 17, 400])
+def test_small_inputs_are_untouched(n, rng):
+    t, y = np.linspace(0, 1, n), rng.standard_normal(n)
+    td, yd = decimate(t, y, 100)  # 400 <= 4 x 100: nothing to gain
+    np.testing.assert_array_equal(td, t)
+    np.testing.assert_array_equal(yd, y)
+
+
+def test_a_curve_with_nan_is_untouched(rng):
+    t, y = _chattering(10_000, rng)
+    y[5000] = np.nan
+    np.testing.assert_array_equal(decimation_indices(t, y, 50), np.arange(t.size))
+
+
+@pytest.mark.parametrize(("t", "y", "columns", "words"), [
+    (np.arange(5.0), np.zeros(4), 10, "same 1-D shape"),
+    (np.arange(5.0)[::-1], np.zeros(5), 10, "non-decreasing"),
+    (np.array([0.0, np.nan, 1.0]), np.zeros(3), 10, "finite"),
+    (np.arange(5.0), np.zeros(5), 0, "columns must be an integer >= 1; got 0"),
+    (np.arange(5.0), np.zeros(5), True, "columns must be an integer >= 1; got True"),
+    (np.arange(5.0), np.zeros(5), 2.5, "got 2.5"),
+])
+def test_bad_inputs_are_named(t, y, columns, words):
+    with pytest.raises(InvalidInputError, match=words):
+        decimation_indices(t, y, columns)
+
+
+def test_envelope_is_the_bucket_min_max_and_mean(rng):
+    t, y = _chattering(20_000, rng)
+    t_mid, low, high, mean = column_envelope(t, y, 100)
+    assert t_mid.size == 100
+    blocks = y.reshape(100, 200)  # 20 000 uniform samples over 100 buckets: 200 each
+    np.testing.assert_array_equal(low, blocks.min(axis=1))
+    np.testing.assert_array_equal(high, blocks.max(axis=1))
+    np.testing.assert_allclose(mean, blocks.mean(axis=1), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(t_mid, t.reshape(100, 200)[:, [0, -1]].mean(axis=1))
+
+
+def _render(t, y, width_px=600) -> np.ndarray:
+    figure = plt.figure(figsize=(width_px / 100, 3), dpi=100)
+    ax = figure.add_axes((0, 0, 1, 1))
+    ax.plot(t, y, lw=1, antialiased=False, color="k")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_ylim(-3, 3)
+    ax.axis("off")
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100)
+    plt.close(figure)
+    return np.asarray(Image.open(buffer).convert("L"))
+
+
+def test_decimated_curve_draws_the_same_picture(rng):
+    """Drawn at the width it was decimated for, the picture equals the full curve's."""
+    t, y = _chattering(200_000, rng)
+    full = _render(t, y)
+    td, yd = decimate(t, y, 600)
+    assert td.size <= 2400
+    reduced = _render(td, yd)
+    differ = np.mean(full != reduced)
+    assert differ < 0.005, f"{100 * differ:.2f} % of the pixels differ"
+    # every-k-th subsampling, for contrast, loses the band: the test can tell the difference
+    naive = _render(t[:: t.size // td.size * 2], y[:: t.size // td.size * 2])
+    assert np.mean(full != naive) > 10 * max(differ, 1e-4)
+
+
+# --------------------------------------------------------------------------- chattering
+
+
+@pytest.mark.parametrize(("shape", "expected"), [
+    ("band", True), ("sine", False), ("transient", False), ("constant", False)])
+def test_chatter_detection(shape, expected):
+    t = np.linspace(0, 20, 200_001)
+    sine = 40 + 20 * np.sin(t)
+    y = {"band": sine + 1000 * np.where(np.arange(t.size) % 2, 1, -1),
+         "sine": sine,
+         "transient": sine + 500 * np.exp(-t / 0.02),  # a kick in the first instants
+         "constant": np.full_like(t, 3.0)}[shape]
+    assert plots.chatters(t, y, 1000) is expected
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _result(name: str, nv: int, n: int, chatter: bool, seed: int = 0) -> Result:
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 2.0, n)
+    ramp = np.outer(np.sin(t), np.arange(1, nv + 1))
+    switch = np.where(np.arange(n) % 2, 1.0, -1.0)[:, None]
+    tau = 10 * ramp + (1000 * switch if chatter else 0)
+    s = 0.01 * np.exp(-t)[:, None] * np.ones(nv) + (0.01 * switch if chatter else 0)
+    e = 0.1 * np.exp(-3 * t)[:, None] * np.ones(nv) + 1e-4 * rng.standard_normal((n, nv))
+    return Result(t=t, q=ramp + e, v=np.zeros((n, nv)), tau=tau, q_ref=ramp,
+                  v_ref=np.zeros((n, nv)), e=e, s=s, q_final=ramp[-1], v_final=np.zeros(nv),
+                  settings={"controller": name, "dt": float(t[1] - t[0])})
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The figures the plot functions save, by file name (still drawn, then closed)."""
+    saved = {}
+    save = plots._save
+
+    def keep(figure, path):
+        written = save(figure, path)  # closes the figure: give it a canvas again to measure
+        FigureCanvasAgg(figure).draw()
+        saved[path.name] = figure
+        return written
+
+    monkeypatch.setattr(plots, "_save", keep)
+    return saved
+
+
+def _extent(artist, figure):
+    return artist.get_window_extent(figure.canvas.get_renderer())
+
+
+def _overlaps(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+def test_paper_figures_show_band_mean_units_and_keep_legends_off_the_data(tmp_path, figures):
+    results = {"NFTSMC": _result("NFTSMC", 2, 40_001, False),
+               "TSMC": _result("TSMC", 2, 40_001, True, 1),
+               "SMC": _result("SMC", 2, 40_001, False, 2)}
+    written = plots.paper_figures(results, tmp_path)
+    assert [p.name for p in written] == ["fig1_joint_angles.png", "fig2_tracking_errors.png",
+                                         "fig3_torques.png", "fig4_sliding_variables.png"]
+    assert all(p.stat().st_size > 10_000 for p in written)
+    torques = figures["fig3_torques.png"]
+    mean_ax, band_ax = torques.axes[0], torques.axes[1]
+    assert len(torques.axes) == 4  # two joints, mean and band side by side
+    assert "mean of τ" in mean_ax.get_title() and "band" in band_ax.get_title()
+    assert "TSMC" in torques._suptitle.get_text()
+    # the means compare on one scale (the smooth torques peak at 10-20 N m, TSMC's band at
+    # ±1000 N m): the mean panel is not stretched by the band, the band panel shows it all
+    assert max(abs(v) for v in mean_ax.get_ylim()) < 50
+    assert band_ax.get_ylim()[1] > 1000 and band_ax.get_ylim()[0] < -980
+    bands = [c for c in band_ax.collections if isinstance(c, PolyCollection)]
+    assert len(bands) == 1 and all(line.get_zorder() > bands[0].get_zorder()
+                                   for line in band_ax.get_lines())
+    sliding = figures["fig4_sliding_variables.png"]
+    labels = [t.get_text() for t in sliding.legends[0].get_texts()]
+    assert labels == ["NFTSMC: s [rad]", "TSMC: s [rad/s]", "SMC: s [rad/s]"]
+    for name, figure in figures.items():
+        axes_boxes = [_extent(ax, figure) for ax in figure.axes]
+        for legend in figure.legends:
+            assert not any(_overlaps(_extent(legend, figure), box) for box in axes_boxes), name
+        assert not any(ax.get_legend() for ax in figure.axes), f"{name}: a legend on the data"
+        for line in (ln for ax in figure.axes for ln in ax.get_lines()):
+            assert len(line.get_xdata()) <= 4 * plots._columns(figure) + 4, name
+
+
+def test_tall_figures_keep_the_title_above_the_panels(tmp_path, figures):
+    results = {"NFTSMC": _result("NFTSMC", 7, 2001, False)}
+    plots.paper_figures(results, tmp_path)
+    assert len(figures["fig3_torques.png"].axes) == 7  # nothing chatters: one column
+    for name, figure in figures.items():
+        title = _extent(figure._suptitle, figure)
+        top = max(_extent(ax, figure).y1 for ax in figure.axes)
+        assert title.y0 >= top, f"{name}: the title overlaps the top panel"
+
+
+def test_tuning_history_has_whole_generations_a_title_and_plain_labels(tmp_path, figures):
+    history = [0.52, 0.41, 0.405, 0.39, 0.39, 0.388]
+    plots.plot_tuning_history(history, 7.5, tmp_path / "cost.png")
+    figure = figures["cost.png"]
+    ax = figure.axes[0]
+    assert ax.get_title()
+    ticks = [x for x in ax.get_xticks() if 1 <= x <= len(history)]
+    assert ticks and all(float(x).is_integer() for x in ticks)
+    labels = [t.get_text() for t in (*ax.get_yticklabels(), *ax.get_yticklabels(minor=True))
+              if t.get_text()]
+    assert len(labels) >= 3 and not any("times" in s or "^" in s for s in labels)
+    assert all(math.isfinite(float(s)) for s in labels)
+
+
+def test_a_run_with_non_finite_values_is_still_drawn(tmp_path):
+    run = _result("TSMC", 2, 20_001, True)
+    run.tau[15_000:] = np.nan  # a diverged run's tail
+    run.s[15_000:] = np.inf
+    assert len(plots.paper_figures({"TSMC": run}, tmp_path)) == 4
+    other = _result("NFTSMC", 2, 20_001, True, 1)  # a chattering run beside it
+    assert len(plots.paper_figures({"TSMC": run, "NFTSMC": other}, tmp_path)) == 4
+
+
+def test_no_runs_is_an_error(tmp_path):
+    with pytest.raises(InvalidInputError, match="at least one run"):
+        plots.paper_figures({}, tmp_path)
