@@ -94,48 +94,12 @@ def run_jobs(jobs: Sequence[Job], processes: int,
     processes = max(1, min(processes, len(jobs)))
     context = multiprocessing.get_context(method or start_method())
     shares = [list(jobs[i::processes]) for i in range(processes)]
-    children, readers = [], {}
+    children: list = []
     results: dict[str, Any] = {}
     retry: list[str] = []
     try:
-        for share in shares:
-            reader, writer = context.Pipe(duplex=False)
-            child = context.Process(target=_child, args=(writer, share, progress is not None),
-                                    daemon=True)
-            child.start()
-            writer.close()
-            children.append(child)
-            readers[reader] = [name for name, _, _ in share]
-        child_of = dict(zip(readers, children, strict=True))
-        registry: dict = {}
-        while readers:
-            for reader in wait(list(readers)):
-                try:
-                    message = reader.recv()
-                except EOFError:  # the child ended: whatever it did not report is lost
-                    lost = readers.pop(reader)
-                    reader.close()
-                    if lost:
-                        child = child_of[reader]
-                        child.join()
-                        warnings.warn(f"the process running {', '.join(lost)} ended (exit code "
-                                      f"{child.exitcode}) before it finished; running "
-                                      f"{'it' if len(lost) == 1 else 'them'} here instead",
-                                      RuntimeWarning, stacklevel=2)
-                        retry += lost
-                    continue
-                kind, name = message[0], message[1]
-                if kind == "progress":
-                    progress(name, *message[2:])
-                    continue
-                readers[reader].remove(name)
-                if kind == "done":
-                    results[name] = message[2]
-                    for caught in message[3]:
-                        warnings.warn_explicit(caught.message, caught.category,
-                                               caught.filename, caught.lineno, registry=registry)
-                else:  # "failed": run it again here, where its exception can surface whole
-                    retry.append(name)
+        readers = _start_children(context, shares, progress is not None, children)
+        _collect(readers, dict(zip(readers, children, strict=True)), progress, results, retry)
         for child in children:
             child.join()
     finally:
@@ -149,6 +113,56 @@ def run_jobs(jobs: Sequence[Job], processes: int,
         report = None if progress is None else (lambda k, n, name=name: progress(name, k, n))
         results[name] = function(*args, progress=report)
     return {name: results[name] for name, _, _ in jobs}
+
+
+def _start_children(context, shares, relay_progress: bool, children: list) -> dict:
+    """One child per share of the jobs (appended to ``children``); its pipe -> its jobs' names."""
+    readers = {}
+    for share in shares:
+        reader, writer = context.Pipe(duplex=False)
+        child = context.Process(target=_child, args=(writer, share, relay_progress), daemon=True)
+        child.start()
+        writer.close()
+        children.append(child)
+        readers[reader] = [name for name, _, _ in share]
+    return readers
+
+
+def _collect(readers: dict, child_of: dict, progress, results: dict, retry: list) -> None:
+    """Read the children's messages until every pipe is closed.
+
+    Progress is relayed, results kept, warnings raised again here, and failed or lost jobs
+    noted in ``retry``.
+    """
+    registry: dict = {}
+    while readers:
+        for reader in wait(list(readers)):
+            try:
+                message = reader.recv()
+            except EOFError:  # the child ended: whatever it did not report is lost
+                lost = readers.pop(reader)
+                reader.close()
+                if lost:
+                    child = child_of[reader]
+                    child.join()
+                    warnings.warn(f"the process running {', '.join(lost)} ended (exit code "
+                                  f"{child.exitcode}) before it finished; running "
+                                  f"{'it' if len(lost) == 1 else 'them'} here instead",
+                                  RuntimeWarning, stacklevel=4)  # run_jobs' caller
+                    retry += lost
+                continue
+            kind, name = message[0], message[1]
+            if kind == "progress":
+                progress(name, *message[2:])
+                continue
+            readers[reader].remove(name)
+            if kind == "done":
+                results[name] = message[2]
+                for caught in message[3]:
+                    warnings.warn_explicit(caught.message, caught.category, caught.filename,
+                                           caught.lineno, registry=registry)
+            else:  # "failed": run it again here, where its exception can surface whole
+                retry.append(name)
 
 
 class _Caught:

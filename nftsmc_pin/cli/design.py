@@ -68,6 +68,13 @@ def add(commands) -> None:
                    help="lock a joint at its neutral position (repeatable)")
     p.add_argument("--controller", choices=list(LAWS), default="nftsmc",
                    help="the sliding-mode law to design (default nftsmc)")
+    _add_budget(p)
+    _add_design_options(p)
+    p.set_defaults(handler=run)
+
+
+def _add_budget(p) -> None:
+    """The options of the uncertainty budget: masses, payload, friction, torque, start."""
     p.add_argument("--mass-scale", type=_pair, default=(1.0, 1.0), metavar="LOW,HIGH",
                    help="factor on every link's mass and inertia (default 1,1)")
     p.add_argument("--payload", type=_pair, default=(0.0, 0.0), metavar="LOW,HIGH",
@@ -83,6 +90,10 @@ def add(commands) -> None:
                    help="bound on |e(0)| per joint [rad] (default 0.05)")
     p.add_argument("--initial-rate", type=_numbers, default=0.0, metavar="R[,R...]",
                    help="bound on |ė(0)| per joint [rad/s] (default 0)")
+
+
+def _add_design_options(p) -> None:
+    """The options of the design itself, its verification and its outputs."""
     p.add_argument("--reference", action="append", default=[], metavar="KEY=VALUE",
                    help="as simulate's (kind=sinusoid|quintic, amplitude=, frequency=, offset=,"
                         " phase=, ...); default: 0.2 rad sinusoids at 0.25 Hz around the middle"
@@ -106,7 +117,6 @@ def add(commands) -> None:
     p.add_argument("--out", default="results/design/design.json",
                    help="where to write the design as JSON (default results/design/design.json)")
     p.add_argument("--json", action="store_true", help="print only the JSON on stdout")
-    p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -11,6 +11,7 @@ from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..paper import ARM_READINGS, paper_urdf, two_link_model
 from ..processes import default_processes
 from ..reproduction import PAPER_CONTROLLERS, format_table, run_paper, summarise
+from . import view
 from .options import add_plant_engine, add_run_outputs, key_values, positive, positive_int
 from .output import (
     Progress,
@@ -22,7 +23,6 @@ from .output import (
     write_json,
     written_line,
 )
-from . import view
 
 
 def add(commands) -> None:

@@ -13,6 +13,7 @@ from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..sim.metrics import metrics
 from ..study.samples import Study, apply_sample
 from ..study.scenario import Scenario, read_toml
+from . import view
 from .design import gains_from
 from .options import (
     add_plant_engine,
@@ -34,7 +35,6 @@ from .output import (
     write_json,
     written_line,
 )
-from . import view
 
 #: The scenario's tables filled from NAME=VALUE options: (section, option, argument).
 _SECTIONS = (("gains", "--gain", "gain"), ("reference", "--reference", "reference"),

@@ -118,13 +118,23 @@ def _refuse_spelling(filename: str) -> str | None:
     return None
 
 
-def resolve_mesh(filename: str, roots: Roots) -> tuple[Path, Path]:
+def resolve_mesh(filename: str, roots: Roots, suffixes: tuple[str, ...] = MESH_SUFFIXES,
+                 reader: str = "the viewer") -> tuple[Path, Path]:
     """The real path of a mesh named ``filename`` in the URDF, and the root it lies in.
+
+    The one resolver of mesh files: the viewer's (its default ``suffixes``) and the MuJoCo
+    loader's (the formats MuJoCo reads) alike.
+
+    Args:
+        filename: the mesh's path as the URDF writes it.
+        roots: the folders it may resolve into (:func:`make_roots`).
+        suffixes: the formats accepted, lower case.
+        reader: who reads the mesh, for the message about a format it cannot read.
 
     Raises:
         UnsafeMeshPathError: a refused spelling, or a path that resolves outside its root.
         URDFModelError: the mesh does not exist, is not a regular file, or has a format
-            whose references are not checked.
+            the reader does not read (or whose references are not checked).
     """
     problem = _refuse_spelling(filename)
     if problem is not None:
@@ -148,7 +158,7 @@ def resolve_mesh(filename: str, roots: Roots) -> tuple[Path, Path]:
         root = roots.urdf_dir
         path = _contained(filename, root / filename, root, "the URDF's folder (a relative "
                           "path stays in it; name other meshes package://NAME/PATH)")
-    _check_file(filename, path)
+    _check_file(filename, path, suffixes, reader)
     return path, root
 
 
@@ -193,14 +203,14 @@ def _contained(filename: str, path: Path, root: Path, label: str) -> Path:
     return real
 
 
-def _check_file(filename: str, path: Path) -> None:
+def _check_file(filename: str, path: Path, suffixes: tuple[str, ...], reader: str) -> None:
     if not path.exists():
         raise URDFModelError(f"mesh {filename!r} not found ({path})")
     if not path.is_file():
         raise URDFModelError(f"mesh {filename!r} is not a regular file ({path})")
-    if path.suffix.lower() not in MESH_SUFFIXES:
+    if path.suffix.lower() not in suffixes:
         raise URDFModelError(f"mesh {filename!r}: format {path.suffix or '(none)'!r} is not "
-                             f"supported by the viewer (supported: {', '.join(MESH_SUFFIXES)})")
+                             f"supported by {reader} (supported: {', '.join(suffixes)})")
 
 
 def referenced_files(mesh: Path) -> list[str]:

@@ -68,6 +68,10 @@ class _HookLock:
 
 _HOOK_LOCK = _HookLock()
 
+#: Why a run stops when MuJoCo resets its state.
+_UNSTABLE = ("MuJoCo reported an unstable simulation (a bad position, velocity or acceleration "
+             "from this state) and reset its state")
+
 
 def mujoco_steps(plant, dt: float, substeps: int) -> tuple[int, float]:
     """MuJoCo steps per control period and their length h [s].
@@ -193,20 +197,25 @@ class _MujocoRun:
 
     def advance(self, first: int, stop: int) -> None:
         """Control periods first .. stop - 1."""
-        setup, plant, m, d, n_sub = self.setup, self.plant, self.m, self.d, self.n_sub
+        setup, n_sub = self.setup, self.n_sub
         q_ref, v_ref, a_ref = setup.references(first, stop)
         self.ext = setup.external(first * n_sub, stop * n_sub, self.h)
         noise_q, noise_v = setup.noise_draw(stop - first)
         log_rows = self.recording.begin_chunk(first, stop, q_ref, v_ref)
-        nq, nv, log, scratch, s_row = setup.nq, setup.nv, self.recording.log, self.scratch, \
-            self.s_row
+        self._steps(first, stop, log_rows, q_ref, v_ref, a_ref, noise_q, noise_v)
+
+    def _steps(self, first, stop, log_rows, q_ref, v_ref, a_ref, noise_q, noise_v) -> None:
+        """The chunk's control periods, every name they use bound to a local first."""
+        setup, plant, m, d, n_sub = self.setup, self.plant, self.m, self.d, self.n_sub
+        nq, nv, log, scratch = setup.nq, setup.nv, self.recording.log, self.scratch
         tau_columns, s_columns = slice(nq + nv, nq + 2 * nv), slice(nq + 2 * nv, None)
         applied, dofs, same_order = d.qfrc_applied, plant.mj_dofs, plant.same_order
         compute, limit, floor = setup.controller.compute, setup.limit, setup.floor
         step, absolute, stage, dt = self.mujoco.mj_step, np.abs, self.stage, setup.dt
-        velocity_bound, vector_space = setup.velocity_bound, setup.vector_space
-        progress, report_every, steps = setup.progress, setup.report_every, setup.steps
-        q, v = self.q, self.v
+        velocity_bound, vector_space, q, v = setup.velocity_bound, setup.vector_space, self.q, \
+            self.v
+        progress, report_every, steps, s_row = (setup.progress, setup.report_every, setup.steps,
+                                                self.s_row)
         for i, k in enumerate(range(first, stop)):
             row = log[log_rows[i]] if log_rows[i] >= 0 else scratch
             row[:nq] = q
@@ -236,9 +245,7 @@ class _MujocoRun:
             # Once per period. MuJoCo checks every step and, on a non-finite or huge
             # position, velocity or acceleration, warns and resets the data (time to 0):
             if d.time < (k + 0.5) * dt:  # the state shown is the one MuJoCo refused, at t_k
-                raise setup.diverged(k, "MuJoCo reported an unstable simulation (a bad "
-                                     "position, velocity or acceleration from this state) and "
-                                     "reset its state", row[:nq].copy(), row[nq:nq + nv].copy(),
+                raise setup.diverged(k, _UNSTABLE, row[:nq].copy(), row[nq:nq + nv].copy(),
                                      self.recording)
             if not same_order:  # (else q, v are MuJoCo's own arrays, already up to date)
                 q, v = self.q, self.v = plant.from_mujoco(d, q)

@@ -11,8 +11,10 @@ some would change the robot: this module rewrites the URDF text (never the file)
   Pinocchio merges them the same way), visual geometry dropped and mesh paths kept whole
   (``strippath="false"``);
 * ``<visual>`` elements are removed (MuJoCo cannot read COLLADA meshes and does not need
-  them), and ``<collision>`` elements too unless contacts are wanted; with contacts,
-  ``package://`` mesh paths are resolved to files;
+  them), and ``<collision>`` elements too unless contacts are wanted; with contacts, every
+  mesh path is resolved by the library's one resolver
+  (:func:`nftsmc_pin.model.mesh_paths.resolve_mesh`), confined to the robot's folders as
+  the viewer's are: ``..``, an absolute path or a ``file://`` URL outside them is refused;
 * locked joints become fixed joints whose origin includes the locked configuration, which
   is what Pinocchio's reduced model does.
 """
@@ -20,14 +22,19 @@ some would change the robot: this module rewrites the URDF text (never the file)
 from __future__ import annotations
 
 import math
-import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import InvalidInputError, UnsupportedModelError
+from ..exceptions import (
+    InvalidInputError,
+    UnsafeMeshPathError,
+    UnsupportedModelError,
+    URDFModelError,
+)
+from ..model.mesh_paths import make_roots, resolve_mesh
 
 #: The rotational inertia floor [kg m²] MuJoCo's compiler is given (``boundinertia``) so
 #: that it accepts point masses (it refuses a moving body whose principal moments are not
@@ -87,32 +94,21 @@ def mujoco_urdf(text: str, path: Path, *, locked: dict[str, float], contacts: bo
 
 
 def _resolve_mesh(filename: str, urdf: Path) -> Path:
-    """The file of a URDF mesh path: ``package://NAME/...``, ``file://...`` or relative."""
-    candidates: list[Path] = []
-    if filename.startswith("package://"):
-        relative = filename.removeprefix("package://")
-        roots = list(urdf.resolve().parents)[:4]
-        try:
-            from ..model.robots import example_robot_data_dir
+    """The file of a URDF collision mesh, confined to the robot's folders (as the viewer's).
 
-            roots.append(example_robot_data_dir().parent.parent)
-        except Exception:  # example-robot-data is not installed: nothing to add
-            pass
-        candidates = [Path(root) / relative for root in roots]
-    elif filename.startswith("file://"):
-        candidates = [Path(filename.removeprefix("file://"))]
-    else:
-        candidates = [urdf.resolve().parent / filename]
-    for candidate in candidates:
-        if candidate.is_file():
-            if candidate.suffix.lower() not in MESH_SUFFIXES:
-                raise UnsupportedModelError(
-                    f"{urdf}: collision mesh {filename!r} is a {candidate.suffix} file; MuJoCo "
-                    f"reads {', '.join(MESH_SUFFIXES)} meshes (or use contacts=False)")
-            return candidate
-    raise UnsupportedModelError(
-        f"{urdf}: collision mesh {filename!r} not found (looked in "
-        f"{', '.join(os.fspath(c) for c in candidates)}); use contacts=False to drop it")
+    Raises:
+        UnsafeMeshPathError: a path outside the robot's folders, or a refused spelling.
+        UnsupportedModelError: a mesh MuJoCo cannot read or cannot find (with the way out:
+            ``contacts=False`` drops the collision geometry).
+    """
+    try:
+        path, _ = resolve_mesh(filename, make_roots(urdf), MESH_SUFFIXES, "MuJoCo")
+    except UnsafeMeshPathError:
+        raise
+    except URDFModelError as exc:
+        raise UnsupportedModelError(f"{urdf}: collision {exc}; use contacts=False to drop "
+                                    "the collision geometry") from None
+    return path
 
 
 def _floats(text: str | None, default: tuple) -> np.ndarray:

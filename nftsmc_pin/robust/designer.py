@@ -11,12 +11,12 @@ docs/design.md gives the derivations.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 import pinocchio as pin
 
+from ..checks import positive_number
 from ..controllers import layout
 from ..exceptions import DesignError, InvalidInputError
 from ..sim.reference import Reference, SinusoidReference
@@ -32,14 +32,6 @@ def default_reference(model: pin.Model, budget: Uncertainty) -> SinusoidReferenc
     nv = model.nv
     return SinusoidReference(offset=0.5 * (lo + hi), amplitude=0.2, frequency=0.25,
                              phase=np.linspace(0.0, np.pi, nv, endpoint=False))
-
-
-def _check_number(name, value, low=0.0, strict=True):
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) \
-            or (value <= low if strict else value < low):
-        relation = ">" if strict else ">="
-        raise InvalidInputError(f"design: {name} must be a finite number {relation} {low:g}; "
-                                f"got {value!r}")
 
 
 def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
@@ -78,6 +70,25 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
         InvalidInputError: bad arguments (unknown law, dt, a malformed budget).
     """
     started = time.perf_counter()
+    _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolerance,
+                     sampling_ratio, j)
+    run = _Designing(model, law, budget, dt=dt, reference=reference, duration=duration,
+                     bandwidth=bandwidth, margin=margin, sampling_ratio=sampling_ratio, j=j,
+                     tolerance=tolerance, n_states=n_states, n_interior=n_interior, seed=seed)
+    run.iterate()
+    guarantee = run.guarantee()
+    info = run.summary_info(time.perf_counter() - started)
+    if strict and guarantee.lost:
+        raise DesignError("design: the guarantee is lost on this budget: "
+                          + "; ".join(guarantee.lost))
+    final = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in run.gains.items()}
+    return Design(law=law, model=model, budget=budget, gains=final, guarantee=guarantee, dt=dt,
+                  duration=duration, reference=run.reference, bound=run.bound, info=info)
+
+
+def _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolerance,
+                     sampling_ratio, j) -> None:
+    """Refuse what :func:`design` cannot design for, naming the argument."""
     if law not in laws.LAWS:
         raise InvalidInputError(f"design: law must be one of {laws.LAWS}; got {law!r}")
     if not isinstance(model, pin.Model):
@@ -89,225 +100,304 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
     if not isinstance(budget, Uncertainty):
         raise InvalidInputError(f"design: budget must be an Uncertainty; got "
                                 f"{type(budget).__name__}")
-    _check_number("dt", dt)
-    _check_number("duration", duration)
-    _check_number("bandwidth", bandwidth)
-    _check_number("margin", margin)
-    _check_number("tolerance", tolerance)
-    _check_number("sampling_ratio", sampling_ratio)
+    for name, value in (("dt", dt), ("duration", duration), ("bandwidth", bandwidth),
+                        ("margin", margin), ("tolerance", tolerance),
+                        ("sampling_ratio", sampling_ratio)):
+        positive_number("design", name, value)
     if sampling_ratio > 1:
         raise InvalidInputError(f"design: sampling_ratio must be <= 1 (the analysis of the "
                                 f"sampled boundary layer); got {sampling_ratio!r}")
     if law != "nftsmc" and j is not None:
         raise InvalidInputError(f"design: j applies to nftsmc only; got j = {j!r} for {law}")
     budget.check(model)
-    nv = model.nv
     steps = round(duration / dt)
     if steps < 2 or abs(steps * dt - duration) > 1e-9 * duration:
         raise InvalidInputError(f"design: duration ({duration} s) must be a whole number (>= 2) "
                                 f"of control periods dt ({dt} s)")
-    reference = reference if reference is not None else default_reference(model, budget)
-    t = np.arange(steps + 1) * dt
-    q_ref, v_ref, a_ref = reference.sample(model, t)
-    ref_v = np.abs(v_ref).max(axis=0)
-    ref_a = np.abs(a_ref).max(axis=0)
-    ref_jerk = np.abs(np.diff(a_ref, axis=0)).max(axis=0) / dt
-    box_lo, box_hi = budget.q_box(model)
-    e0, ed0 = budget.per_joint("initial_error", nv), budget.per_joint("initial_rate", nv)
-    gains = laws.surface_gains(law, bandwidth, e0, j)
-    f = lambda x: laws.surface_parts(law, gains, x, "e")  # noqa: E731
-    s_initial = f(e0) + laws.surface_parts(law, gains, ed0, "ed")
-    notes, lost = [], []
-    info = {"bandwidth": bandwidth, "margin": margin, "tolerance": tolerance,
-            "sampling_ratio": sampling_ratio if law != "nftsmc" else None, "seed": seed}
 
-    s_band = s_initial.copy()
-    bound = region = None
-    e_floor = None
-    for _outer in range(6):
+
+class _Designing:
+    """One design in progress: its fixed inputs, the gains it builds and what it finds.
+
+    :meth:`iterate` widens the band of |s| until the ultimate bound s* lies inside it (at
+    most six times): per pass, the invariant region of the band (:meth:`_region`), the bound
+    Δ̄ on it (:func:`~.bound.compute_bound`), the law's fixed part of a_cmd, the switching
+    gain as a fixed point (:meth:`_fixed_point`), and the law's ultimate bounds
+    (:meth:`_nftsmc_bounds`, :meth:`_layer_bounds`).
+    """
+
+    def __init__(self, model, law, budget, *, dt, reference, duration, bandwidth, margin,
+                 sampling_ratio, j, tolerance, n_states, n_interior, seed):
+        self.model, self.law, self.budget, self.nv = model, law, budget, model.nv
+        self.dt, self.duration, self.bandwidth, self.margin = dt, duration, bandwidth, margin
+        self.sampling_ratio, self.j, self.tolerance = sampling_ratio, j, tolerance
+        self.n_states, self.n_interior, self.seed = n_states, n_interior, seed
+        self.reference = reference if reference is not None else default_reference(model, budget)
+        t = np.arange(round(duration / dt) + 1) * dt
+        self.q_ref, v_ref, a_ref = self.reference.sample(model, t)
+        self.ref_v = np.abs(v_ref).max(axis=0)
+        self.ref_a = np.abs(a_ref).max(axis=0)
+        self.ref_jerk = np.abs(np.diff(a_ref, axis=0)).max(axis=0) / dt
+        self.box_lo, self.box_hi = budget.q_box(model)
+        self.e0 = budget.per_joint("initial_error", self.nv)
+        self.ed0 = budget.per_joint("initial_rate", self.nv)
+        self.gains = laws.surface_gains(law, bandwidth, self.e0, j)
+        self.s_initial = (laws.surface_parts(law, self.gains, self.e0, "e")
+                          + laws.surface_parts(law, self.gains, self.ed0, "ed"))
+        self.notes, self.lost = [], []
+        self.bound = self.region = self.e_floor = None
+        self.ascended = False
+
+    # -- the passes -------------------------------------------------------------------------
+    def iterate(self) -> None:
+        """Widen the band of |s| until s* lies inside it; the last pass's findings are kept."""
+        law, s_band = self.law, self.s_initial.copy()
+        for outer in range(6):
+            e_region, ed_region = self._region(s_band)
+            provisional, a_fixed = self._fixed_part(e_region, ed_region, s_band)
+            switching, delta, effective = self._fixed_point(a_fixed, e_region, ed_region)
+            if not self.ascended:
+                q_lo, q_hi, v_bound = self.region
+                local_ascent(self.model, self.budget, self.bound,
+                             self.ref_a + a_fixed + switching, q_lo, q_hi, v_bound,
+                             seed=self.seed + 1)
+                self.ascended = True
+                switching, delta, effective = self._fixed_point(a_fixed, e_region, ed_region)
+            kappa_lo, kappa_hi = self.bound.kappa_range
+            self.a_total = self.ref_a + (a_fixed + switching)
+            if law == "nftsmc":
+                found = self._nftsmc_bounds(switching, effective, ed_region, kappa_hi)
+            else:
+                found = self._layer_bounds(switching, effective, kappa_lo, kappa_hi)
+            e_ultimate = (1 + self.tolerance) * laws.inverse(law, self.gains,
+                                                             found["s_ultimate"], "e", self.nv)
+            if law == "tsmc":
+                self.e_floor = np.maximum(e_ultimate / (1 + self.tolerance),
+                                          provisional.gains["eps"])
+            self.found = {**found, "delta_u": delta, "delta_u_sd": effective,
+                          "switching": switching, "e_ultimate": e_ultimate,
+                          "e_region": e_region, "ed_region": ed_region}
+            s_ultimate = found["s_ultimate"]
+            if (s_ultimate <= s_band * (1 + 1e-9)).all() or outer == 5:
+                break
+            if law == "nftsmc" and self.j is not None:  # no bound to widen the region with
+                self.lost.append(
+                    f"region: the paper's-model band s* = {np.round(s_ultimate, 4).tolist()}"
+                    f" exceeds the initial |s| {np.round(self.s_initial, 4).tolist()}; the "
+                    "bound was computed on the initial error's region only")
+                break
+            s_band = np.maximum(s_band, s_ultimate)  # the band is wider than the initial |s|
+
+    def _region(self, s_band):
+        """The invariant bounds on |e| and |ė| of the band, and the bound Δ̄ on its region.
+
+        Δ̄ is sampled anew when the region grew out of the last one (with room to spare).
+        """
+        law, gains, nv = self.law, self.gains, self.nv
         e_region = laws.inverse(law, gains, s_band, "e", nv)
         ed_region = laws.inverse(law, gains, 2 * s_band, "ed", nv)
         for part, limit in (("e", e_region), ("ed", ed_region)):
             if not laws.increasing(law, gains, limit, part):
                 raise DesignError(f"design: the {law} surface is not increasing in |{part}| on "
                                   "the region, so |s| does not confine the error")
-        q_lo = np.maximum(box_lo, q_ref.min(axis=0) - e_region)
-        q_hi = np.minimum(box_hi, q_ref.max(axis=0) + e_region)
-        v_bound = ref_v + ed_region
+        q_lo = np.maximum(self.box_lo, self.q_ref.min(axis=0) - e_region)
+        q_hi = np.minimum(self.box_hi, self.q_ref.max(axis=0) + e_region)
+        v_bound = self.ref_v + ed_region
+        region = self.region
         inside = region is not None and ((q_lo >= region[0] - 1e-12).all()
                                          and (q_hi <= region[1] + 1e-12).all()
                                          and (v_bound <= region[2] + 1e-12).all())
         if not inside:
             if region is not None:  # the band grew: sample a region with room to spare
                 grow = 0.25 * e_region
-                q_lo = np.maximum(box_lo, q_lo - grow)
-                q_hi = np.minimum(box_hi, q_hi + grow)
+                q_lo = np.maximum(self.box_lo, q_lo - grow)
+                q_hi = np.minimum(self.box_hi, q_hi + grow)
                 v_bound = v_bound + 0.25 * ed_region
-            region = (q_lo, q_hi, v_bound)
-            bound, _ = compute_bound(model, budget, q_lo, q_hi, v_bound, n_states=n_states,
-                                     n_interior=n_interior, seed=seed)
-            ascended = False
-        q_lo, q_hi, v_bound = region
+            self.region = (q_lo, q_hi, v_bound)
+            self.bound, _ = compute_bound(self.model, self.budget, q_lo, q_hi, v_bound,
+                                          n_states=self.n_states, n_interior=self.n_interior,
+                                          seed=self.seed)
+            self.ascended = False
+        return e_region, ed_region
+
+    def _fixed_part(self, e_region, ed_region, s_band):
+        """The law without its switching gain, and the bound on its |a_cmd − a_ref|."""
+        law, gains, model = self.law, self.gains, self.model
+        cls = laws.controller_class(law)
         if law == "nftsmc":
             g_max = gains["k2"] * gains["beta"] * ed_region ** (gains["beta"] - 1)
-            gains["K"] = np.minimum(bandwidth / (gains["k2"] * gains["beta"]), 0.5 / (g_max * dt))
-            provisional = laws.controller_class(law)(model, **{**gains, "rho": 0.0, "delta": 0.0})
+            gains["K"] = np.minimum(self.bandwidth / (gains["k2"] * gains["beta"]),
+                                    0.5 / (g_max * self.dt))
+            provisional = cls(model, **{**gains, "rho": 0.0, "delta": 0.0})
         else:
-            provisional = laws.controller_class(law)(model, **{**gains, "K": 0.0, "phi": 1.0})
+            provisional = cls(model, **{**gains, "K": 0.0, "phi": 1.0})
         a_fixed = laws.law_bound(law, provisional, e_region, ed_region, s_band)
         if law == "tsmc":
-            e_floor = 0.1 * e_region if e_floor is None else e_floor
-            e_floor = np.maximum(e_floor, provisional.gains["eps"])
+            self.e_floor = 0.1 * e_region if self.e_floor is None else self.e_floor
+            self.e_floor = np.maximum(self.e_floor, provisional.gains["eps"])
+        return provisional, a_fixed
 
-        def sampled(a_law, delta, gains=gains, e_region=e_region, ed_region=ed_region,
-                    e_floor=e_floor):
-            """The sampled-data perturbation of ṡ's bracket over one period [rad/s^2]."""
-            accel = a_law + delta + dt * ref_jerk  # |ë| within a period
-            if law == "smc":
-                return dt * (ref_jerk + gains["lam"] * accel)
-            if law == "tsmc":
-                alpha, beta = gains["alpha"], gains["beta"]
-                return dt * (ref_jerk + alpha * beta * e_floor ** (beta - 1) * accel
-                             + alpha * beta * (1 - beta) * e_floor ** (beta - 2) * ed_region**2)
-            k1, k2, gamma, beta = gains["k1"], gains["k2"], gains["gamma"], gains["beta"]
-            hold_e = ((dt * ed_region) ** (gamma - 1) if np.all(gamma <= 2)
-                      else (gamma - 1) * e_region ** (gamma - 2) * dt * ed_region)
-            return dt * ref_jerk + (2 ** (beta - 1) * (dt * accel) ** (2 - beta)
-                                    * (1 + k1 * gamma * e_region ** (gamma - 1))
-                                    + ed_region ** (2 - beta) * k1 * gamma * hold_e) / (k2 * beta)
-
-        def fixed_point(a_fixed=a_fixed, bound=bound, sampled=sampled):
-            """σ = (1 + m) Δ_eff(σ): the switching gain over the perturbation it must beat."""
-            if bound.kappa.min() <= 0:
-                raise DesignError("design: on some sampled plant (M⁻¹M̂)_ii <= 0: the plant "
-                                  "turns a joint's own command around, no sliding-mode gain "
-                                  "can help; narrow the budget")
-            switching = np.zeros(nv)
-            for _ in range(1000):
-                a_law = a_fixed + switching
-                delta = bound.value(ref_a + a_law)  # the bound on |Δu|
-                extra = sampled(a_law, delta)
-                effective = bound.effective(ref_a + a_fixed, switching, extra)
-                new = (1 + margin) * effective
-                if not np.isfinite(new).all() or new.max() > 1e9:
-                    break
-                if np.abs(new - switching).max() <= 1e-8 * (1 + new.max()):
-                    return new, delta, effective
-                switching = new
-            raise DesignError(
-                "design: no switching gain dominates this budget: the coupling of the joints' "
-                "switching terms through M⁻¹M̂ − I grows faster than the gains (spectral "
-                f"radius {_coupling_radius(bound, margin):.3g}, needs < 1); narrow the mass or "
-                "payload range, lower margin, or use a nominal model nearer the plant")
-
-        switching, delta, effective = fixed_point()
-        if not ascended:
-            local_ascent(model, budget, bound, ref_a + a_fixed + switching, q_lo, q_hi, v_bound,
-                         seed=seed + 1)
-            ascended = True
-            switching, delta, effective = fixed_point()
-        kappa_lo, kappa_hi = bound.kappa_range
-        a_law = a_fixed + switching
-        a_total = ref_a + a_law
-
-        # -- the law's gains and ultimate bounds ----------------------------------------------
-        if law == "nftsmc":
-            gains["rho"], gains["delta"] = effective.copy(), margin * effective
-            g_max = gains["k2"] * gains["beta"] * ed_region ** (gains["beta"] - 1)
-            sampling = g_max * dt * gains["K"] * kappa_hi
-            sampling_ok = sampling <= 1.0
-            reaching = switching > effective
-            if j is None:
-                s_ultimate = g_max * dt * kappa_hi * (switching + effective)
-            else:
-                s_ultimate = _paper_model_band(switching, gains["K"], j, effective)
-            controller = laws.controller_class(law)(model, **gains)
-            reaching_time = _reaching_estimate(controller, e0, ed0, effective,
-                                               s_ultimate, dt, duration)
-        else:
-            K = switching
-            phi = dt * K / sampling_ratio
-            gains["K"], gains["phi"] = K.copy(), phi
-            s_inf = phi * effective / K
-            s_ultimate = (1 + tolerance) * s_inf
-            reaching = effective < K
-            sampling = sampling_ratio * kappa_hi  # the plant's dt κ K/φ, at its largest
-            sampling_ok = sampling <= 1.0
-            rate = kappa_lo * np.maximum(K - effective, 1e-300)
-            t_out = np.maximum(0.0, s_initial - phi) / rate
-            contraction = 1 - kappa_lo * sampling_ratio
-            inside = phi > s_ultimate
-            with np.errstate(divide="ignore", invalid="ignore"):
-                steps_in = np.where(
-                    inside, np.ceil(np.log(tolerance * s_inf / np.maximum(phi - s_inf, 1e-300))
-                                    / np.log(np.maximum(contraction, 1e-300))), 0.0)
-            reaching_time = t_out + dt * (steps_in + 1)
-        e_ultimate = (1 + tolerance) * laws.inverse(law, gains, s_ultimate, "e", nv)
+    def _sampled(self, a_law, delta, e_region, ed_region):
+        """The sampled-data perturbation of ṡ's bracket over one period [rad/s^2]."""
+        law, gains, dt, ref_jerk = self.law, self.gains, self.dt, self.ref_jerk
+        accel = a_law + delta + dt * ref_jerk  # |ë| within a period
+        if law == "smc":
+            return dt * (ref_jerk + gains["lam"] * accel)
         if law == "tsmc":
-            e_floor = np.maximum(e_ultimate / (1 + tolerance), provisional.gains["eps"])
-        if (s_ultimate <= s_band * (1 + 1e-9)).all() or _outer == 5:
-            break
-        if law == "nftsmc" and j is not None:  # no bound to widen the region with: say so
-            lost.append(f"region: the paper's-model band s* = {np.round(s_ultimate, 4).tolist()}"
-                        f" exceeds the initial |s| {np.round(s_initial, 4).tolist()}; the bound "
-                        "was computed on the initial error's region only")
-            break
-        s_band = np.maximum(s_band, s_ultimate)  # the band is wider than the initial |s|
+            alpha, beta, e_floor = gains["alpha"], gains["beta"], self.e_floor
+            return dt * (ref_jerk + alpha * beta * e_floor ** (beta - 1) * accel
+                         + alpha * beta * (1 - beta) * e_floor ** (beta - 2) * ed_region**2)
+        k1, k2, gamma, beta = gains["k1"], gains["k2"], gains["gamma"], gains["beta"]
+        hold_e = ((dt * ed_region) ** (gamma - 1) if np.all(gamma <= 2)
+                  else (gamma - 1) * e_region ** (gamma - 2) * dt * ed_region)
+        return dt * ref_jerk + (2 ** (beta - 1) * (dt * accel) ** (2 - beta)
+                                * (1 + k1 * gamma * e_region ** (gamma - 1))
+                                + ed_region ** (2 - beta) * k1 * gamma * hold_e) / (k2 * beta)
 
-    e_time = reaching_time + laws.settle_time(law, gains, s_ultimate, e_region, e_ultimate, nv)
-    peak = bound.torque(a_total)
-    effort = np.array(model.effortLimit, dtype=float)
-    effort = np.where(effort > 0, effort, np.inf)
-    # -- what is lost, and how rigorous the rest is -----------------------------------------
-    if not reaching.all():
-        lost.append(f"reaching: switching gain <= Δ̄ + sampling on joints "
-                    f"{np.flatnonzero(~reaching).tolist()}")
-    if not sampling_ok.all():
-        lost.append(f"sampled-data condition fails on joints "
-                    f"{np.flatnonzero(~sampling_ok).tolist()}")
-    if law == "nftsmc" and j is not None:
-        lost.append(f"reaching analysis: with sign_{j} in the surface the law does not cancel "
-                    "f'(e)ė (docs/theory.md), so s* here is the paper's model's, not a bound")
-    too_much = peak > effort
-    if too_much.any():
-        lost.append(f"torque: the law may ask {np.round(peak[too_much], 1).tolist()} N m on "
-                    f"joints {np.flatnonzero(too_much).tolist()}, beyond the effort limits "
-                    f"{effort[too_much].tolist()} (clipped torques void the bound)")
-    clipped = (q_lo <= box_lo + 1e-12) & (q_ref.min(axis=0) - e_region < box_lo) | \
-              (q_hi >= box_hi - 1e-12) & (q_ref.max(axis=0) + e_region > box_hi)
-    if clipped.any():
-        lost.append(f"region: reference ± the error bound leaves the joint box on joints "
-                    f"{np.flatnonzero(clipped).tolist()}")
-    if not np.isfinite(reaching_time).all():
-        lost.append("reaching time: |s| did not settle within the run in the worst-case "
-                    "scalar simulation")
-    if budget.noise_q or budget.noise_v:
-        notes.append("measurement noise is simulated by verify but not covered by the bound")
-    notes.append(f"Δ̄ is a sampled supremum ({bound.n_plants} plants incl. the budget's vertices, "
-                 f"{bound.n_states} states, local ascent gain "
-                 f"{np.round(bound.ascent_gain, 4).tolist()}), not a proof")
-    if law == "tsmc":
-        notes.append("TSMC's sampled-data term is evaluated for |e| >= the ultimate error: "
-                     "below it |e|^(β−1) is singular and the term is a heuristic")
-    if law == "nftsmc":
-        notes.append("the reaching time is an estimate (worst-case scalar simulation from the "
-                     "corners of the initial error with Δu = Δ̄ sign(s)), not a bound")
-    guarantee = Guarantee(
-        delta_u=delta, delta_u_sd=effective, switching=switching, reaching=reaching,
-        s_ultimate=s_ultimate, reaching_time=reaching_time, e_ultimate=e_ultimate,
-        e_time=e_time, s_initial=s_initial, e_region=e_region, ed_region=ed_region,
-        q_low=q_lo, q_high=q_hi, v_bound=v_bound, sampling=sampling, sampling_ok=sampling_ok,
-        peak_torque=peak, effort_limit=effort, lost=lost, notes=notes)
-    info.update({"plants": bound.n_plants, "states": bound.n_states,
-                 "ascent_gain": bound.ascent_gain,
-                 "coupling_radius": _coupling_radius(bound, margin),
-                 "kappa_range": [kappa_lo, kappa_hi],
-                 "a_cmd_bound": a_total, "seconds": time.perf_counter() - started})
-    if strict and lost:
-        raise DesignError("design: the guarantee is lost on this budget: " + "; ".join(lost))
-    final = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in gains.items()}
-    return Design(law=law, model=model, budget=budget, gains=final, guarantee=guarantee, dt=dt,
-                  duration=duration, reference=reference, bound=bound, info=info)
+    def _fixed_point(self, a_fixed, e_region, ed_region):
+        """σ = (1 + m) Δ_eff(σ): the switching gain over the perturbation it must beat."""
+        bound, margin, ref_a = self.bound, self.margin, self.ref_a
+        if bound.kappa.min() <= 0:
+            raise DesignError("design: on some sampled plant (M⁻¹M̂)_ii <= 0: the plant "
+                              "turns a joint's own command around, no sliding-mode gain "
+                              "can help; narrow the budget")
+        switching = np.zeros(self.nv)
+        for _ in range(1000):
+            a_law = a_fixed + switching
+            delta = bound.value(ref_a + a_law)  # the bound on |Δu|
+            extra = self._sampled(a_law, delta, e_region, ed_region)
+            effective = bound.effective(ref_a + a_fixed, switching, extra)
+            new = (1 + margin) * effective
+            if not np.isfinite(new).all() or new.max() > 1e9:
+                break
+            if np.abs(new - switching).max() <= 1e-8 * (1 + new.max()):
+                return new, delta, effective
+            switching = new
+        raise DesignError(
+            "design: no switching gain dominates this budget: the coupling of the joints' "
+            "switching terms through M⁻¹M̂ − I grows faster than the gains (spectral "
+            f"radius {_coupling_radius(bound, margin):.3g}, needs < 1); narrow the mass or "
+            "payload range, lower margin, or use a nominal model nearer the plant")
+
+    # -- the laws' ultimate bounds ------------------------------------------------------------
+    def _nftsmc_bounds(self, switching, effective, ed_region, kappa_hi) -> dict:
+        """NFTSMC's ρ, δ, sampled-data figure, s* and reaching time (an estimate)."""
+        gains, dt = self.gains, self.dt
+        gains["rho"], gains["delta"] = effective.copy(), self.margin * effective
+        g_max = gains["k2"] * gains["beta"] * ed_region ** (gains["beta"] - 1)
+        sampling = g_max * dt * gains["K"] * kappa_hi
+        if self.j is None:
+            s_ultimate = g_max * dt * kappa_hi * (switching + effective)
+        else:
+            s_ultimate = _paper_model_band(switching, gains["K"], self.j, effective)
+        controller = laws.controller_class(self.law)(self.model, **gains)
+        reaching_time = _reaching_estimate(controller, self.e0, self.ed0, effective,
+                                           s_ultimate, dt, self.duration)
+        return {"sampling": sampling, "sampling_ok": sampling <= 1.0,
+                "reaching": switching > effective, "s_ultimate": s_ultimate,
+                "reaching_time": reaching_time}
+
+    def _layer_bounds(self, switching, effective, kappa_lo, kappa_hi) -> dict:
+        """SMC's and TSMC's K, φ, sampled-data figure, s* and reaching time."""
+        dt, tolerance, ratio = self.dt, self.tolerance, self.sampling_ratio
+        K = switching
+        phi = dt * K / ratio
+        self.gains["K"], self.gains["phi"] = K.copy(), phi
+        s_inf = phi * effective / K
+        s_ultimate = (1 + tolerance) * s_inf
+        sampling = ratio * kappa_hi  # the plant's dt κ K/φ, at its largest
+        rate = kappa_lo * np.maximum(K - effective, 1e-300)
+        t_out = np.maximum(0.0, self.s_initial - phi) / rate
+        contraction = 1 - kappa_lo * ratio
+        inside = phi > s_ultimate
+        with np.errstate(divide="ignore", invalid="ignore"):
+            steps_in = np.where(
+                inside, np.ceil(np.log(tolerance * s_inf / np.maximum(phi - s_inf, 1e-300))
+                                / np.log(np.maximum(contraction, 1e-300))), 0.0)
+        return {"sampling": sampling, "sampling_ok": sampling <= 1.0,
+                "reaching": effective < K, "s_ultimate": s_ultimate,
+                "reaching_time": t_out + dt * (steps_in + 1)}
+
+    # -- what it all guarantees -------------------------------------------------------------
+    def guarantee(self) -> Guarantee:
+        """The :class:`~.guarantee.Guarantee` of the last pass, with what is lost and why."""
+        found, law = self.found, self.law
+        e_time = found["reaching_time"] + laws.settle_time(
+            law, self.gains, found["s_ultimate"], found["e_region"], found["e_ultimate"],
+            self.nv)
+        self.peak = self.bound.torque(self.a_total)
+        effort = np.array(self.model.effortLimit, dtype=float)
+        self.effort = np.where(effort > 0, effort, np.inf)
+        q_lo, q_hi, v_bound = self.region
+        return Guarantee(
+            delta_u=found["delta_u"], delta_u_sd=found["delta_u_sd"],
+            switching=found["switching"], reaching=found["reaching"],
+            s_ultimate=found["s_ultimate"], reaching_time=found["reaching_time"],
+            e_ultimate=found["e_ultimate"], e_time=e_time, s_initial=self.s_initial,
+            e_region=found["e_region"], ed_region=found["ed_region"], q_low=q_lo, q_high=q_hi,
+            v_bound=v_bound, sampling=found["sampling"], sampling_ok=found["sampling_ok"],
+            peak_torque=self.peak, effort_limit=self.effort, lost=self._losses(),
+            notes=self._notes())
+
+    def _losses(self) -> list[str]:
+        """Which parts of the guarantee do not hold, and why."""
+        found, lost = self.found, self.lost
+        reaching, sampling_ok = found["reaching"], found["sampling_ok"]
+        if not reaching.all():
+            lost.append(f"reaching: switching gain <= Δ̄ + sampling on joints "
+                        f"{np.flatnonzero(~reaching).tolist()}")
+        if not sampling_ok.all():
+            lost.append(f"sampled-data condition fails on joints "
+                        f"{np.flatnonzero(~sampling_ok).tolist()}")
+        if self.law == "nftsmc" and self.j is not None:
+            lost.append(f"reaching analysis: with sign_{self.j} in the surface the law does not "
+                        "cancel f'(e)ė (docs/theory.md), so s* here is the paper's model's, not "
+                        "a bound")
+        too_much = self.peak > self.effort
+        if too_much.any():
+            lost.append(f"torque: the law may ask {np.round(self.peak[too_much], 1).tolist()} "
+                        f"N m on joints {np.flatnonzero(too_much).tolist()}, beyond the effort "
+                        f"limits {self.effort[too_much].tolist()} (clipped torques void the "
+                        "bound)")
+        q_lo, q_hi, _ = self.region
+        e_region, box_lo, box_hi, q_ref = found["e_region"], self.box_lo, self.box_hi, self.q_ref
+        clipped = (q_lo <= box_lo + 1e-12) & (q_ref.min(axis=0) - e_region < box_lo) | \
+                  (q_hi >= box_hi - 1e-12) & (q_ref.max(axis=0) + e_region > box_hi)
+        if clipped.any():
+            lost.append(f"region: reference ± the error bound leaves the joint box on joints "
+                        f"{np.flatnonzero(clipped).tolist()}")
+        if not np.isfinite(found["reaching_time"]).all():
+            lost.append("reaching time: |s| did not settle within the run in the worst-case "
+                        "scalar simulation")
+        return lost
+
+    def _notes(self) -> list[str]:
+        """How rigorous each part of the guarantee is."""
+        notes, bound = self.notes, self.bound
+        if self.budget.noise_q or self.budget.noise_v:
+            notes.append("measurement noise is simulated by verify but not covered by the bound")
+        notes.append(f"Δ̄ is a sampled supremum ({bound.n_plants} plants incl. the budget's "
+                     f"vertices, {bound.n_states} states, local ascent gain "
+                     f"{np.round(bound.ascent_gain, 4).tolist()}), not a proof")
+        if self.law == "tsmc":
+            notes.append("TSMC's sampled-data term is evaluated for |e| >= the ultimate error: "
+                         "below it |e|^(β−1) is singular and the term is a heuristic")
+        if self.law == "nftsmc":
+            notes.append("the reaching time is an estimate (worst-case scalar simulation from "
+                         "the corners of the initial error with Δu = Δ̄ sign(s)), not a bound")
+        return notes
+
+    def summary_info(self, seconds: float) -> dict:
+        """How the design was computed (its options, samples, ascent gain, timing)."""
+        kappa_lo, kappa_hi = self.bound.kappa_range
+        bound = self.bound
+        return {"bandwidth": self.bandwidth, "margin": self.margin, "tolerance": self.tolerance,
+                "sampling_ratio": self.sampling_ratio if self.law != "nftsmc" else None,
+                "seed": self.seed, "plants": bound.n_plants, "states": bound.n_states,
+                "ascent_gain": bound.ascent_gain,
+                "coupling_radius": _coupling_radius(bound, self.margin),
+                "kappa_range": [kappa_lo, kappa_hi], "a_cmd_bound": self.a_total,
+                "seconds": seconds}
 
 
 def _coupling_radius(bound: DeltaBound, margin: float) -> float:

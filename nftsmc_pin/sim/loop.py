@@ -164,10 +164,9 @@ def _advance(setup: RunSetup, state: _State, first: int, log_rows, q_ref, v_ref,
     plant, data, work, recording = setup.model, state.data, state.work, state.recording
     q, v, s_row, log = state.q, state.v, state.s_row, recording.log
     vector_space, substeps, h = setup.vector_space, setup.substeps, setup.dt / setup.substeps
-    stride = 1 if ext is not None else 0
-    ext = np.zeros((1, setup.nv)) if ext is None else ext
-    vs, dq, taus = (work[r] for r in (integrator.VS, integrator.DQ, integrator.TAUS))
-    qs = work[integrator.QS] if vector_space else None
+    stride, ext = (1, ext) if ext is not None else (0, np.zeros((1, setup.nv)))
+    vs, dq, taus, qs = (work[r] for r in (integrator.VS, integrator.DQ, integrator.TAUS,
+                                          integrator.QS))  # QS: the stage's q (vector spaces)
     compute, aba, integrate = setup.controller.compute, pin.aba, pin.integrate
     # ABA in the WORLD convention, as pin.abaInParallel: the batched engine's runs are then
     # bit for bit the same as these (with LOCAL they differ by rounding, which chaotic

@@ -290,9 +290,9 @@ class RunSetup:
     """Everything one closed-loop run needs, its arguments checked (see the module docstring).
 
     The arguments are :func:`~nftsmc_pin.sim.loop.simulate`'s, and ``chunk`` (control
-    periods sampled at a time, :data:`CHUNK` by default) and ``warn_sampling`` (False: the caller warns once for a
-    batch of runs). One setup serves one run: its noise streams advance as the run draws
-    them.
+    periods sampled at a time, :data:`CHUNK` by default) and ``warn_sampling`` (False: the
+    caller warns once for a batch of runs). One setup serves one run: its noise streams
+    advance as the run draws them.
 
     Attributes:
         plant: the plant as given; ``engine`` is None for a ``pinocchio.Model``.

@@ -32,7 +32,6 @@ from .chunks import (
 from .engines import ENGINES, BatchedEngine, SerialEngine, default_workers, make_engine
 from .runs import Task
 from .samples import Study, draw_samples
-from .scenario import Scenario
 from .store import ResultsFile, result_versions
 from .table import StudyTable
 

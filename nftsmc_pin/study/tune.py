@@ -171,29 +171,7 @@ def tune(
     """
     if not isinstance(study, Study):
         study = Study.from_toml(study)
-    cls, spec = law_class(controller), law_spec(controller)
-    if not bounds:
-        raise InvalidInputError("bounds must name at least one gain: {name: (low, high)}")
-    own = _same_law(study.scenario.controller, spec)
-    defaults = default_gains(cls)
-    defaults.pop("torque_limit", None)  # a saturation, not a gain to tune
-    fixed = {**defaults, **(study.scenario.gains if own else {})}
-    names = list(bounds)
-    known = [p for p in gain_names(cls) if p not in ("torque_limit", "**")]
-    limits = []
-    for name in names:
-        if name not in known and "**" not in gain_names(cls):
-            raise InvalidInputError(f"bounds: {cls.__name__} has no gain {name!r}; its gains: "
-                                    f"{known}")
-        try:
-            low, high = (float(b) for b in bounds[name])
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"bounds[{name!r}] must be (low, high), two numbers; got "
-                                    f"{bounds[name]!r}") from None
-        if not (math.isfinite(low) and math.isfinite(high) and low < high):
-            raise InvalidInputError(f"bounds[{name!r}] must be finite (low, high) with "
-                                    f"low < high; got {bounds[name]!r}")
-        limits.append((low, high))
+    spec, names, fixed, limits = _tuned_gains(controller, study, bounds)
     nominal = study.scenario.nominal_model()
     samples = draw_samples(study.ranges, n_scenarios, seed, nominal.nv)
     objective = Objective(asdict(study.scenario), spec, names, fixed, samples, cost,
@@ -202,37 +180,10 @@ def tune(
                       for i, n in enumerate(names)])
     inside = all(lo <= x <= hi for x, (lo, hi) in zip(start, limits, strict=True))
     baseline_cost, baseline_failed, first_error = objective.outcome(start)
-    tally = {"runs": 0, "failed": 0, "first": ""}  # of the candidates inside the bounds
-    history: list[float] = []
-
-    def record(intermediate_result):  # scipy passes the new-style result by this name
-        history.append(float(intermediate_result.fun))
-        if callback is not None:
-            callback(len(history), history[-1])
-
-    engine = make_engine(engine, workers=workers, address=address)
-    try:
-        parallel = engine.name in ("processes", "dask")
-        base_map = engine.map if parallel else map
-
-        def evaluate(_func, population):
-            # differential evolution hands us its wrapper of ``objective`` (no extra args);
-            # evaluating ``objective.outcome`` instead counts the failed runs as well.
-            outcomes = list(base_map(objective.outcome, population))
-            for _, failed, first in outcomes:
-                tally["runs"] += len(samples)
-                tally["failed"] += failed
-                tally["first"] = tally["first"] or first
-            return [cost for cost, _, _ in outcomes]
-
-        # "deferred" updating on every engine: the same seed then gives the same search
-        # whether the population is evaluated here or on workers.
-        result = differential_evolution(
-            objective, limits, maxiter=maxiter, popsize=popsize, seed=seed, polish=False,
-            x0=start if inside else None, callback=record, workers=evaluate,
-            updating="deferred")
-    finally:
-        engine.close()
+    search = _Search(objective, len(samples), callback)
+    result = search.run(limits, start if inside else None, maxiter=maxiter, popsize=popsize,
+                        seed=seed, engine=make_engine(engine, workers=workers, address=address))
+    tally = search.tally
     if inside:  # the starting gains are a candidate too
         tally["runs"] += len(samples)
         tally["failed"] += baseline_failed
@@ -248,10 +199,88 @@ def tune(
     else:  # (a start outside the bounds is not a candidate: the result stays inside them)
         best_cost = float(result.fun)
     return TuneResult(gains=best, cost=best_cost, baseline_gains=objective.gains(start),
-                      baseline_cost=baseline_cost, history=history,
+                      baseline_cost=baseline_cost, history=search.history,
                       evaluations=int(result.nfev), message=str(result.message),
                       runs=tally["runs"], failed_runs=tally["failed"],
                       first_error=tally["first"], generations=int(result.nit))
+
+
+def _tuned_gains(controller, study: Study, bounds: dict):
+    """(the law's spec, the tuned gains' names, the fixed gains, the bounds as floats).
+
+    Raises:
+        InvalidInputError: an unknown law, no bounds, a gain the law has not, a malformed
+            or empty range.
+    """
+    cls, spec = law_class(controller), law_spec(controller)
+    if not bounds:
+        raise InvalidInputError("bounds must name at least one gain: {name: (low, high)}")
+    defaults = default_gains(cls)
+    defaults.pop("torque_limit", None)  # a saturation, not a gain to tune
+    own = _same_law(study.scenario.controller, spec)
+    fixed = {**defaults, **(study.scenario.gains if own else {})}
+    names = list(bounds)
+    takes_any = "**" in gain_names(cls)
+    known = [p for p in gain_names(cls) if p not in ("torque_limit", "**")]
+    limits = []
+    for name in names:
+        if name not in known and not takes_any:
+            raise InvalidInputError(f"bounds: {cls.__name__} has no gain {name!r}; its gains: "
+                                    f"{known}")
+        try:
+            low, high = (float(b) for b in bounds[name])
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"bounds[{name!r}] must be (low, high), two numbers; got "
+                                    f"{bounds[name]!r}") from None
+        if not (math.isfinite(low) and math.isfinite(high) and low < high):
+            raise InvalidInputError(f"bounds[{name!r}] must be finite (low, high) with "
+                                    f"low < high; got {bounds[name]!r}")
+        limits.append((low, high))
+    return spec, names, fixed, limits
+
+
+class _Search:
+    """Differential evolution over the gains, its population evaluated on an engine.
+
+    Attributes:
+        tally: the runs the candidates made, how many failed, the first failure.
+        history: the best cost after each generation.
+    """
+
+    def __init__(self, objective: Objective, samples: int, callback):
+        self.objective, self.samples, self.callback = objective, samples, callback
+        self.tally = {"runs": 0, "failed": 0, "first": ""}  # of the candidates in the bounds
+        self.history: list[float] = []
+
+    def record(self, intermediate_result) -> None:
+        """After each generation (scipy passes the new-style result by this name)."""
+        self.history.append(float(intermediate_result.fun))
+        if self.callback is not None:
+            self.callback(len(self.history), self.history[-1])
+
+    def run(self, limits, x0, *, maxiter, popsize, seed, engine):
+        """Scipy's result of the search (the engine closed after it)."""
+        try:
+            base_map = engine.map if engine.name in ("processes", "dask") else map
+
+            def evaluate(_func, population):
+                # differential evolution hands us its wrapper of ``objective`` (no extra
+                # args); evaluating ``objective.outcome`` instead counts the failed runs too.
+                outcomes = list(base_map(self.objective.outcome, population))
+                for _, failed, first in outcomes:
+                    self.tally["runs"] += self.samples
+                    self.tally["failed"] += failed
+                    self.tally["first"] = self.tally["first"] or first
+                return [cost for cost, _, _ in outcomes]
+
+            # "deferred" updating on every engine: the same seed then gives the same search
+            # whether the population is evaluated here or on workers.
+            return differential_evolution(
+                self.objective, limits, maxiter=maxiter, popsize=popsize, seed=seed,
+                polish=False, x0=x0, callback=self.record, workers=evaluate,
+                updating="deferred")
+        finally:
+            engine.close()
 
 
 def _same_law(a, b) -> bool:

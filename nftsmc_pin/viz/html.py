@@ -150,16 +150,8 @@ def export_html(
             for visualizer, configurations in shown:  # the pose before the animation starts
                 visualizer.display(configurations[frames[0]])
             if len(frames) > 1:
-                animation = meshcat.animation.Animation(default_framerate=fps)
-                elapsed = np.asarray(result.t, dtype=np.float64) - result.t[0]
-                for k in frames:  # keyframes at the samples' own times (in frames of 1/fps)
-                    with animation.at_frame(vis, float(elapsed[k] * fps)) as frame:
-                        for visualizer, configurations in shown:
-                            visualizer.viewer = frame  # display() records into the frame
-                            visualizer.display(configurations[k])
-                for visualizer, _ in shown:
-                    visualizer.viewer = vis
-                vis.set_animation(animation, play=True, repetitions=1)
+                vis.set_animation(_animation(meshcat, vis, shown, result.t, frames, fps),
+                                  play=True, repetitions=1)
             page = vis.static_html()
         finally:
             disconnect(vis)
@@ -170,3 +162,20 @@ def export_html(
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(_add_page_script(page), encoding="utf-8")
     return path
+
+
+def _animation(meshcat, vis, shown, t, frames, fps: float):
+    """The meshcat animation of ``shown`` (visualizer, configurations) at the ``frames``.
+
+    Keyframes sit at the samples' own times, in frames of 1/fps.
+    """
+    animation = meshcat.animation.Animation(default_framerate=fps)
+    elapsed = np.asarray(t, dtype=np.float64) - t[0]
+    for k in frames:
+        with animation.at_frame(vis, float(elapsed[k] * fps)) as frame:
+            for visualizer, configurations in shown:
+                visualizer.viewer = frame  # display() records into the frame
+                visualizer.display(configurations[k])
+    for visualizer, _ in shown:
+        visualizer.viewer = vis
+    return animation

@@ -8,7 +8,7 @@ import subprocess
 import pytest
 
 import nftsmc_pin as nf
-from nftsmc_pin.cli import main
+from nftsmc_pin.cli import build_parser, main
 
 
 def test_info_on_the_paper_arm(capsys):
@@ -60,3 +60,16 @@ def test_installed_console_script():
     assert "joint2" in result.stdout
     version = subprocess.run([script, "--version"], capture_output=True, text=True, check=True)
     assert nf.__version__ in version.stdout
+
+
+def test_every_command_is_a_module_with_add_and_run():
+    """docs/architecture.md, "add a command": a module of nftsmc_pin.cli, listed in COMMANDS."""
+    from nftsmc_pin.cli import app
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert list(sub.choices) == [module.__name__.rsplit(".", 1)[1] for module in app.COMMANDS]
+    for module in app.COMMANDS:
+        assert callable(module.add) and callable(module.run), module.__name__
+        name = module.__name__.rsplit(".", 1)[1]
+        assert sub.choices[name].get_default("handler") is module.run
