@@ -266,6 +266,13 @@ class Controller:
         """The row each :meth:`compute` writes s into: a live view, for loops that log s."""
         return self._out[layout.S]
 
+    def batch_kernel(self) -> tuple:
+        """(kernel, law id, gains): :meth:`control_batch` as ``kernel(law, ..., gains, ...)``.
+
+        For a loop that calls it every step: bound once, no Python call in between.
+        """
+        return self._batch, self._LAW, self._gains
+
     def control_batch(self, q, q_ref, v, v_ref, a_ref, out, codes, alive, guard_hits) -> int:
         """The compiled law for a batch of states, on vector-space models (no RNEA).
 

@@ -207,8 +207,9 @@ class _Batch:
         h = first.dt / substeps
         stride = 1 if ext is not None else 0
         ext = np.zeros((len(self.setups), 1, first.nv)) if ext is None else ext
-        threads, pool, bounds = self.threads, self.nominal_pool, self.bounds
-        control, aba_all = self.controller.control_batch, self.aba_all
+        threads, pool, bounds, aba_all = self.threads, self.nominal_pool, self.bounds, self.aba_all
+        kernel, law, gains = self.controller.batch_kernel()  # the compiled law, called directly
+        out, codes, hits, bad = self.out, self.codes, self.guard_hits, self.bad
         for k in range(start, stop):
             if noise is not None:
                 q_meas, v_meas = q + noise[0][:, k - start], v + noise[1][:, k - start]
@@ -219,9 +220,8 @@ class _Batch:
             else:
                 i = k - start
                 q_ref, v_ref, a_ref = (x[i:i + 1] for x in shared_refs)
-            if control(q_meas, q_ref, v_meas, v_ref, a_ref, self.out, self.codes, alive,
-                       self.guard_hits):
-                self._fail(np.flatnonzero(alive & (self.codes < 0)), k,
+            if kernel(law, q_meas, q_ref, v_meas, v_ref, a_ref, gains, out, codes, alive, hits):
+                self._fail(np.flatnonzero(alive & (codes < 0)), k,
                            "the controller overflowed or saw a non-finite state")
             pin.rneaInParallel(threads, pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
             for bound in bounds:  # the controller's, then the actuators'
@@ -237,10 +237,10 @@ class _Batch:
                     integrator.rk4_stage_batch(index, h, work, acc, ext, row + offset * stride,
                                                alive)
                 aba_all()
-                if integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, self.bad):
-                    self._fail(np.flatnonzero(alive & (self.bad >= 0)), k + 1,
+                if integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, bad):
+                    self._fail(np.flatnonzero(alive & (bad >= 0)), k + 1,
                                "state not finite or beyond the velocity bound "
-                               f"({velocity_bound:g} rad/s)", joints=self.bad)
+                               f"({velocity_bound:g} rad/s)", joints=bad)
 
     def _recording(self, b: int) -> Recording:
         record = self.records[0 if self.shared else b]

@@ -22,6 +22,7 @@ REDUCED = {
     "panda_payload.py": ["--duration", "0.3"],
     "robust_design.py": ["--runs", "4", "--duration", "1"],
     "viewer_replay.py": ["--duration", "0.5", "--html", "replay.html"],
+    "your_own_law.py": ["--runs", "2", "--duration", "0.5"],
 }
 
 
