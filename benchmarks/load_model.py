@@ -15,7 +15,7 @@ import pinocchio as pin
 from _timing import median_time  # benchmarks/_timing.py, beside this script
 
 import nftsmc_pin as nf
-from nftsmc_pin import urdf_checks
+from nftsmc_pin.model import urdf_checks
 
 
 def main() -> None:

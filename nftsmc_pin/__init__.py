@@ -84,19 +84,19 @@ _moved.install()  # the old import paths of modules that moved (with a Deprecati
 
 #: Names loaded on first use: their module, and the name in it.
 _LAZY = {
-    "Cost": "nftsmc_pin.study.tune",
+    "Cost": "nftsmc_pin.study.tuning",
     "Design": "nftsmc_pin.robust.guarantee",
     "Guarantee": "nftsmc_pin.robust.guarantee",
     "MujocoPlant": "nftsmc_pin.mujoco.plant",
     "Scenario": "nftsmc_pin.study.scenario",
     "Study": "nftsmc_pin.study.samples",
     "StudyTable": "nftsmc_pin.study.table",
-    "TuneResult": "nftsmc_pin.study.tune",
+    "TuneResult": "nftsmc_pin.study.tuning",
     "Uncertainty": "nftsmc_pin.robust.budget",
     "VerifyReport": "nftsmc_pin.robust.verify",
     "design": "nftsmc_pin.robust.designer",
     "monte_carlo": "nftsmc_pin.study.montecarlo",
-    "tune": "nftsmc_pin.study.tune",
+    "tune": "nftsmc_pin.study.tuning",
     "verify": "nftsmc_pin.robust.verify",
 }
 

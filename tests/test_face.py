@@ -125,7 +125,7 @@ def test_the_face_functions_are_not_shadowed_by_modules():
     import nftsmc_pin.robust.designer  # noqa: F401 - importing submodules changes nothing
     import nftsmc_pin.sim.loop  # noqa: F401
     import nftsmc_pin.sim.metrics  # noqa: F401
-    import nftsmc_pin.study.tune  # noqa: F401
+    import nftsmc_pin.study.tuning  # noqa: F401
 
     assert inspect.isfunction(nf.simulate) and inspect.isfunction(nf.metrics)
     assert inspect.isfunction(nf.design) and inspect.isfunction(nf.tune)

@@ -66,7 +66,7 @@ def bounds_of(items: list[str]) -> dict[str, tuple[float, float]]:
 
 def run(args: argparse.Namespace) -> int:
     """Tune; print the starting and tuned costs; write the report and the cost's history."""
-    from ..study.tune import Cost, tune  # SciPy's optimiser: only when tuning
+    from ..study.tuning import Cost, tune  # SciPy's optimiser: only when tuning
 
     bounds = bounds_of(args.bound)
     cost = Cost(iae=1.0, effort=args.weight_effort, chattering=args.weight_chattering)

@@ -28,7 +28,7 @@ import os
 import sys
 from collections.abc import Mapping
 
-from ..exceptions import InvalidInputError
+from ..exceptions import InvalidInputError, NftsmcError
 from . import kernels
 from .base import Controller
 from .computed_torque import ComputedTorque
@@ -210,8 +210,9 @@ def make_controller(law, model, gains: Mapping | None = None):
     """``law`` built on ``model`` with ``gains`` (its defaults for the others).
 
     Raises:
-        InvalidInputError: as :func:`law_class` and :func:`check_gain_names`, or a law whose
-            constructor fails outside the library's own errors (its message kept).
+        InvalidInputError: as :func:`law_class` and :func:`check_gain_names`, or a law of
+            your own whose constructor raises an error that is not the library's (its
+            message kept, its error chained).
     """
     cls = law_class(law)
     gains = dict(gains or {})
@@ -220,8 +221,11 @@ def make_controller(law, model, gains: Mapping | None = None):
         return cls(model, **gains)
     try:
         return cls(model, **gains)
-    except TypeError as exc:
-        raise InvalidInputError(f"{cls.__name__}(model, **gains) failed: {exc}") from exc
+    except NftsmcError:
+        raise
+    except Exception as exc:
+        raise InvalidInputError(f"{cls.__name__}(model, **gains) raised {type(exc).__name__}: "
+                                f"{exc}") from exc
 
 
 def importable_from_here() -> None:

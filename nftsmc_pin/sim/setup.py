@@ -44,8 +44,10 @@ from ..controllers.base import Controller
 from ..exceptions import (
     DiscretizationWarning,
     InvalidInputError,
+    NftsmcError,
     NonFiniteInputError,
     NumericalError,
+    RunFailedError,
     SimulationDivergedError,
 )
 from ..model.configuration import unit_configuration
@@ -76,7 +78,12 @@ class PassiveController:
 
 
 class CheckedController:
-    """A law of your own, each of its torques checked for size and finiteness."""
+    """A law of your own, each of its torques checked for size and finiteness.
+
+    An error the law raises that is not the library's becomes a
+    :class:`~nftsmc_pin.exceptions.RunFailedError` naming the law, its own error chained
+    (the command line then says it in one line).
+    """
 
     def __init__(self, controller, nv: int):
         self.inner, self.nv = controller, nv
@@ -85,7 +92,13 @@ class CheckedController:
 
     def compute(self, q, v, q_ref, v_ref, a_ref):
         """The law's torque, checked: nv finite real numbers."""
-        tau = self.inner.compute(q, v, q_ref, v_ref, a_ref)
+        try:
+            tau = self.inner.compute(q, v, q_ref, v_ref, a_ref)
+        except NftsmcError:
+            raise
+        except Exception as exc:
+            raise RunFailedError(f"{self.name}.compute(q, v, q_ref, v_ref, a_ref) raised "
+                                 f"{type(exc).__name__}: {exc}") from exc
         try:
             return as_vector("the controller's torque tau", tau, self.nv)
         except NonFiniteInputError as exc:

@@ -45,6 +45,18 @@ class Named(PDLaw):
 class NoCompute:
     def __init__(self, model):
         pass
+
+
+class Picky(PDLaw):
+    def __init__(self, model, kp=100.0, kd=20.0):
+        if kp < 0:
+            raise ValueError(f"kp must be >= 0, not {kp}")
+        super().__init__(model, kp, kd)
+
+
+class Broken(PDLaw):
+    def compute(self, q, v, q_ref, v_ref, a_ref):
+        return 1 / 0
 '''
 
 
@@ -209,3 +221,26 @@ def test_every_engine_gives_the_same_users_law_table_with_a_chunked_batch(laws):
                     np.testing.assert_allclose(a[key], b[key], rtol=1e-9, atol=1e-12)
                 else:
                     assert a[key] == b[key]
+
+
+def test_a_users_laws_own_errors_are_the_librarys_in_one_line(laws, tmp_path, capsys):
+    """Its constructor's error is bad input (exit 2), its compute's a failed run (exit 1)."""
+    model = nf.load_model(nf.paper_urdf())
+    with pytest.raises(InvalidInputError, match=r"Picky\(model, \*\*gains\) raised "
+                                                r"ValueError: kp must be >= 0, not -1"):
+        Scenario(urdf=URDF, controller="mylaws:Picky", gains={"kp": -1.0}) \
+            .make_controller(model)
+    with pytest.raises(nf.RunFailedError, match=r"Broken.compute\(q, v, q_ref, v_ref, "
+                                                r"a_ref\) raised ZeroDivisionError") as caught:
+        nf.simulate(model, laws.Broken(model), None, [0.1, 0.0], [0.0, 0.0], 0.1, 1e-3)
+    assert isinstance(caught.value.__cause__, ZeroDivisionError)
+    table = monte_carlo(study(), [laws.Broken, "mylaws:Picky"], n=2, seed=1)
+    assert {row["status"] for row in table.rows} == {"error", "ok"}
+    assert "ZeroDivisionError" in table.select("Broken")[0]["error"]
+    for args, code, message in (
+            (["--controller", "mylaws:Picky", "--gain", "kp=-1"], 2, "kp must be >= 0"),
+            (["--controller", "mylaws:Broken"], 1, "raised ZeroDivisionError")):
+        assert main(["simulate", "--urdf", URDF, "--duration", "0.1", "--no-figures", "--quiet",
+                     "--out", str(tmp_path / "out"), *args]) == code
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
