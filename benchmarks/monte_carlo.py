@@ -32,8 +32,8 @@ import pinocchio as pin
 import nftsmc_pin as nf
 from nftsmc_pin.exceptions import DiscretizationWarning, EngineNotice
 from nftsmc_pin.paper import Q0
-from nftsmc_pin.study.scenario import Scenario
 from nftsmc_pin.study import Study, monte_carlo
+from nftsmc_pin.study.scenario import Scenario
 
 SHIPPED = Path(__file__).resolve().parents[1] / "examples" / "data" / "paper_montecarlo.toml"
 PAPER_REFERENCE = {"kind": "sinusoid", "offset": [np.pi / 4, -np.pi / 3],

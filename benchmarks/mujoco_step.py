@@ -28,14 +28,14 @@ import pinocchio as pin
 from _timing import median_time  # benchmarks/_timing.py, beside this script
 
 import nftsmc_pin as nf
-from nftsmc_pin.sim.disturbance import Friction, SinusoidTorque
 from nftsmc_pin.mujoco.plant import MujocoPlant
 from nftsmc_pin.paper import NFTSMC_GAINS
-from nftsmc_pin.sim.reference import SinusoidReference
-from nftsmc_pin.study.scenario import Scenario
+from nftsmc_pin.sim.disturbance import Friction, SinusoidTorque
 from nftsmc_pin.sim.loop import simulate
+from nftsmc_pin.sim.reference import SinusoidReference
 from nftsmc_pin.study import monte_carlo
 from nftsmc_pin.study.montecarlo import Study
+from nftsmc_pin.study.scenario import Scenario
 
 
 def floors(name: str, plant: MujocoPlant, repeats: int) -> None:

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from nftsmc_pin.exceptions import DiscretizationWarning
-from nftsmc_pin.viz.plots import paper_figures
 from nftsmc_pin.reproduction import run_paper
 from nftsmc_pin.sim.result import Result
+from nftsmc_pin.viz.plots import paper_figures
 
 
 def load_or_run(results: str | None, dt: float) -> dict[str, Result]:

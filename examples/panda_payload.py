@@ -6,12 +6,12 @@ import numpy as np
 import pinocchio as pin
 
 import nftsmc_pin as nf
-from nftsmc_pin.sim.metrics import metrics
-from nftsmc_pin.paper import NFTSMC_GAINS, SMC_GAINS, TSMC_GAINS
 from nftsmc_pin.model.perturb import add_payload
-from nftsmc_pin.viz.plots import paper_figures
-from nftsmc_pin.sim.reference import SinusoidReference
+from nftsmc_pin.paper import NFTSMC_GAINS, SMC_GAINS, TSMC_GAINS
 from nftsmc_pin.sim.loop import simulate
+from nftsmc_pin.sim.metrics import metrics
+from nftsmc_pin.sim.reference import SinusoidReference
+from nftsmc_pin.viz.plots import paper_figures
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--payload", type=float, default=2.0, help="unknown payload [kg]")

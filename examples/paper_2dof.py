@@ -2,8 +2,8 @@
 
 import argparse
 
-from nftsmc_pin.viz.plots import paper_figures
 from nftsmc_pin.reproduction import format_table, run_paper, summarise
+from nftsmc_pin.viz.plots import paper_figures
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--dt", type=float, default=1e-4, help="control period and RK4 step [s]")

@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 
-from nftsmc_pin.sim.metrics import convergence_time, metrics
 from nftsmc_pin.reproduction import run_paper
+from nftsmc_pin.sim.metrics import convergence_time, metrics
 
 
 def settle_time(t, x, tolerance):

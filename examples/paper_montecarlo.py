@@ -4,8 +4,8 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from nftsmc_pin.viz.plots import plot_study_distributions
 from nftsmc_pin.study import Study, monte_carlo
+from nftsmc_pin.viz.plots import plot_study_distributions
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--runs", type=int, default=200, help="samples (each run by 3 controllers)")

@@ -4,8 +4,8 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from nftsmc_pin.viz.plots import plot_tuning_history
 from nftsmc_pin.study import Cost, Study, tune
+from nftsmc_pin.viz.plots import plot_tuning_history
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--scenarios", type=int, default=4, help="sampled plants per cost")

@@ -9,11 +9,11 @@ import numpy as np
 import pinocchio as pin
 
 import nftsmc_pin as nf
-from nftsmc_pin.sim.metrics import metrics
 from nftsmc_pin.mujoco.plant import MujocoPlant
-from nftsmc_pin.viz.plots import plot_torques, plot_tracking_errors
-from nftsmc_pin.sim.reference import QuinticReference
 from nftsmc_pin.sim.loop import simulate
+from nftsmc_pin.sim.metrics import metrics
+from nftsmc_pin.sim.reference import QuinticReference
+from nftsmc_pin.viz.plots import plot_torques, plot_tracking_errors
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--duration", type=float, default=3.0, help="simulated time [s]")

@@ -6,10 +6,10 @@ import numpy as np
 import pinocchio as pin
 
 import nftsmc_pin as nf
-from nftsmc_pin.sim.metrics import metrics
-from nftsmc_pin.viz.plots import paper_figures
-from nftsmc_pin.sim.reference import QuinticReference
 from nftsmc_pin.sim.loop import simulate
+from nftsmc_pin.sim.metrics import metrics
+from nftsmc_pin.sim.reference import QuinticReference
+from nftsmc_pin.viz.plots import paper_figures
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--duration", type=float, default=4.0, help="simulated time [s]")

@@ -87,7 +87,7 @@ def test_all_is_true_and_sorted():
 
 def test_a_star_import_gives_all():
     namespace = {}
-    exec("from nftsmc_pin import *", namespace)  # noqa: S102 - the face's own promise
+    exec("from nftsmc_pin import *", namespace)
     assert set(nf.__all__) - {"__version__"} <= set(namespace)
 
 
@@ -122,9 +122,9 @@ def test_old_import_paths_are_aliases_that_say_where_the_module_went():
 
 
 def test_the_face_functions_are_not_shadowed_by_modules():
-    import nftsmc_pin.robust.designer  # noqa: F401 - importing submodules changes nothing
-    import nftsmc_pin.sim.loop  # noqa: F401
-    import nftsmc_pin.sim.metrics  # noqa: F401
+    import nftsmc_pin.robust.designer
+    import nftsmc_pin.sim.loop
+    import nftsmc_pin.sim.metrics
     import nftsmc_pin.study.tuning  # noqa: F401
 
     assert inspect.isfunction(nf.simulate) and inspect.isfunction(nf.metrics)

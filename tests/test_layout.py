@@ -88,7 +88,7 @@ def test_there_is_no_import_cycle():
         state[name] = "open"
         for target in edges[name]:
             if state.get(target) == "open":
-                cycles.append(path[path.index(target):] + [target])
+                cycles.append([*path[path.index(target):], target])
             elif target not in state:
                 visit(target, [*path, target])
         state[name] = "done"

@@ -131,15 +131,18 @@ def _imported(spec: str, owner: str) -> type:
 
 
 def law_spec(law) -> str:
-    """What a scenario stores for ``law``: its registered name, or ``"module:Class"``.
+    """What a scenario stores for ``law``: the library's name for it, or ``"module:Class"``.
+
+    A law named by :func:`register_law` is stored by its import path: worker processes
+    and Dask workers know only the library's names.
 
     Raises:
         InvalidInputError: as :func:`law_class`; a class that cannot be found again by
             its module (defined inside a function).
     """
     cls = law_class(law)
-    for name, registered in LAWS.items():
-        if registered is cls:
+    for name in LIBRARY_LAWS:  # a name every process knows (not one given by register_law)
+        if LAWS[name] is cls:
             return name
     if "<locals>" in cls.__qualname__:
         raise InvalidInputError(f"the law {cls.__qualname__} is defined inside a function: "

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..checks import positive_number
 from ..exceptions import InvalidInputError, UnsupportedModelError
 from ..model.cache import cached
 from ..model.dynamics import mass_matrix
@@ -111,10 +112,8 @@ class MujocoPlant:
         if integrator not in INTEGRATORS:
             raise InvalidInputError(f"MujocoPlant: integrator must be one of {INTEGRATORS}; "
                                     f"got {integrator!r}")
-        if timestep is not None and not (isinstance(timestep, int | float)
-                                         and np.isfinite(timestep) and timestep > 0):
-            raise InvalidInputError(f"MujocoPlant: timestep must be None or a positive number "
-                                    f"of seconds; got {timestep!r}")
+        if timestep is not None:  # None: dt / substeps of each run
+            timestep = positive_number("MujocoPlant", "timestep", timestep, "s")
         if point_mass_inertia is not None and not (
                 isinstance(point_mass_inertia, int | float) and point_mass_inertia > 1e-15
                 and np.isfinite(point_mass_inertia)):
@@ -123,7 +122,7 @@ class MujocoPlant:
         self.path = Path(path)
         self.contacts, self.joint_limits, self.damping = bool(contacts), bool(joint_limits), \
             bool(damping)
-        self.timestep = None if timestep is None else float(timestep)
+        self.timestep = timestep
         self.integrator = integrator
         self.point_mass_inertia = point_mass_inertia
         self.lock_joints = (dict(lock_joints) if isinstance(lock_joints, Mapping)

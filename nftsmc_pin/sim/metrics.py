@@ -36,12 +36,11 @@ beyond float64's range (torques near 1e154 and more) are ``inf``, without a warn
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..checks import _got, jsonable, real_array
+from ..checks import _got, jsonable, positive_number, real_array
 from ..exceptions import InvalidInputError
 from .result import Result
 
@@ -137,29 +136,17 @@ class Metrics:
         return jsonable({item.name: getattr(self, item.name) for item in fields(self)})
 
 
-def _positive(name: str, value, unit: str) -> float:
-    """``value`` as a float, or InvalidInputError unless it is a finite number > 0."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise InvalidInputError(f"{name} must be a finite number > 0 [{unit}]; got {value!r}")
-    value = float(value)
-    if not (math.isfinite(value) and value > 0):
-        raise InvalidInputError(f"{name} must be a finite number > 0 [{unit}]; got {value!r}")
-    return value
-
-
 def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """t, e, tau as float64 arrays and their spacing (dt r), with their shapes checked."""
     if not isinstance(result, Result):
-        raise InvalidInputError(f"result must be a nftsmc_pin.sim.loop.Result; "
-                                f"got {type(result).__name__}")
+        raise InvalidInputError(f"result must be a Result (nftsmc_pin.Result, what simulate "
+                                f"returns); got {type(result).__name__}")
     try:
         dt = result.dt
     except (KeyError, TypeError, ValueError) as exc:
         raise InvalidInputError(f"result.settings must hold the control period 'dt' [s]; "
                                 f"got {result.settings.get('dt')!r}") from exc
-    if not (math.isfinite(dt) and dt > 0):
-        raise InvalidInputError(f"result.settings['dt'] must be a finite number > 0 [s]; "
-                                f"got {dt!r}")
+    dt = positive_number("", "result.settings['dt']", dt, "s")
     every = result.settings.get("record_every", 1)
     if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
         raise InvalidInputError(f"result.settings['record_every'] must be an integer >= 1; "
@@ -264,8 +251,8 @@ def metrics(
 
 def _metrics(result, tolerance, cutoff_hz, t_start) -> Metrics:
     t, e, tau, dt = _arrays(result)
-    tolerance = _positive("tolerance", tolerance, "rad")
-    cutoff_hz = _positive("cutoff_hz", cutoff_hz, "Hz")
+    tolerance = positive_number("", "tolerance", tolerance, "rad")
+    cutoff_hz = positive_number("", "cutoff_hz", cutoff_hz, "Hz")
     if isinstance(t_start, bool) or not isinstance(t_start, int | float | np.integer
                                                    | np.floating):
         raise InvalidInputError(f"t_start must be a number with 0 <= t_start <= t_(N-1) = "

@@ -101,7 +101,7 @@ def test_a_controller_running_in_one_thread_is_refused_in_another():
         with pytest.raises(InvalidInputError, match="already running a simulation in another "
                                                     r"thread.*copy\.copy\(controller\)"):
             nf.simulate(model, controller, None, [0.1, 0.0], [0.0, 0.0], 0.1, 1e-3)
-    except BaseException as exc:  # noqa: BLE001 - report after the thread ends
+    except BaseException as exc:
         errors.append(exc)
     finally:
         release.set()

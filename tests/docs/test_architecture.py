@@ -39,7 +39,7 @@ def test_the_page_has_its_recipes():
 def test_a_recipe_runs_as_written(heading, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     try:
-        exec(compile(RECIPES[heading], f"{PAGE.name}: {heading}", "exec"), {})  # noqa: S102
+        exec(compile(RECIPES[heading], f"{PAGE.name}: {heading}", "exec"), {})
     finally:
         for name in [n for n, cls in registry.LAWS.items() if n not in registry.LIBRARY_LAWS]:
             registry.LAWS.pop(name)  # a recipe's registration stays in the recipe
@@ -49,7 +49,7 @@ def test_your_own_law_page_runs_its_simulation(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     page = CHECKOUT / "docs" / "your_own_law.md"
     code = blocks(page)["In a simulation"]
-    exec(compile(code, page.name, "exec"), {})  # noqa: S102
+    exec(compile(code, page.name, "exec"), {})
 
 
 def test_the_map_names_every_module():

@@ -18,8 +18,17 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 import nftsmc_pin as nf  # noqa: E402
-from nftsmc_pin.mujoco import plant as mujoco_plant  # noqa: E402
 from nftsmc_pin.controllers import NFTSMC, ComputedTorque  # noqa: E402
+from nftsmc_pin.exceptions import (  # noqa: E402
+    InvalidInputError,
+    MissingExtraError,
+    SimulationDivergedError,
+    UnsupportedModelError,
+)
+from nftsmc_pin.model.robots import example_robot_urdf  # noqa: E402
+from nftsmc_pin.mujoco import plant as mujoco_plant  # noqa: E402
+from nftsmc_pin.mujoco.plant import MujocoPlant  # noqa: E402
+from nftsmc_pin.paper import NFTSMC_GAINS  # noqa: E402
 from nftsmc_pin.sim.disturbance import (  # noqa: E402
     ConstantTorque,
     Friction,
@@ -27,19 +36,10 @@ from nftsmc_pin.sim.disturbance import (  # noqa: E402
     SinusoidTorque,
     StepTorque,
 )
-from nftsmc_pin.exceptions import (  # noqa: E402
-    InvalidInputError,
-    MissingExtraError,
-    SimulationDivergedError,
-    UnsupportedModelError,
-)
-from nftsmc_pin.mujoco.plant import MujocoPlant  # noqa: E402
-from nftsmc_pin.paper import NFTSMC_GAINS  # noqa: E402
+from nftsmc_pin.sim.loop import simulate  # noqa: E402
 from nftsmc_pin.sim.reference import SinusoidReference  # noqa: E402
-from nftsmc_pin.model.robots import example_robot_urdf  # noqa: E402
-from nftsmc_pin.study.scenario import Scenario  # noqa: E402
-from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.sim.result import Result  # noqa: E402
+from nftsmc_pin.study.scenario import Scenario  # noqa: E402
 
 #: A small MJCF arm: three hinges and a slide, full and rotated inertias, a tilted body and
 #: a joint axis off the coordinate axes; no armature, no damping.

@@ -11,8 +11,9 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-import nftsmc_pin as nf  # noqa: E402
-from nftsmc_pin.exceptions import UnsafeMeshPathError, UnsupportedModelError  # noqa: E402
+import nftsmc_pin as nf
+from nftsmc_pin.exceptions import UnsafeMeshPathError, UnsupportedModelError
+
 
 def tetrahedron_stl() -> bytes:
     """A tetrahedron of 2 cm as a binary STL file (what MuJoCo reads)."""
@@ -67,9 +68,9 @@ def test_a_collision_mesh_inside_the_robots_folder_is_read(tmp_path):
 
 def test_a_missing_or_unreadable_mesh_says_how_to_drop_it(tmp_path):
     urdf = robot_with_mesh(tmp_path, "meshes/none.stl")
-    with pytest.raises(UnsupportedModelError, match="not found.*contacts=False"):
+    with pytest.raises(UnsupportedModelError, match=r"not found.*contacts=False"):
         nf.MujocoPlant(urdf, contacts=True)
     dae = robot_with_mesh(tmp_path, "arm.dae")
     (dae.parent / "arm.dae").write_text("<COLLADA/>")
-    with pytest.raises(UnsupportedModelError, match="not supported by MuJoCo.*contacts=False"):
+    with pytest.raises(UnsupportedModelError, match=r"not supported by MuJoCo.*contacts=False"):
         nf.MujocoPlant(dae, contacts=True)

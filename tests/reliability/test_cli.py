@@ -21,9 +21,9 @@ import pytest
 import nftsmc_pin as nf
 from nftsmc_pin.cli import build_parser, main
 from nftsmc_pin.exceptions import InvalidInputError, RunFailedError
-from nftsmc_pin.study.scenario import Scenario
 from nftsmc_pin.sim.result import Result
 from nftsmc_pin.study import Cost, tune
+from nftsmc_pin.study.scenario import Scenario
 
 CHECKOUT = Path(nf.__file__).resolve().parents[1]
 URDF = str(nf.paper_urdf())

@@ -18,9 +18,12 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import nftsmc_pin as nf
+from nftsmc_pin.controllers import signs as _kernels
+from nftsmc_pin.controllers.signs import J_MAX
+from nftsmc_pin.exceptions import InsufficientMemoryError, SimulationDivergedError
+from nftsmc_pin.paper import NFTSMC_GAINS, Q0, SMC_GAINS, TSMC_GAINS
 from nftsmc_pin.sim import memory as _memory
 from nftsmc_pin.sim import setup as simulate_module
-from nftsmc_pin.controllers import signs as _kernels
 from nftsmc_pin.sim.disturbance import (
     ConstantTorque,
     ExternalTorque,
@@ -31,12 +34,9 @@ from nftsmc_pin.sim.disturbance import (
     StepTorque,
     SumTorque,
 )
-from nftsmc_pin.exceptions import InsufficientMemoryError, SimulationDivergedError
-from nftsmc_pin.sim.metrics import metrics
-from nftsmc_pin.paper import NFTSMC_GAINS, Q0, SMC_GAINS, TSMC_GAINS
-from nftsmc_pin.sim.reference import QuinticReference, Reference, SinusoidReference
-from nftsmc_pin.controllers.signs import J_MAX
 from nftsmc_pin.sim.loop import simulate
+from nftsmc_pin.sim.metrics import metrics
+from nftsmc_pin.sim.reference import QuinticReference, Reference, SinusoidReference
 from nftsmc_pin.sim.result import Result
 
 SETTINGS = settings(max_examples=100, deadline=None)
@@ -283,7 +283,8 @@ def test_numpy_scalar_grid_arguments_are_accepted(arm):
     ({"friction": {"viscous": 1.0}}, r"friction must be None or a Friction; got dict"),
     ({"noise": 0.1}, r"noise must be None or a MeasurementNoise; got float"),
     ({"controller": object()}, r"controller must be None or have a method compute"),
-    ({"plant": "two_link.urdf"}, r"plant must be a pinocchio.Model or an engine plant such as MujocoPlant; got str"),
+    ({"plant": "two_link.urdf"},
+     r"plant must be a pinocchio.Model or an engine plant such as MujocoPlant; got str"),
     ({"friction": Friction(viscous=True)}, r"viscous must be a number .*True"),
     ({"friction": Friction(coulomb=math.nan)}, r"coulomb must be finite"),
     ({"actuator_limit": True}, r"actuator_limit must be a number .*True"),

@@ -16,7 +16,6 @@ import pytest
 
 import nftsmc_pin as nf
 from nftsmc_pin.cli.info import model_summary
-from nftsmc_pin.sim.disturbance import Friction
 from nftsmc_pin.exceptions import (
     InvalidInputError,
     ModelWarning,
@@ -25,6 +24,7 @@ from nftsmc_pin.exceptions import (
 )
 from nftsmc_pin.model.loader import load_unlocked
 from nftsmc_pin.model.perturb import add_payload, scale_inertias
+from nftsmc_pin.sim.disturbance import Friction
 from nftsmc_pin.sim.forces import JOINT_FRICTION_SMOOTHING, plant_friction_rows
 from nftsmc_pin.sim.loop import simulate
 

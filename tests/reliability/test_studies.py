@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 import pytest
-from tests.study._study_child import child_study
 
 import nftsmc_pin as nf
 import nftsmc_pin.study.store as store_module
@@ -30,9 +29,10 @@ from nftsmc_pin.exceptions import (
     ResultsWriteError,
     StudyLockedError,
 )
-from nftsmc_pin.study.scenario import Scenario
 from nftsmc_pin.study import Study, monte_carlo
+from nftsmc_pin.study.scenario import Scenario
 from nftsmc_pin.study.store import ResultsFile
+from tests.study._study_child import child_study
 
 pytestmark = pytest.mark.filterwarnings("ignore::nftsmc_pin.exceptions.DiscretizationWarning")
 

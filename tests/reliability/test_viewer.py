@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 
 import nftsmc_pin as nf
-from nftsmc_pin.viz import viewer
 from nftsmc_pin.exceptions import (
     InvalidInputError,
     ModelWarning,
@@ -28,6 +27,7 @@ from nftsmc_pin.exceptions import (
     URDFModelError,
 )
 from nftsmc_pin.sim.loop import simulate
+from nftsmc_pin.viz import viewer
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="the no-read proof uses Linux's inotify")

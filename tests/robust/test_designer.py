@@ -15,12 +15,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import nftsmc_pin as nf
+from nftsmc_pin.exceptions import DesignError, InvalidInputError, NftsmcError
+from nftsmc_pin.model.dynamics import mass_matrix, nonlinear_effects
+from nftsmc_pin.model.perturb import add_payload, scale_inertias
+from nftsmc_pin.paper import eq3_dynamics, eq25_reference
 from nftsmc_pin.robust import BudgetError, Uncertainty, compute_bound, design, laws
 from nftsmc_pin.robust.cases import case
-from nftsmc_pin.model.dynamics import mass_matrix, nonlinear_effects
-from nftsmc_pin.exceptions import DesignError, InvalidInputError, NftsmcError
-from nftsmc_pin.paper import eq3_dynamics, eq25_reference
-from nftsmc_pin.model.perturb import add_payload, scale_inertias
 
 
 @pytest.fixture(scope="module")

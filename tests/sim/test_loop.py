@@ -17,7 +17,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import nftsmc_pin as nf
+from nftsmc_pin.exceptions import SimulationDivergedError
 from nftsmc_pin.model import perturb
+from nftsmc_pin.paper import NFTSMC_GAINS, Q0, SMC_GAINS, TSMC_GAINS
 from nftsmc_pin.sim.disturbance import (
     ConstantTorque,
     ExternalTorque,
@@ -28,10 +30,8 @@ from nftsmc_pin.sim.disturbance import (
     StepTorque,
     SumTorque,
 )
-from nftsmc_pin.exceptions import SimulationDivergedError
-from nftsmc_pin.paper import NFTSMC_GAINS, Q0, SMC_GAINS, TSMC_GAINS
-from nftsmc_pin.sim.reference import SinusoidReference
 from nftsmc_pin.sim.loop import simulate
+from nftsmc_pin.sim.reference import SinusoidReference
 from nftsmc_pin.sim.result import Result
 
 # Table I of the paper, written out again: point masses at the tips of the links.

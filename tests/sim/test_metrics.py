@@ -10,9 +10,9 @@ import pytest
 
 import nftsmc_pin as nf
 from nftsmc_pin.exceptions import InvalidInputError
+from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.sim.metrics import PER_JOINT, Metrics, metrics
 from nftsmc_pin.sim.reference import SinusoidReference
-from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.sim.result import Result
 
 
@@ -222,7 +222,7 @@ def test_bad_results():
     mismatch.tau = np.zeros((4, 3))
     with pytest.raises(InvalidInputError, match=r"result.tau must have the shape .*\(4, 3\)"):
         metrics(mismatch)
-    with pytest.raises(InvalidInputError, match=r"must be a nftsmc_pin.sim.loop.Result"):
+    with pytest.raises(InvalidInputError, match=r"result must be a Result \(nftsmc_pin.Result"):
         metrics({"t": [0.0]})
 
 

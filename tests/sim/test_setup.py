@@ -158,7 +158,7 @@ def test_a_diverged_batched_run_keeps_its_partial_result():
 
 def test_a_plant_that_is_neither_is_refused():
     model = nf.load_model(nf.paper_urdf())
-    with pytest.raises(InvalidInputError, match="plant must be a pinocchio.Model or an engine "
+    with pytest.raises(InvalidInputError, match=r"plant must be a pinocchio\.Model or an engine "
                                                 "plant"):
         nf.simulate(object(), None, None, [0, 0], [0, 0], 0.1, 1e-3)
     with pytest.raises(InvalidInputError, match="joint_dynamics must be True or False"):

@@ -12,8 +12,8 @@ import sys
 import warnings
 
 import nftsmc_pin as nf
-from nftsmc_pin.study.scenario import Scenario
 from nftsmc_pin.study import Study, monte_carlo
+from nftsmc_pin.study.scenario import Scenario
 
 MODES = {
     "shared": {"initial_error": (-0.1, 0.1), "disturbance.sine": (0.0, 2.0)},

@@ -16,7 +16,6 @@ import warnings
 from pathlib import Path
 
 import pytest
-from tests.study._study_child import child_study
 
 import nftsmc_pin as nf
 import nftsmc_pin.model.cache as model_cache
@@ -24,11 +23,12 @@ import nftsmc_pin.study.chunks as chunks_module
 import nftsmc_pin.study.montecarlo as montecarlo_module
 from nftsmc_pin.cli import main
 from nftsmc_pin.exceptions import EngineNotice
-from nftsmc_pin.study.scenario import Scenario
 from nftsmc_pin.study import Study, monte_carlo
 from nftsmc_pin.study.chunks import Chunk, plan_chunks, run_chunk
 from nftsmc_pin.study.engines import BatchedEngine, make_engine
 from nftsmc_pin.study.runs import Task
+from nftsmc_pin.study.scenario import Scenario
+from tests.study._study_child import child_study
 
 pytestmark = pytest.mark.filterwarnings("ignore::nftsmc_pin.exceptions.DiscretizationWarning")
 

@@ -22,10 +22,10 @@ import nftsmc_pin.study.chunks as chunks_module
 import nftsmc_pin.study.montecarlo as montecarlo_module
 from nftsmc_pin.exceptions import InvalidInputError, WorkerDiedError
 from nftsmc_pin.sim.metrics import metrics
-from nftsmc_pin.study.scenario import Scenario
 from nftsmc_pin.study import Cost, Study, StudyTable, monte_carlo, tune
 from nftsmc_pin.study.engines import BatchedEngine
 from nftsmc_pin.study.samples import apply_sample, draw_samples
+from nftsmc_pin.study.scenario import Scenario
 
 # TSMC's paper gains and the tuner's large K are sampled slowly at dt = 1 ms, on purpose.
 pytestmark = pytest.mark.filterwarnings("ignore::nftsmc_pin.exceptions.DiscretizationWarning")

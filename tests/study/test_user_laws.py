@@ -139,12 +139,20 @@ def test_a_users_law_study_resumes(laws, tmp_path, reference_table):
         monte_carlo(study(), [laws.Named, "smc"], n=4, seed=5, out=out, resume=True)
 
 
-def test_tuning_a_users_law(laws):
-    result = tune(laws.PDLaw, study(), {"kp": (20.0, 200.0)}, n_scenarios=1, maxiter=2,
-                  popsize=2)
+def test_tuning_a_users_law_on_every_engine(laws):
+    def tuned(law, engine):
+        return tune(law, study(), {"kp": (20.0, 200.0)}, n_scenarios=1, maxiter=2, popsize=2,
+                    engine=engine, workers=2)
+
+    result = tuned(laws.PDLaw, "serial")
     assert set(result.gains) == {"kp", "kd"} and 20.0 <= result.gains["kp"] <= 200.0
     assert result.baseline_gains == {"kp": 100.0, "kd": 20.0}
     assert result.failed_runs == 0
+    parallel = tuned("mylaws:PDLaw", "processes")  # workers import it by its module
+    assert parallel.gains == result.gains and parallel.cost == result.cost
+    library = tune("computed_torque", study(), {"kp": (20.0, 200.0)}, n_scenarios=1, maxiter=2,
+                   popsize=2)
+    assert library.cost == result.cost and library.gains["kp"] == result.gains["kp"]
 
 
 def test_bad_laws_are_refused_before_the_study(laws):
@@ -200,7 +208,8 @@ def test_the_command_line_runs_a_users_law_from_the_current_folder(laws, tmp_pat
     assert code == 0, output.err
     assert json.loads(output.out)["settings"]["controller"] == "PDLaw"
     for bad, message in (("mylaws:Missing", "has no class 'Missing'"),
-                         ("nolaws:PDLaw", "cannot import the module 'nolaws'")):
+                         ("nolaws:PDLaw", "cannot import the module 'nolaws'"),
+                         ("mylaws:NoCompute", "has no method compute")):
         assert main(["simulate", "--urdf", URDF, "--controller", bad, "--out", "x"]) == 2
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1

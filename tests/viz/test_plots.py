@@ -16,10 +16,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PolyCollection
 from PIL import Image
 
-from nftsmc_pin.viz import plots
-from nftsmc_pin.viz.decimation import column_envelope, decimate, decimation_indices
 from nftsmc_pin.exceptions import InvalidInputError
 from nftsmc_pin.sim.result import Result
+from nftsmc_pin.viz import plots
+from nftsmc_pin.viz.decimation import column_envelope, decimate, decimation_indices
 
 # --------------------------------------------------------------------------- decimation
 

@@ -32,10 +32,10 @@ import zmq
 from PIL import Image
 
 import nftsmc_pin as nf
-from nftsmc_pin.viz import scene, viewer
-from nftsmc_pin.sim.reference import QuinticReference
 from nftsmc_pin.reproduction import run_paper
 from nftsmc_pin.sim.loop import simulate
+from nftsmc_pin.sim.reference import QuinticReference
+from nftsmc_pin.viz import scene, viewer
 
 # meshcat 0.3.2's server module imports a pyzmq module that warns on import
 pytestmark = pytest.mark.filterwarnings(
