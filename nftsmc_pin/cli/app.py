@@ -96,6 +96,5 @@ def main(argv: Sequence[str] | None = None) -> int:
         Bar.active = None
 
 
-
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ..checks import jsonable
-from ..controllers.registry import law_class, law_label
+from ..controllers.registry import law_label
 from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..sim.metrics import metrics
 from ..study.samples import Study, apply_sample
@@ -89,8 +89,7 @@ def add(commands) -> None:
 def run(args: argparse.Namespace) -> int:
     """Simulate the scenario; print its metrics; write its data and figures."""
     scenario = Scenario.from_dict(scenario_values(args))
-    law_class(scenario.controller)  # an unknown law or module: one line, before any work
-    label = law_label(scenario.controller)
+    label = law_label(scenario.controller)  # an unknown law or module: one line, before any work
     out = output_folder(args.out)
     html = [output_file(args.html, "--html")] if args.html else []
     check_viewer_outputs(args, html)

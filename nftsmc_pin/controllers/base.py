@@ -33,7 +33,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ..checks import as_vector, effort_limits, gain_vector, real_number, require
+from ..checks import as_vector, effort_limits, gain_vector, positive_number, require
 from ..exceptions import InvalidGainError, InvalidInputError, NumericalError, UnsupportedModelError
 from ..model.configuration import UnitBlocks
 from ..model.dynamics import joint_of_dof as _joint_of_dof
@@ -311,10 +311,7 @@ class BoundaryLayerController(Controller):
         dt K/φ > 2 (the torque then switches sign every period: chattering).
 
         Raises:
-            InvalidInputError: ``dt`` is not a finite real number > 0 [s].
+            InvalidInputError: ``dt`` is not a finite number > 0 [s].
         """
-        period = real_number(self.name, "dt", dt, "dt > 0", "s")
-        if not (math.isfinite(period) and period > 0):
-            raise InvalidInputError(f"{self.name}: dt must be a finite real number > 0 [s]; "
-                                    f"got {dt!r}")
+        period = positive_number(self.name, "dt", dt, "s")
         return float(np.max(self.gains["K"] / self.gains["phi"]) * period)

@@ -44,6 +44,10 @@ LAWS: dict[str, type] = {cls.key: cls for cls in (NFTSMC, SMC, TSMC, ComputedTor
 #: The library's own laws (compiled, batchable), by name.
 LIBRARY_LAWS = tuple(LAWS)
 
+#: The library's name of each of its laws' classes (fixed: :func:`register_law` never
+#: gives their names to another class).
+_LIBRARY_NAME = {cls: name for name, cls in LAWS.items()}
+
 
 def law_names() -> tuple[str, ...]:
     """The registered laws' names, the library's first."""
@@ -141,14 +145,26 @@ def law_spec(law) -> str:
             its module (defined inside a function).
     """
     cls = law_class(law)
-    for name in LIBRARY_LAWS:  # a name every process knows (not one given by register_law)
-        if LAWS[name] is cls:
-            return name
+    name = _LIBRARY_NAME.get(cls)  # a name every process knows (not one of register_law)
+    if name is not None:
+        return name
     if "<locals>" in cls.__qualname__:
         raise InvalidInputError(f"the law {cls.__qualname__} is defined inside a function: "
                                 "define it at the top level of a module, so that a study's "
                                 "workers can import it")
     return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def same_law(a, b) -> bool:
+    """Whether two laws (names, classes, ``"module:Class"``) are the same law.
+
+    A law that cannot be found (an unknown name, a module that does not import) is the same
+    as none.
+    """
+    try:
+        return law_spec(a) == law_spec(b)
+    except InvalidInputError:
+        return False
 
 
 def law_label(law) -> str:
@@ -166,10 +182,9 @@ def law_label(law) -> str:
 def is_library_law(law) -> bool:
     """Whether ``law`` is one of the library's compiled laws (the batched engine runs those)."""
     try:
-        cls = law_class(law)
+        return law_class(law) in _LIBRARY_NAME
     except InvalidInputError:
         return False
-    return any(LAWS[name] is cls for name in LIBRARY_LAWS)
 
 
 def gain_names(cls) -> list[str]:

@@ -115,9 +115,7 @@ def run_mujoco(plant, setup: RunSetup) -> Result:
     with run.hooked():
         for first, stop in setup.chunks():
             run.advance(first, stop)
-    if setup.progress is not None:
-        setup.progress(setup.steps, setup.steps)
-    return setup.result(run.recording, setup.n_rec, run.q.copy(), run.v.copy())
+    return setup.finished(run.recording, run.q.copy(), run.v.copy())
 
 
 class _MujocoRun:
@@ -135,9 +133,7 @@ class _MujocoRun:
             self.q, self.v = d.qpos, d.qvel
         self.recording = setup.recording()
         self.scratch = np.zeros(setup.nq + 3 * setup.nv)  # the row of an unrecorded instant
-        controller = setup.controller
-        self.s_row = (controller.sliding_view() if hasattr(controller, "sliding_view")
-                      else np.zeros(setup.nv))
+        self.s_row = setup.sliding_row()
         viscous, coulomb, smoothing = setup.loop_friction_rows
         self.friction = (viscous, coulomb, smoothing, bool(coulomb.any()))
         self.friction_on = bool(viscous.any() or coulomb.any())

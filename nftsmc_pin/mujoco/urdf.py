@@ -34,7 +34,7 @@ from ..exceptions import (
     UnsupportedModelError,
     URDFModelError,
 )
-from ..model.mesh_paths import make_roots, resolve_mesh
+from ..model.mesh_paths import Roots, make_roots, resolve_mesh
 
 #: The rotational inertia floor [kg m²] MuJoCo's compiler is given (``boundinertia``) so
 #: that it accepts point masses (it refuses a moving body whose principal moments are not
@@ -71,6 +71,7 @@ def mujoco_urdf(text: str, path: Path, *, locked: dict[str, float], contacts: bo
         UnsupportedModelError: a collision mesh MuJoCo cannot read or cannot be found.
     """
     root = ET.fromstring(text)
+    roots = make_roots(path) if contacts else None  # the folders its meshes may come from
     for element in list(root):
         if element.tag in ("mujoco", "gazebo", "transmission"):
             root.remove(element)
@@ -82,7 +83,7 @@ def mujoco_urdf(text: str, path: Path, *, locked: dict[str, float], contacts: bo
                 link.remove(collision)
                 continue
             for mesh in collision.iter("mesh"):
-                mesh.set("filename", str(_resolve_mesh(mesh.get("filename", ""), path)))
+                mesh.set("filename", str(_resolve_mesh(mesh.get("filename", ""), path, roots)))
     joints = {joint.get("name"): joint for joint in root.iter("joint")}
     for name, value in locked.items():
         _fix_joint(joints[name], value)
@@ -93,8 +94,8 @@ def mujoco_urdf(text: str, path: Path, *, locked: dict[str, float], contacts: bo
     return ET.tostring(root, encoding="unicode")
 
 
-def _resolve_mesh(filename: str, urdf: Path) -> Path:
-    """The file of a URDF collision mesh, confined to the robot's folders (as the viewer's).
+def _resolve_mesh(filename: str, urdf: Path, roots: Roots) -> Path:
+    """The file of a URDF collision mesh, confined to ``roots`` (as the viewer's are).
 
     Raises:
         UnsafeMeshPathError: a path outside the robot's folders, or a refused spelling.
@@ -102,7 +103,7 @@ def _resolve_mesh(filename: str, urdf: Path) -> Path:
             ``contacts=False`` drops the collision geometry).
     """
     try:
-        path, _ = resolve_mesh(filename, make_roots(urdf), MESH_SUFFIXES, "MuJoCo")
+        path, _ = resolve_mesh(filename, roots, MESH_SUFFIXES, "MuJoCo")
     except UnsafeMeshPathError:
         raise
     except URDFModelError as exc:

@@ -26,7 +26,6 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..controllers.base import Controller
 from ..exceptions import NumericalError
 from . import integrator
 from .disturbance import ExternalTorque, Friction, MeasurementNoise
@@ -125,9 +124,7 @@ class _State:
         work[integrator.VISCOUS], work[integrator.COULOMB], work[integrator.SMOOTHING] = rows
         self.data = setup.model.createData()
         self.recording = setup.recording()
-        controller = setup.controller
-        self.s_row = (controller.sliding_view() if isinstance(controller, Controller)
-                      else np.zeros(nv))
+        self.s_row = setup.sliding_row()
         # The state: on vector-space models q is a row of the work array the kernels update.
         self.v = work[integrator.V]
         self.v[:] = setup.v0
@@ -149,9 +146,7 @@ def run_rk4(setup: RunSetup) -> Result:
         noise_q, noise_v = setup.noise_draw(stop - first)
         log_rows = state.recording.begin_chunk(first, stop, q_ref, v_ref)
         _advance(setup, state, first, log_rows, q_ref, v_ref, a_ref, ext, noise_q, noise_v)
-    if setup.progress is not None:
-        setup.progress(setup.steps, setup.steps)
-    return setup.result(state.recording, setup.n_rec, state.q, state.v)
+    return setup.finished(state.recording, state.q, state.v)
 
 
 def _advance(setup: RunSetup, state: _State, first: int, log_rows, q_ref, v_ref, a_ref, ext,

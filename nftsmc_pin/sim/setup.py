@@ -447,7 +447,20 @@ class RunSetup:
                          np.zeros((self.n_rec, self.nq)), np.zeros((self.n_rec, self.nv)),
                          self.every)
 
+    def sliding_row(self) -> np.ndarray:
+        """The row the loop logs as s: the library controller's live view of it, else zeros."""
+        controller = self.controller
+        if isinstance(controller, Controller):
+            return controller.sliding_view()
+        return np.zeros(self.nv)
+
     # -- what a run ends with -------------------------------------------------------------
+    def finished(self, recording: Recording, q, v) -> Result:
+        """The Result of the whole run, after its last progress report (N of N)."""
+        if self.progress is not None:
+            self.progress(self.steps, self.steps)
+        return self.result(recording, self.n_rec, q, v)
+
     def settings(self) -> dict:
         """What produced the run, the same keys on every engine (JSON-able)."""
         controller = self.controller

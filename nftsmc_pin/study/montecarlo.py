@@ -17,7 +17,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from ..controllers.registry import is_library_law, law_label, law_names, law_spec
+from ..controllers.registry import is_library_law, law_label, law_names, law_spec, same_law
 from ..exceptions import EngineNotice, InvalidInputError, WorkerDiedError
 from ..model.cache import file_sha256
 from .chunks import (
@@ -151,20 +151,12 @@ def study_tasks(study: Study, laws: list[tuple[str, str]], n: int, seed: int,
                 nv: int) -> list[Task]:
     """Every run of the study, sample by sample: one task per (sample, controller)."""
     base = asdict(study.scenario)
-    own = law_spec(study.scenario.controller) if _known(study.scenario.controller) else None
     scenarios = {label: {**base, "controller": spec,
-                         "gains": base["gains"] if spec == own else {}}
+                         "gains": base["gains"] if same_law(spec, study.scenario.controller)
+                         else {}}
                  for label, spec in laws}
     samples = draw_samples(study.ranges, n, seed, nv)
     return [Task(scenarios[label], label, sample) for sample in samples for label, _ in laws]
-
-
-def _known(law) -> bool:
-    try:
-        law_spec(law)
-    except InvalidInputError:
-        return False
-    return True
 
 
 def study_header(study: Study, n: int, seed: int, laws) -> dict:

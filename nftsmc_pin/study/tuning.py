@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from ..controllers.registry import default_gains, gain_names, law_class, law_spec
+from ..controllers.registry import default_gains, gain_names, law_class, law_spec, same_law
 from ..exceptions import InvalidInputError, NftsmcError, RunFailedError
 from ..sim.metrics import Metrics, metrics
 from .engines import make_engine
@@ -107,15 +107,15 @@ class Objective:
         A run that fails, by an error of the library's or of a law of your own, costs
         ``failure_cost``.
         """
-        try:  # bad gains fail every sample alike
+        try:  # bad gains, or a robot that does not load, fail every sample alike
             base = Scenario(**{**self.scenario, "controller": self.controller,
                                "gains": self.gains(x)})
+            nominal = base.cached_nominal_model()  # the samples share it (once per process)
         except NftsmcError as exc:
             return self.failure_cost, len(self.samples), str(exc)
         total, failed, first = 0.0, 0, ""
         for sample in self.samples:
             try:
-                nominal = base.cached_nominal_model()  # once per process (a sample keeps it)
                 value = self.cost(metrics(apply_sample(base, sample).run(nominal=nominal)))
                 if not math.isfinite(value):
                     raise NftsmcError(f"the cost is {value}")
@@ -217,11 +217,12 @@ def _tuned_gains(controller, study: Study, bounds: dict):
         raise InvalidInputError("bounds must name at least one gain: {name: (low, high)}")
     defaults = default_gains(cls)
     defaults.pop("torque_limit", None)  # a saturation, not a gain to tune
-    own = _same_law(study.scenario.controller, spec)
+    own = same_law(study.scenario.controller, spec)
     fixed = {**defaults, **(study.scenario.gains if own else {})}
     names = list(bounds)
-    takes_any = "**" in gain_names(cls)
-    known = [p for p in gain_names(cls) if p not in ("torque_limit", "**")]
+    accepted = gain_names(cls)
+    takes_any = "**" in accepted
+    known = [p for p in accepted if p not in ("torque_limit", "**")]
     limits = []
     for name in names:
         if name not in known and not takes_any:
@@ -283,9 +284,3 @@ class _Search:
             engine.close()
 
 
-def _same_law(a, b) -> bool:
-    """Whether two laws (names, classes, ``module:Class``) are the same law."""
-    try:
-        return law_spec(a) == law_spec(b)
-    except InvalidInputError:
-        return False
