@@ -24,6 +24,7 @@ plant). docs/architecture.md maps the modules behind these names.
 import importlib as _importlib
 
 from . import _moved
+from .controllers import suited as _suited
 from .controllers.base import Controller
 from .controllers.computed_torque import ComputedTorque
 from .controllers.nftsmc import NFTSMC, NFTSMCTerms
@@ -33,6 +34,7 @@ from .controllers.smc import SMC
 from .controllers.tsmc import TSMC
 from .exceptions import (
     BudgetError,
+    DefaultGainsWarning,
     DesignError,
     DiscretizationWarning,
     EngineNotice,
@@ -82,6 +84,14 @@ __version__ = "0.1.0"
 
 _moved.install()  # the old import paths of modules that moved (with a DeprecationWarning)
 
+
+def _suited_gains(model, law: str) -> dict:
+    """The gains of a law built without any: the robust design's default rule (loaded on use)."""
+    return _importlib.import_module("nftsmc_pin.robust.defaults").suited_gains(model, law)
+
+
+_suited.install(_suited_gains)
+
 #: Names loaded on first use: their module, and the name in it.
 _LAZY = {
     "Cost": "nftsmc_pin.study.tuning",
@@ -94,7 +104,9 @@ _LAZY = {
     "TuneResult": "nftsmc_pin.study.tuning",
     "Uncertainty": "nftsmc_pin.robust.budget",
     "VerifyReport": "nftsmc_pin.robust.verify",
+    "default_budget": "nftsmc_pin.robust.defaults",
     "design": "nftsmc_pin.robust.designer",
+    "suited_gains": "nftsmc_pin.robust.defaults",
     "monte_carlo": "nftsmc_pin.study.montecarlo",
     "tune": "nftsmc_pin.study.tuning",
     "verify": "nftsmc_pin.robust.verify",
@@ -124,6 +136,7 @@ __all__ = [
     "ConstantTorque",
     "Controller",
     "Cost",
+    "DefaultGainsWarning",
     "Design",
     "DesignError",
     "DiscretizationWarning",
@@ -173,6 +186,7 @@ __all__ = [
     "__version__",
     "add_payload",
     "coriolis_matrix",
+    "default_budget",
     "design",
     "example_robot_urdf",
     "gravity",
@@ -188,6 +202,7 @@ __all__ = [
     "sig",
     "sign_j",
     "simulate",
+    "suited_gains",
     "tune",
     "verify",
 ]

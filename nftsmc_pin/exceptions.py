@@ -102,6 +102,10 @@ class DiscretizationWarning(UserWarning):
     """A controller is sampled too slowly for its own dynamics (e.g. an unstable boundary layer)."""
 
 
+class DefaultGainsWarning(UserWarning):
+    """A law built without gains got no gains designed for its robot (fixed defaults used)."""
+
+
 class BudgetError(InvalidInputError):
     """An uncertainty budget is malformed (inverted range, negative mass, unknown frame)."""
 

@@ -12,9 +12,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
+import numpy as np
+
 from ..exceptions import InvalidInputError
+from ..model.cache import file_sha256
 from ..model.loader import load_model
 from ..robust.budget import Uncertainty
 from ..robust.designer import design
@@ -112,6 +116,10 @@ def _add_design_options(p) -> None:
                    help="check the guarantee on N plants inside the budget (vertices first)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bound's samples and runs")
     p.add_argument("--workers", type=int, help="processes for --verify (default: the cores)")
+    p.add_argument("--fit-limits", action="store_true",
+                   help="when the peak torque exceeds the URDF's effort limits, search a slower "
+                        "surface and a smaller margin, then the largest share of the budget, "
+                        "for gains whose guarantee holds within them")
     p.add_argument("--strict", action="store_true",
                    help="fail (exit 2) instead of returning a design whose guarantee is lost")
     p.add_argument("--out", default="results/design/design.json",
@@ -135,10 +143,10 @@ def run(args: argparse.Namespace) -> int:
     result = design(model, args.controller, budget, dt=args.dt, reference=reference,
                     duration=args.duration, bandwidth=args.bandwidth, margin=args.margin,
                     sampling_ratio=args.sampling_ratio, j=args.j, seed=args.seed,
-                    strict=args.strict)
+                    strict=args.strict, fit_limits=args.fit_limits)
     report = result.verify(args.verify, args.seed, workers=args.workers) if args.verify else None
     data = result.to_dict(report)
-    data["urdf"], data["lock_joints"] = str(args.urdf), list(args.lock)
+    data.update(_carried(args, model, result, report))
     out.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
     if args.json:
         print(json.dumps(data, allow_nan=False))
@@ -148,6 +156,24 @@ def run(args: argparse.Namespace) -> int:
             print(report.summary())
         print(f"written to {out}")
     return 1 if report is not None and not report.passed else 0
+
+
+def _carried(args, model, result, report) -> dict:
+    """What a design file records so that its gains run as designed: robot, scenario, verdict."""
+    reference = (key_values(args.reference, "--reference") if args.reference else
+                 {"kind": "sinusoid", **{k: np.broadcast_to(getattr(result.reference, k),
+                                                            (model.nv,)).tolist()
+                                         for k in ("offset", "amplitude", "frequency", "phase")}})
+    held = result.guarantee.held and (report is None or report.passed)
+    verdict = "held" if held else "; ".join(
+        result.guarantee.lost + ([] if report is None or report.passed else
+                                 ["the Monte Carlo check failed"]))
+    return {"urdf": str(args.urdf), "lock_joints": list(args.lock),
+            "robot": {"name": model.name, "sha256": file_sha256(args.urdf), "nv": model.nv},
+            "scenario": {"reference": reference, "initial_error": result.budget.to_dict()[
+                "initial_error"], "dt": result.dt, "duration": result.duration,
+                "actuator_limit": "urdf"},
+            "verdict": verdict}
 
 
 def read_design(path) -> dict:
@@ -168,22 +194,58 @@ def read_design(path) -> dict:
         raise InvalidInputError(f"--gains-from: {path} is not a design (no 'controller' among "
                                 f"{sorted(LAWS)} with 'gains'); write one with "
                                 "nftsmc-pin design --out")
-    return {"controller": data["controller"], "gains": data["gains"]}
+    return data
 
 
-def gains_from(path, values: dict, asked: str | None = None) -> dict:
-    """Scenario ``values`` with the design's controller and gains (``simulate --gains-from``).
+def gains_from(path, values: dict, asked: str | None = None, given=()) -> dict:
+    """Scenario ``values`` with the design's controller, gains and scenario (``--gains-from``).
+
+    The design's robot runs unless ``values`` names one: another robot (another URDF
+    content or locked joints) is refused. The design's reference, initial error, dt,
+    duration and effort limits run unless ``given`` (the names the user set) sets them;
+    then one line on stderr says what differs and that the guarantee does not cover it. A
+    design whose guarantee was lost runs with a one-line warning.
 
     Raises:
-        InvalidInputError: the file is not a design, or ``asked`` (the --controller
-            option) names another controller than the design's.
+        InvalidInputError: the file is not a design, it is for another robot, or ``asked``
+            (the --controller option) names another controller than the design's.
     """
     found = read_design(path)
     if asked is not None and asked != found["controller"]:
         raise InvalidInputError(f"--gains-from: {path} is a design for {found['controller']}; "
                                 f"--controller asks {asked}")
-    return {**values, "controller": found["controller"],
-            "gains": {**values.get("gains", {}), **found["gains"]}}
+    values = {**values, "controller": found["controller"],
+              "gains": {**values.get("gains", {}), **found["gains"]}}
+    _same_robot(path, found, values)
+    carried = found.get("scenario") or {}
+    differ = [f"{k} {values[k]!r} (designed for {carried[k]!r})" for k in carried
+              if k in given and values.get(k) != carried[k]]
+    values.update({k: v for k, v in carried.items() if k not in given})
+    if differ:
+        print(f"nftsmc-pin: --gains-from {path}: this run differs from the design's scenario: "
+              + ", ".join(differ) + "; the design's guarantee does not cover it", file=sys.stderr)
+    if found.get("verdict", "held") != "held":
+        print(f"nftsmc-pin: warning: --gains-from {path}: the design's guarantee was lost "
+              f"({found['verdict']}); running its gains anyway", file=sys.stderr)
+    return values
+
+
+def _same_robot(path, found: dict, values: dict) -> None:
+    """Run the design's robot, or refuse a run on another one."""
+    robot = found.get("robot")
+    if "urdf" not in values:
+        values["urdf"], values["lock_joints"] = found.get("urdf"), found.get("lock_joints", [])
+        return
+    if robot is None:
+        return  # a design written before designs recorded their robot
+    digest = file_sha256(values["urdf"])
+    locks = sorted(values.get("lock_joints") or [])
+    if digest != robot["sha256"] or locks != sorted(found.get("lock_joints", [])):
+        raise InvalidInputError(
+            f"--gains-from: {path} was designed for {robot['name']} ({found.get('urdf')}, "
+            f"locked {found.get('lock_joints', [])}); this run's robot is {values['urdf']} "
+            f"(locked {locks}), another robot or file: a design does not carry over; design "
+            f"for this robot with nftsmc-pin design --urdf {values['urdf']}")
 
 
 def study_with_gains(study, path):

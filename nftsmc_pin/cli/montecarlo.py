@@ -7,7 +7,7 @@ import json
 
 from ..exceptions import RunFailedError
 from ..study.engines import ENGINES
-from ..study.montecarlo import DEFAULT_CONTROLLERS, monte_carlo
+from ..study.montecarlo import DEFAULT_CONTROLLERS, gains_sources, monte_carlo
 from ..study.samples import Study
 from .design import study_with_gains
 from .options import add_plant_engine, add_study_engine, law_help, positive_int, seed
@@ -38,6 +38,9 @@ def add(commands) -> None:
     mc.add_argument("--gains-from", metavar="DESIGN_JSON",
                     help="the design's controller runs with its gains (nftsmc-pin design "
                          "--out); default: the study file's gains")
+    mc.add_argument("--gains", choices=("designed", "paper"), default="designed",
+                    help="gains of the laws the study file gives none: designed for the "
+                         "study's robot (default), or the paper's 2-link gains")
     mc.add_argument("--out", default="results/montecarlo",
                     help="output folder (default results/montecarlo)")
     mc.add_argument("--json", action="store_true", help="print only a JSON summary on stdout")
@@ -57,12 +60,14 @@ def run(args: argparse.Namespace) -> int:
         table = monte_carlo(study, controllers=args.controllers, n=args.runs,
                             seed=args.seed, engine=args.engine, workers=args.workers,
                             address=args.address, batch_size=args.batch_size, out=out,
-                            resume=args.resume, progress=bar)
+                            resume=args.resume, progress=bar, gains=_gains(args))
     finally:
         if bar is not None:
             bar.close()
     summary = {"runs": args.runs, "seed": args.seed, "engine": args.engine,
-               "controllers": table.summary()}
+               "controllers": table.summary(),
+               "gains": gains_sources(study if isinstance(study, Study) else
+                                      Study.from_toml(study), args.controllers, _gains(args))}
     written = [write_json(out / "summary.json", summary), table.to_csv(out / "table.csv"),
                out / "runs.jsonl"]
     if not args.no_figures:
@@ -79,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
         raise RunFailedError(f"every one of the {len(table.rows)} runs failed (the table in "
                              f"{out} says why; the first: {errors[0] if errors else 'no message'})")
     return 0
+
+
+def _gains(args: argparse.Namespace) -> str | None:
+    return None if args.gains == "designed" else args.gains
 
 
 def _study(args: argparse.Namespace):
@@ -105,4 +114,5 @@ def _summary_lines(args: argparse.Namespace, summary: dict) -> str:
         lines.append(f"{name:<16} {entry['ok']:>5} {entry['diverged']:>5} {entry['error']:>5} "
                      f"{cell(iae.get('median'), 12)} {cell(iae.get('p90'), 10)} "
                      f"{cell(effort.get('median'), 16)}")
+    lines += [f"gains of {name}: {source}" for name, source in summary["gains"].items()]
     return "\n".join(lines)

@@ -139,13 +139,16 @@ def scenario_values(args: argparse.Namespace) -> dict:
                "initial_error": args.initial_error, "actuator_limit": args.actuator_limit,
                "plant_engine": args.plant_engine}
     values.update({k: v for k, v in options.items() if v is not None})
-    if args.gains_from:  # a design's controller and gains (nftsmc-pin design)
-        values = gains_from(args.gains_from, values, args.controller)
     for section, option, name in _SECTIONS:
         pairs = getattr(args, name)
         if pairs:
             values[section] = {**values.get(section, {}), **key_values(pairs, option)}
-    if "urdf" not in values:
+    if args.gains_from:  # a design's controller, gains and scenario (nftsmc-pin design)
+        given = set(values) - {"controller"} if args.scenario else {
+            k for k, v in options.items() if v is not None} | {
+            section for section, _, name in _SECTIONS if getattr(args, name)}
+        values = gains_from(args.gains_from, values, args.controller, given)
+    if values.get("urdf") is None:
         raise InvalidInputError("simulate needs --urdf or a --scenario file naming one")
     return values
 

@@ -29,6 +29,7 @@ vectors: a norm within 1e-6 of 1 is normalised, anything further refused
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 import pinocchio as pin
@@ -37,7 +38,7 @@ from ..checks import as_vector, effort_limits, gain_vector, positive_number, req
 from ..exceptions import InvalidGainError, InvalidInputError, NumericalError, UnsupportedModelError
 from ..model.configuration import UnitBlocks
 from ..model.dynamics import joint_of_dof as _joint_of_dof
-from . import layout
+from . import layout, suited
 
 _STATE_NAMES = ("q", "v", "q_ref", "v_ref", "a_ref")
 _HUGE = 1e6  # an error, rate or acceleration beyond this is not one of a working loop
@@ -74,6 +75,12 @@ class Controller:
     key = "controller"
     #: The law's name in results and figures (``"NFTSMC"``).
     name = "controller"
+    #: The gains used for those not given when some are (``{}``: none).
+    FIXED_GAINS: ClassVar[dict] = {}
+    #: Whether the robust design gives this law's gains when none is given (:mod:`.suited`).
+    DESIGNED = False
+    #: Where the gains came from: given, designed for this robot, or fixed defaults.
+    gains_source = suited.GIVEN
     #: The unit of the law's sliding variable s (for figures).
     sliding_unit = ""
     #: The compiled kernels (:mod:`.kernels`), bound by :mod:`.registry` when the package
@@ -110,6 +117,11 @@ class Controller:
         self._units = None if self._vector_space else UnitBlocks(self.model)
         self._step, self._batch = self._kernels.control_step, self._kernels.control_batch
         self._ones = np.ones(self.nv)
+
+    def _chosen(self, **given) -> list:
+        """The gains to build with, in the order given (:func:`.suited.choose`)."""
+        chosen, self.gains_source = suited.choose(self, given)
+        return [chosen[name] for name in given]
 
     # -- copies ---------------------------------------------------------------------------
     def __getstate__(self) -> dict:

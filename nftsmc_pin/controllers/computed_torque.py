@@ -7,11 +7,14 @@ kernel id.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numba as nb
 import numpy as np
 import pinocchio as pin
 
 from . import base, layout
+from .suited import DEFAULT
 
 #: The law's id in the compiled kernels.
 KERNEL = 3
@@ -46,12 +49,16 @@ class ComputedTorque(base.Controller):
     """
 
     KERNEL = KERNEL
+    #: Its default gains, the same on every robot: the error dynamics ë + kd ė + kp e = 0
+    #: (ωn = 10 rad/s, ζ = 1) do not depend on the robot's inertia.
+    FIXED_GAINS: ClassVar[dict] = {"kp": 100.0, "kd": 20.0}
     key = "computed_torque"
     name = "ComputedTorque"
     sliding_unit = "rad/s"
 
-    def __init__(self, model: pin.Model, kp=100.0, kd=20.0, *, torque_limit=None):
+    def __init__(self, model: pin.Model, kp=DEFAULT, kd=DEFAULT, *, torque_limit=None):
         super().__init__(model, torque_limit=torque_limit)
+        kp, kd = self._chosen(kp=kp, kd=kd)
         kp, kd = self._gain("kp", kp), self._gain("kd", kd)
         self._require("kp", kp, kp >= 0, "kp >= 0")
         self._require("kd", kd, kd >= 0, "kd >= 0")

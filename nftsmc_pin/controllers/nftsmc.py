@@ -9,6 +9,7 @@ and its kernel id.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numba as nb
 import numpy as np
@@ -17,6 +18,7 @@ import pinocchio as pin
 from ..model.dynamics import mass_matrix
 from . import base, layout
 from .signs import check_order, order_value, smooth_sign
+from .suited import DEFAULT
 
 #: The law's id in the compiled kernels.
 KERNEL = 0
@@ -119,13 +121,19 @@ class NFTSMC(base.Controller):
     """
 
     KERNEL = KERNEL
+    #: The gains of a law given some gains but not these (the paper's, Section IV-B).
+    FIXED_GAINS: ClassVar[dict] = {"k1": 5.0, "k2": 0.8, "gamma": 1.5, "beta": 1.2, "rho": 0.7,
+                                   "delta": 0.1, "K": 0.2, "j": 2}
+    DESIGNED = True
     key = "nftsmc"
     name = "NFTSMC"
     sliding_unit = "rad"
 
-    def __init__(self, model: pin.Model, k1=5.0, k2=0.8, gamma=1.5, beta=1.2, rho=0.7,
-                 delta=0.1, K=0.2, j: int | None = 2, *, torque_limit=None):
+    def __init__(self, model: pin.Model, k1=DEFAULT, k2=DEFAULT, gamma=DEFAULT, beta=DEFAULT,
+                 rho=DEFAULT, delta=DEFAULT, K=DEFAULT, j=DEFAULT, *, torque_limit=None):
         super().__init__(model, torque_limit=torque_limit)
+        k1, k2, gamma, beta, rho, delta, K, j = self._chosen(
+            k1=k1, k2=k2, gamma=gamma, beta=beta, rho=rho, delta=delta, K=K, j=j)
         k1, k2 = self._gain("k1", k1), self._gain("k2", k2)
         gamma, beta = self._gain("gamma", gamma), self._gain("beta", beta)
         rho, delta, K = self._gain("rho", rho), self._gain("delta", delta), self._gain("K", K)

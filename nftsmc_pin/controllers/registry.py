@@ -202,7 +202,14 @@ def gain_names(cls) -> list[str]:
 
 
 def default_gains(cls) -> dict:
-    """The gains a law uses when none are given: its constructor's defaults."""
+    """A law's fixed default gains: its ``FIXED_GAINS``, else its constructor's defaults.
+
+    The library's laws built with no gain at all take gains designed for their robot
+    instead (:mod:`.suited`); these are what they use for gains not given among others.
+    """
+    fixed = getattr(cls, "FIXED_GAINS", None)
+    if fixed:
+        return dict(fixed)
     return {name: parameter.default for name, parameter in inspect.signature(cls).parameters.items()
             if name != "model" and parameter.default is not inspect.Parameter.empty
             and parameter.kind is not inspect.Parameter.VAR_KEYWORD}

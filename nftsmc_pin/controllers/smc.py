@@ -7,11 +7,14 @@ its kernel id.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numba as nb
 import numpy as np
 import pinocchio as pin
 
 from . import base, layout
+from .suited import DEFAULT
 
 #: The law's id in the compiled kernels.
 KERNEL = 1
@@ -57,12 +60,17 @@ class SMC(base.BoundaryLayerController):
     """
 
     KERNEL = KERNEL
+    #: The gains of a law given some gains but not these (the paper's, Section IV-B).
+    FIXED_GAINS: ClassVar[dict] = {"lam": 1.0, "K": 10.0, "phi": 0.006}
+    DESIGNED = True
     key = "smc"
     name = "SMC"
     sliding_unit = "rad/s"
 
-    def __init__(self, model: pin.Model, lam=1.0, K=10.0, phi=0.006, *, torque_limit=None):
+    def __init__(self, model: pin.Model, lam=DEFAULT, K=DEFAULT, phi=DEFAULT, *,
+                 torque_limit=None):
         super().__init__(model, torque_limit=torque_limit)
+        lam, K, phi = self._chosen(lam=lam, K=K, phi=phi)
         lam, K, phi = self._gain("lam", lam), self._gain("K", K), self._gain("phi", phi)
         self._require("lam", lam, lam > 0, "lam > 0")
         self._require("K", K, K >= 0, "K >= 0")

@@ -7,12 +7,15 @@ its kernel id.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numba as nb
 import numpy as np
 import pinocchio as pin
 
 from . import base, layout
 from .signs import smooth_sign
+from .suited import DEFAULT
 
 #: The law's id in the compiled kernels.
 KERNEL = 2
@@ -80,13 +83,18 @@ class TSMC(base.BoundaryLayerController):
     """
 
     KERNEL = KERNEL
+    #: The gains of a law given some gains but not these (the paper's, Section IV-B).
+    FIXED_GAINS: ClassVar[dict] = {"alpha": 1.45, "beta": 0.7, "K": 180.0, "phi": 0.004,
+                                   "eps": 1e-6}
+    DESIGNED = True
     key = "tsmc"
     name = "TSMC"
     sliding_unit = "rad/s"
 
-    def __init__(self, model: pin.Model, alpha=1.45, beta=0.7, K=180.0, phi=0.004,
-                 eps=1e-6, *, torque_limit=None):
+    def __init__(self, model: pin.Model, alpha=DEFAULT, beta=DEFAULT, K=DEFAULT, phi=DEFAULT,
+                 eps=DEFAULT, *, torque_limit=None):
         super().__init__(model, torque_limit=torque_limit)
+        alpha, beta, K, phi, eps = self._chosen(alpha=alpha, beta=beta, K=K, phi=phi, eps=eps)
         alpha, beta = self._gain("alpha", alpha), self._gain("beta", beta)
         K, phi, eps = self._gain("K", K), self._gain("phi", phi), self._gain("eps", eps)
         self._require("alpha", alpha, alpha > 0, "alpha > 0")

@@ -17,6 +17,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
+import numpy as np
+
 T = TypeVar("T")
 
 #: How many objects the cache keeps (the oldest is forgotten first).
@@ -43,7 +45,11 @@ def cached(kind: str, path: str | os.PathLike, options: tuple, build: Callable[[
         options: hashable options it was built with (locked joints, plant options).
         build: makes the object; an error it raises is passed on, nothing cached.
     """
-    key = (kind, str(Path(path).resolve()), file_sha256(path), options)
+    return remembered((kind, str(Path(path).resolve()), file_sha256(path), options), build)
+
+
+def remembered(key: tuple, build: Callable[[], T]) -> T:
+    """The object ``build()`` made for the hashable ``key``, made once (see :func:`cached`)."""
     with _LOCK:
         if key in _CACHE:
             _CACHE.move_to_end(key)
@@ -54,6 +60,25 @@ def cached(kind: str, path: str | os.PathLike, options: tuple, build: Callable[[
         while len(_CACHE) > SIZE:
             _CACHE.popitem(last=False)
     return value
+
+
+def model_digest(model) -> str:
+    """SHA-256 (hex) of what a model's dynamics depend on (equal digests, equal dynamics).
+
+    Its joints' types and parents, placements, inertias, limits, damping, friction, gravity.
+    """
+    digest = hashlib.sha256(model.name.encode())
+    for index in range(1, model.njoints):
+        digest.update(model.joints[index].shortname().encode())
+        digest.update(np.asarray(model.jointPlacements[index].homogeneous).tobytes())
+        inertia = model.inertias[index]
+        digest.update(np.array([inertia.mass, *inertia.lever,
+                                *np.asarray(inertia.inertia).ravel()]).tobytes())
+        digest.update(str(model.parents[index]).encode())
+    for array in (model.lowerPositionLimit, model.upperPositionLimit, model.velocityLimit,
+                  model.effortLimit, model.damping, model.friction, model.gravity.linear):
+        digest.update(np.asarray(array, dtype=float).tobytes())
+    return digest.hexdigest()
 
 
 def clear() -> None:

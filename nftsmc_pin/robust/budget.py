@@ -70,6 +70,12 @@ def _ranges(name: str, value, *, low: float | None = None, strict: bool = False)
     return _range(name, value, low=low, strict=strict)
 
 
+def _widest(mass_scale) -> float:
+    """The largest |s − 1| of a mass-scale range or list of ranges."""
+    pairs = mass_scale if isinstance(mass_scale, list) else [mass_scale]
+    return max(abs(x - 1.0) for pair in pairs for x in pair)
+
+
 def _nonneg(name: str, value):
     try:
         array = np.asarray(value, dtype=float)
@@ -199,6 +205,44 @@ class Uncertainty:
             raise BudgetError(f"Uncertainty: q_range must be finite with low <= high; got "
                               f"low = {lo.tolist()}, high = {hi.tolist()}")
         return lo, hi
+
+    def scaled(self, fraction: float) -> Uncertainty:
+        """The budget shrunk towards the nominal plant: every range and bound times ``fraction``.
+
+        Mass scales become 1 + f (s − 1); payload, friction and disturbance ranges f times
+        theirs; measurement noise, the region and the initial errors are kept (they are the
+        operating conditions, not the plant's uncertainty). ``fraction`` in [0, 1].
+        """
+        if not (isinstance(fraction, int | float) and 0.0 <= fraction <= 1.0):
+            raise BudgetError(f"Uncertainty.scaled: fraction must be in [0, 1]; got {fraction!r}")
+        f = float(fraction)
+
+        def shrink(value, around=0.0):
+            if isinstance(value, list):
+                return [shrink(pair, around) for pair in value]
+            return tuple(around + f * (x - around) for x in value)
+
+        values = self.to_dict()
+        values.update(mass_scale=shrink(self.mass_scale, 1.0), payload=shrink(self.payload),
+                      viscous=shrink(self.viscous), coulomb=shrink(self.coulomb),
+                      disturbance=f * np.asarray(self.disturbance, dtype=float))
+        return Uncertainty.from_dict(values)
+
+    def describe_share(self, full: Uncertainty, fraction: float) -> str:
+        """One line: what share of ``full`` this (its :meth:`scaled` part) covers, in units."""
+        parts = []
+        if full.payload[1] > 0:
+            parts.append(f"{self.payload[1]:.3g} kg of the {full.payload[1]:.3g} kg payload")
+        spread = _widest(full.mass_scale)
+        if spread > 0:
+            parts.append(f"masses within ±{100 * fraction * spread:.3g} % of the "
+                         f"±{100 * spread:.3g} %")
+        for name, unit in (("disturbance", "N m"), ("viscous", "N m s/rad"), ("coulomb", "N m")):
+            top = float(np.max(np.asarray(getattr(full, name), dtype=float)))
+            if top > 0:
+                parts.append(f"{100 * fraction:.0f} % of the {name} (up to {fraction * top:.3g} "
+                             f"of {top:.3g} {unit})")
+        return "; ".join(parts) if parts else "the nominal plant only"
 
     # -- plants ----------------------------------------------------------------------------
     def _parameter_box(self, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ from ..checks import positive_number
 from ..controllers import layout
 from ..exceptions import DesignError, InvalidInputError
 from ..sim.reference import Reference, SinusoidReference
-from . import laws
+from . import fit, laws
 from .bound import DeltaBound, compute_bound, local_ascent
 from .budget import Uncertainty
 from .guarantee import Design, Guarantee
@@ -38,7 +38,7 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
            reference: Reference | None = None, duration: float = 4.0, bandwidth: float = 5.0,
            margin: float = 0.2, sampling_ratio: float = 0.5, j: int | None = None,
            tolerance: float = 0.1, n_states: int = 2000, n_interior: int = 8, seed: int = 0,
-           strict: bool = False) -> Design:
+           strict: bool = False, fit_limits: bool = False) -> Design:
     r"""Gains of ``law`` robust to ``budget``, and what they guarantee.
 
     Args:
@@ -60,6 +60,9 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
         seed: the sampling seed.
         strict: raise :class:`~nftsmc_pin.exceptions.DesignError` instead of returning a
             design whose guarantee is partly lost.
+        fit_limits: when the stated peak torque exceeds the effort limits, search a slower
+            surface and a smaller margin, then the largest share of the budget, for a design
+            within them (:mod:`.fit`; ``info["fit"]`` says what was changed).
 
     Returns:
         The :class:`Design`.
@@ -69,6 +72,16 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
             too large: ρ((1+m) Ē) >= 1), or with ``strict``, a lost guarantee.
         InvalidInputError: bad arguments (unknown law, dt, a malformed budget).
     """
+    options = {"dt": dt, "reference": reference, "duration": duration, "bandwidth": bandwidth,
+               "margin": margin, "sampling_ratio": sampling_ratio, "j": j,
+               "tolerance": tolerance, "n_states": n_states, "n_interior": n_interior,
+               "seed": seed}
+    if fit_limits:
+        found = fit.fit_limits(design, model, law, budget, options)
+        if strict and found.guarantee.lost:
+            raise DesignError("design: the guarantee is lost on this budget: "
+                              + "; ".join(found.guarantee.lost))
+        return found
     started = time.perf_counter()
     _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolerance,
                      sampling_ratio, j)

@@ -17,7 +17,15 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from ..controllers.registry import is_library_law, law_label, law_names, law_spec, same_law
+from ..controllers.registry import (
+    default_gains,
+    is_library_law,
+    law_class,
+    law_label,
+    law_names,
+    law_spec,
+    same_law,
+)
 from ..exceptions import EngineNotice, InvalidInputError, WorkerDiedError
 from ..model.cache import file_sha256
 from .chunks import (
@@ -52,6 +60,7 @@ def monte_carlo(
     out: str | os.PathLike | None = None,
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    gains: str | None = None,
 ) -> StudyTable:
     """Run every controller on ``n`` sampled conditions; one row per run.
 
@@ -60,8 +69,10 @@ def monte_carlo(
         controllers: the laws to run, each a registered name (``"nftsmc"``, ``"smc"``, ...),
             a law of your own (a class built as ``Law(model, **gains)`` with a ``compute``
             method) or ``"module:Class"``; none twice. The study's ``[gains]`` apply to its
-            own ``controller`` only, the others keep their defaults. Worker processes and
-            Dask workers import a law of your own by its module.
+            own ``controller`` only; the library's other laws get gains designed for the
+            study's robot (the default rule of :mod:`nftsmc_pin.robust.defaults`), so that
+            each law runs with gains suited to the robot (:func:`gains_sources` says which).
+            Worker processes and Dask workers import a law of your own by its module.
         n: number of samples (each run by every controller).
         seed: the samples' seed.
         engine: "auto", "serial", "processes", "dask", "batched", or an engine object.
@@ -79,6 +90,8 @@ def monte_carlo(
             locked for this study); None keeps the rows in memory only.
         resume: continue the study already in ``out``, running only the missing runs.
         progress: called as ``progress(done, total)`` after each finished run.
+        gains: None (above), or ``"paper"``: the laws without the study's gains take their
+            fixed defaults, the paper's 2-link gains (the paper's reproduction).
 
     Returns:
         The table (failed runs included, with their status and error).
@@ -96,10 +109,10 @@ def monte_carlo(
     if isinstance(engine, str) and engine not in ENGINES:
         raise InvalidInputError(f"unknown engine {engine!r}; choose from {ENGINES}")
     nominal = study.scenario.nominal_model()
-    tasks = study_tasks(study, laws, n, seed, nominal.nv)
+    tasks = study_tasks(study, laws, n, seed, nominal.nv, gains)
     store = None
     if out is not None:
-        store = ResultsFile(Path(out) / "runs.jsonl", study_header(study, n, seed, laws),
+        store = ResultsFile(Path(out) / "runs.jsonl", study_header(study, n, seed, laws, gains),
                             resume=resume, expected={task.key: task.sample for task in tasks})
     try:
         rows: dict = {} if store is None else store.rows
@@ -148,29 +161,58 @@ def study_laws(controllers, engine=None) -> list[tuple[str, str]]:
 
 
 def study_tasks(study: Study, laws: list[tuple[str, str]], n: int, seed: int,
-                nv: int) -> list[Task]:
+                nv: int, gains: str | None = None) -> list[Task]:
     """Every run of the study, sample by sample: one task per (sample, controller)."""
+    if gains not in (None, "paper"):
+        raise InvalidInputError(f"gains must be None (designed for the robot) or 'paper'; got "
+                                f"{gains!r}")
     base = asdict(study.scenario)
-    scenarios = {label: {**base, "controller": spec,
-                         "gains": base["gains"] if same_law(spec, study.scenario.controller)
-                         else {}}
+    scenarios = {label: {**base, "controller": spec, "gains": _task_gains(study, spec, gains)}
                  for label, spec in laws}
     samples = draw_samples(study.ranges, n, seed, nv)
     return [Task(scenarios[label], label, sample) for sample in samples for label, _ in laws]
 
 
-def study_header(study: Study, n: int, seed: int, laws) -> dict:
+def _task_gains(study: Study, spec: str, gains: str | None) -> dict:
+    """The gains a law's runs take: the study's, the paper's, or none (designed for the robot)."""
+    if same_law(spec, study.scenario.controller) and study.scenario.gains:
+        return dict(study.scenario.gains)
+    if gains == "paper":
+        return default_gains(law_class(spec))
+    return {}
+
+
+def gains_sources(study: Study, controllers: Sequence, gains: str | None = None) -> dict:
+    """Where each law's gains come from in :func:`monte_carlo`, one phrase per label."""
+    robot = study.scenario.nominal_model().name
+    sources = {}
+    for label, spec in study_laws(controllers, "serial"):
+        if same_law(spec, study.scenario.controller) and study.scenario.gains:
+            sources[label] = "the study file's [gains]"
+        elif gains == "paper" or not getattr(law_class(spec), "DESIGNED", False):
+            sources[label] = "the law's fixed defaults" + (
+                " (the paper's 2-link gains)" if getattr(law_class(spec), "DESIGNED", False)
+                else "")
+        else:
+            sources[label] = f"designed for {robot} (the default budget)"
+    return sources
+
+
+def study_header(study: Study, n: int, seed: int, laws, gains: str | None = None) -> dict:
     """The study's definition by content, the first line of its results file.
 
     ``laws`` are (label, spec) pairs, or labels (the library's laws). Laws of your own are
     recorded by their import path (``"laws"``), so that resuming runs the same code.
+    ``default_gains`` records what a law without the study's gains runs with (a results
+    file written before laws got designed gains has no such entry: it is another study).
     """
     laws = [(law, law) if isinstance(law, str) else tuple(law) for law in laws]
     scenario = asdict(study.scenario)
     scenario["urdf"] = str(Path(scenario["urdf"]).resolve())  # for the reader; not compared
     header = {"scenario": scenario, "urdf_sha256": file_sha256(study.scenario.urdf),
               "ranges": {k: list(v) for k, v in study.ranges.items()}, "n": n, "seed": seed,
-              "controllers": [label for label, _ in laws], "versions": result_versions()}
+              "controllers": [label for label, _ in laws], "versions": result_versions(),
+              "default_gains": gains or "designed"}
     own = {label: spec for label, spec in laws if label != spec}
     if own:
         header["laws"] = own

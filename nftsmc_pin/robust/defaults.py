@@ -1,0 +1,81 @@
+r"""The gains a law gets on a robot when none are given: a robust design with a stated budget.
+
+The rule (one for every robot): the law's :func:`~.designer.design` on the model with the
+budget of :func:`default_budget` at the control period ``dt`` (1 ms by default), fitted to the
+URDF's effort limits (:mod:`.fit`): a slower surface or a smaller margin first, then the
+largest share of the budget whose guaranteed peak torque fits. The design runs on a reduced
+sample of states (:data:`STATES`) and is remembered per model content (the digest of its
+joints, inertias, limits, damping and friction), law and dt, so a second controller on the
+same robot costs nothing.
+
+The default budget describes what a robot met for the first time is likely to differ by:
+
+* every body's mass and inertia within ±10 % of the URDF's;
+* an unknown torque of 1 % of each joint's effort limit (none where the URDF gives none);
+* the URDF's own joint damping and Coulomb friction, which our plants apply and the laws'
+  rigid-body model does not know, as ranges from 0 to the URDF's values;
+* the region of the default run: |e(0)| <= 0.1 rad about a reference inside the limits.
+
+Why a design rather than the paper's 2-link gains: the laws act on accelerations, so what a
+gain buys depends on the robot's inverse inertia. The paper's ρ + δ = 0.8 rad/s² beats a
+disturbance of 0.8 N m on a 1 kg m² joint and 0.008 N m on a 0.01 kg m² wrist. The design
+chooses each joint's switching gain above the bound of what the budget can do to it.
+docs/any_urdf.md reports what the rule gives on real arms.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import DesignError
+from ..model.cache import model_digest, remembered
+from .budget import Uncertainty
+from .designer import design
+
+#: The control period the default gains are designed for [s].
+DT = 1e-3
+#: Mass and inertia spread of the default budget [-].
+MASS_SPREAD = 0.1
+#: The unknown torque of the default budget, as a share of each joint's effort limit [-].
+DISTURBANCE_SHARE = 0.01
+#: The initial error the default gains' guarantee covers [rad] (the default run's).
+INITIAL_ERROR = 0.1
+#: States and interior plants sampled by the default design (a full design samples 2000, 8).
+STATES, INTERIOR = 400, 4
+
+
+def default_budget(model: pin.Model, initial_error: float = INITIAL_ERROR) -> Uncertainty:
+    """The budget the default gains are designed for (see the module docstring)."""
+    effort = np.asarray(model.effortLimit, dtype=float)
+    effort = np.where(np.isfinite(effort) & (effort > 0), effort, 0.0)
+    return Uncertainty(mass_scale=(1.0 - MASS_SPREAD, 1.0 + MASS_SPREAD),
+                       viscous=[(0.0, max(float(b), 0.0)) for b in model.damping],
+                       coulomb=[(0.0, max(float(f), 0.0)) for f in model.friction],
+                       disturbance=DISTURBANCE_SHARE * effort, initial_error=initial_error)
+
+
+def suited_design(model: pin.Model, law: str, dt: float = DT):
+    """The :class:`~.guarantee.Design` of the default gains of ``law`` on ``model`` (remembered).
+
+    Raises:
+        DesignError: the law cannot be designed on this model (the message says why).
+        InvalidInputError: a law without design rules, a model with non-vector-space joints.
+    """
+    key = ("suited-design", model_digest(model), law, float(dt))
+    return remembered(key, lambda: _design(model, law, dt))
+
+
+def _design(model, law, dt):
+    budget = default_budget(model)
+    try:
+        return design(model, law, budget, dt=dt, n_states=STATES, n_interior=INTERIOR,
+                      fit_limits=True)
+    except DesignError as exc:
+        raise DesignError(f"no default gains for {law} on {model.name}: {exc}") from None
+
+
+def suited_gains(model: pin.Model, law: str, dt: float = DT) -> dict:
+    """The default gains of ``law`` on ``model`` (copies: changing them changes nothing here)."""
+    found = suited_design(model, law, dt)
+    return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}
