@@ -63,8 +63,10 @@ def add(commands) -> None:
     sim.add_argument("--gains-from", metavar="DESIGN_JSON",
                      help="controller and gains of a design (nftsmc-pin design --out)")
     sim.add_argument("--reference", action="append", default=[], metavar="KEY=VALUE",
-                     help="kind=sinusoid|quintic|hold, amplitude=, frequency=, offset=, phase=, "
-                          "start=, goal=, move_time=")
+                     help="kind=inside|sinusoid|quintic|hold, amplitude=, frequency=, offset=, "
+                          "phase=, start=, goal=, move_time= (default: kind=inside, a 0.3 rad "
+                          "sinusoid at 0.2 Hz fitted inside each joint's range; pairs without "
+                          "kind are a sinusoid about the neutral configuration)")
     sim.add_argument("--plant", action="append", default=[], metavar="KEY=VALUE",
                      help="payload= [kg], payload_frame=, mass_scale=")
     sim.add_argument("--disturbance", action="append", default=[], metavar="KEY=VALUE",
@@ -80,7 +82,12 @@ def add(commands) -> None:
                      help="'urdf' (the URDF's effort limits) or limits [N m] (default: none)")
     sim.add_argument("--duration", type=positive, help="simulated time [s] (default 5)")
     sim.add_argument("--dt", type=positive, help="control period [s] (default 1e-3)")
-    sim.add_argument("--substeps", type=positive_int, help="RK4 steps per period (default 1)")
+    sim.add_argument("--substeps", type=positive_int,
+                     help="RK4 steps per period (default: automatic, the fewest that keep RK4 "
+                          "stable for the URDF's joint damping, 1 on most robots)")
+    sim.add_argument("--allow-outside-limits", action="store_true",
+                     help="run even if the reference or the initial state leaves the URDF's "
+                          "position or velocity limits (refused by default)")
     add_plant_engine(sim, None)
     add_run_outputs(sim, "results/simulate", "the run", "")
     sim.set_defaults(handler=run)
@@ -137,7 +144,8 @@ def scenario_values(args: argparse.Namespace) -> dict:
     options = {"urdf": args.urdf, "controller": args.controller, "duration": args.duration,
                "dt": args.dt, "substeps": args.substeps, "lock_joints": args.lock or None,
                "initial_error": args.initial_error, "actuator_limit": args.actuator_limit,
-               "plant_engine": args.plant_engine}
+               "plant_engine": args.plant_engine,
+               "allow_outside_limits": True if args.allow_outside_limits else None}
     values.update({k: v for k, v in options.items() if v is not None})
     if args.gains_from:  # a design's controller and gains (nftsmc-pin design)
         values = gains_from(args.gains_from, values, args.controller)

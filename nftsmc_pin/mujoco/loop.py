@@ -5,7 +5,10 @@ The same loop as the Pinocchio plant's, from the same run core
 settings, Result): at each control instant t_k = k dt the controller reads the
 (optionally noisy) state, in Pinocchio's coordinates, and its torque τ_k, clipped at the
 actuator limits, is held over [t_k, t_k + dt) as MuJoCo's ``qfrc_applied``. MuJoCo
-advances ``substeps`` steps of h = dt / substeps with its integrator (RK4 by default).
+advances ``substeps`` steps of h = dt / substeps with its integrator (RK4 by default);
+``substeps`` is, by default, the run core's automatic choice for the damping MuJoCo
+integrates explicitly (all of it with RK4, only the hook's with its other integrators,
+:attr:`~.plant.MujocoPlant.implicit_damping`), or the plant's fixed ``timestep``.
 
 External torques and friction enter through MuJoCo's passive-force callback, evaluated in
 every stage of the integrator, so that they act as in our RK4: τ_ext at the stage times
@@ -105,7 +108,11 @@ def run_mujoco(plant, setup: RunSetup) -> Result:
             controller failure, or MuJoCo's own instability warning (it resets the state).
     """
     mujoco = import_mujoco()
-    n_sub, h = mujoco_steps(plant, setup.dt, setup.substeps)
+    automatic = setup.substeps_reason == "automatic"
+    n_sub, h = mujoco_steps(plant, setup.dt, 1 if automatic and plant.timestep else
+                            setup.substeps)
+    if plant.timestep is not None:  # the plant's own step: warned about if too long
+        setup.use_substeps(n_sub, "the MuJoCo plant's timestep")
     settings = plant.settings()
     settings.update(step=h, steps_per_period=n_sub)
     setup.extra_settings = {"mujoco": settings, "contacts": plant.contacts,

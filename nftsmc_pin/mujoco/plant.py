@@ -62,8 +62,10 @@ class MujocoPlant:
         joint_limits: enforce the file's joint ranges as MuJoCo limit constraints.
         damping: apply the URDF's ``<dynamics damping friction>`` (MJCF: the file's
             ``damping``; its ``frictionloss`` only with this on); False zeroes them.
-        timestep: MuJoCo's step [s]; by default dt / substeps of each simulation. When
-            given, a simulation's dt must be a whole number of steps.
+        timestep: MuJoCo's step [s]; by default dt / substeps of each simulation (with
+            substeps automatic by default: stable for the damping MuJoCo integrates
+            explicitly, :attr:`implicit_damping`). When given, a simulation's dt must be a
+            whole number of steps, and a step too long for the damping is warned about.
         integrator: MuJoCo's integrator, one of :data:`INTEGRATORS`.
         point_mass_inertia: how a body with zero rotational inertia (a point mass, like
             the paper's arm) is made valid for MuJoCo, whose compiler refuses it. None
@@ -312,6 +314,19 @@ class MujocoPlant:
                 f"compiled into it; build MujocoPlant(..., damping={bool(requested)})")
         damping = np.array(self.mj_model.dof_damping[self.mj_dofs], dtype=float)
         return self.damping, damping, self.coulomb.copy(), True
+
+    @property
+    def implicit_damping(self) -> bool:
+        """Whether MuJoCo integrates the joint damping implicitly (any integrator but RK4).
+
+        MuJoCo's Euler integrator treats joint damping implicitly, and ``implicit`` and
+        ``implicitfast`` all velocity-dependent forces; its RK4 is explicit, as ours, so a
+        strongly damped light joint needs several steps per control period there too
+        (:mod:`nftsmc_pin.sim.stability`). The Coulomb friction and a run's
+        :class:`~nftsmc_pin.sim.disturbance.Friction` go through the passive-force hook:
+        explicit with every integrator.
+        """
+        return self.integrator != "RK4"
 
     # ----------------------------------------------------------------- state maps
 

@@ -28,16 +28,17 @@ from ..controllers.base import Controller
 from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..processes import usable_cpus
 from . import integrator
-from .setup import Recording, RunSetup, claimed, warn_if_undersampled
+from .setup import Recording, RunSetup, choose_substeps, claimed, warn_if_undersampled
 
 _CHUNK = 1000  # control periods per chunk of generated disturbance and noise
 
 
 def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
-                   duration: float, dt: float, *, substeps: int = 1, disturbances=None,
-                   frictions=None, noises=None, actuator_limit=None,
+                   duration: float, dt: float, *, substeps: int | None = None,
+                   disturbances=None, frictions=None, noises=None, actuator_limit=None,
                    velocity_bound: float = 1e4, threads: int | None = None,
-                   plants=None, joint_dynamics: bool = True, record_every: int = 1) -> list:
+                   plants=None, joint_dynamics: bool = True, record_every: int = 1,
+                   allow_outside_limits: bool = False) -> list:
     """Simulate B runs at once; element b is run b's Result, or its SimulationDivergedError.
 
     Args:
@@ -48,7 +49,10 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
         v0: (B, nv) initial velocities.
         duration: simulated time [s].
         dt: control period [s].
-        substeps: RK4 steps per control period.
+        substeps: RK4 steps per control period, or None (the default): each run's
+            automatic choice (:func:`~nftsmc_pin.sim.loop.simulate`), the largest of them
+            for all (runs on other ``plants`` may need more than one; a run's Result then
+            equals ``simulate``'s with that ``substeps``). Warned about once.
         disturbances: per-run external torques (a list with None entries), or None.
         frictions: per-run :class:`~nftsmc_pin.sim.disturbance.Friction`, or None.
         noises: per-run :class:`~nftsmc_pin.sim.disturbance.MeasurementNoise`, or None.
@@ -60,6 +64,9 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
         joint_dynamics: as in :func:`~nftsmc_pin.sim.loop.simulate` (the URDF's damping and
             Coulomb friction, on by default).
         record_every: as in :func:`~nftsmc_pin.sim.loop.simulate`.
+        allow_outside_limits: as in :func:`~nftsmc_pin.sim.loop.simulate`; the shared
+            reference is checked once (against ``plant``'s limits), each q0 and v0 against
+            its own.
 
     Raises:
         InvalidInputError: bad arguments (as :func:`~nftsmc_pin.sim.loop.simulate`'s, run
@@ -73,7 +80,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
         raise InvalidInputError("the batched engine runs the library's controllers only")
     setups = _setups(plant, controller, reference, q0, v0, duration, dt, substeps,
                      disturbances, frictions, noises, actuator_limit, velocity_bound, plants,
-                     joint_dynamics, record_every)
+                     joint_dynamics, record_every, allow_outside_limits)
     setups[0].check_memory(runs=len(setups))
     with claimed(controller):
         return _Batch(setups, plant, plants, controller, threads or usable_cpus()).run()
@@ -81,8 +88,8 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
 
 def _setups(plant, controller, reference, q0, v0, duration, dt, substeps, disturbances,
             frictions, noises, actuator_limit, velocity_bound, plants, joint_dynamics,
-            record_every) -> list[RunSetup]:
-    """One checked :class:`RunSetup` per run (the sampling warning said once)."""
+            record_every, allow_outside_limits) -> list[RunSetup]:
+    """One checked :class:`RunSetup` per run (the warnings said once, one substeps for all)."""
     nv = plant.nv
     q0 = np.array([as_vector(f"q0[{b}]", x, nv) for b, x in enumerate(np.atleast_2d(q0))])
     v0 = np.array([as_vector(f"v0[{b}]", x, nv) for b, x in enumerate(np.atleast_2d(v0))])
@@ -101,9 +108,20 @@ def _setups(plant, controller, reference, q0, v0, duration, dt, substeps, distur
                        friction=per_run[1][b], noise=per_run[2][b],
                        actuator_limit=actuator_limit, velocity_bound=velocity_bound,
                        record_every=record_every, joint_dynamics=joint_dynamics,
-                       chunk=_CHUNK, warn_sampling=False) for b in range(batch)]
+                       allow_outside_limits=allow_outside_limits, chunk=_CHUNK,
+                       warn_sampling=False, check_reference=b == 0) for b in range(batch)]
     warn_if_undersampled(controller, setups[0].dt, stacklevel=3)  # simulate_batch's caller
+    _share_substeps(setups, substeps)
     return setups
+
+
+def _share_substeps(setups: list[RunSetup], given: int | None) -> None:
+    """One substeps for the batch: the given one, or the largest automatic choice."""
+    stiffest = max(setups, key=lambda setup: setup.stiffness.rate)
+    count, reason = choose_substeps(stiffest.stiffness, stiffest.dt, given,
+                                    stacklevel=4)  # at the line that called simulate_batch
+    for setup in setups:
+        setup.substeps, setup.substeps_reason = count, reason
 
 
 def _check_plants(plant, plants, batch: int):

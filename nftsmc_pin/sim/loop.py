@@ -5,7 +5,10 @@ the reference, and its torque τ_k is held over [t_k, t_k + dt). The plant, a Pi
 model that may differ from the controller's nominal one, is integrated by classic RK4
 (:mod:`nftsmc_pin.sim.integrator`) with ``substeps`` steps of dt/substeps per control
 period, on the manifold (``pin.integrate``), so continuous joints work. The plant's input
-is τ_k (clipped at the actuator limits if given) + τ_ext(t) + τ_friction(v).
+is τ_k (clipped at the actuator limits if given) + τ_ext(t) + τ_friction(v). By default
+``substeps`` is chosen so that RK4 is stable for the plant's viscous damping
+(:mod:`~nftsmc_pin.sim.stability`): one step per period unless a light joint is strongly
+damped (the xArm 7: 8 steps at 1 kHz).
 
 By default the plant also has the joint dynamics its URDF declares: Pinocchio reads each
 joint's ``<dynamics damping="b" friction="F_c"/>`` into ``model.damping`` and
@@ -43,7 +46,7 @@ def simulate(
     duration: float,
     dt: float,
     *,
-    substeps: int = 1,
+    substeps: int | None = None,
     disturbance: ExternalTorque | None = None,
     friction: Friction | None = None,
     noise: MeasurementNoise | None = None,
@@ -52,6 +55,7 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     record_every: int = 1,
     joint_dynamics: bool | None = None,
+    allow_outside_limits: bool = False,
 ) -> Result:
     """Run the closed loop for ``duration`` seconds.
 
@@ -68,7 +72,14 @@ def simulate(
         duration: simulated time [s], a whole number of control periods.
         dt: control period [s] (zero-order hold); Python or NumPy real number.
         substeps: RK4 steps per control period (the integrator step is dt / substeps);
-            an integer >= 1 (Python or NumPy).
+            an integer >= 1 (Python or NumPy), or None (the default): the fewest steps with
+            h λ_max <= 2, λ_max the stiffest eigenvalue of M(q)⁻¹ B over the joint-limit box
+            (B the plant's viscous damping, :mod:`~nftsmc_pin.sim.stability`), 1 on
+            undamped or lightly damped robots. When that is more than one, a
+            :class:`~nftsmc_pin.exceptions.DiscretizationWarning` line says so; a given
+            number below the stable count (h λ_max >= 2.785) is honoured with a warning
+            line. ``settings["substeps"]`` records the count, ``settings["substeps_reason"]``
+            ``"automatic"`` or ``"given"``, ``settings["damping_rate"]`` λ_max [1/s].
         disturbance: external torque τ_ext(t) added to the plant's input.
         friction: joint friction of the plant, unknown to the controller (added to the
             URDF's, see ``joint_dynamics``).
@@ -89,25 +100,32 @@ def simulate(
             simulates the rigid bodies alone (the controllers never know of either). None
             (the default) means True on a Pinocchio model and, on a MuJoCo plant, the
             plant's own ``damping`` option (an explicit value must then agree with it).
+        allow_outside_limits: run even if the reference (sampled at every control instant)
+            leaves the URDF's position limits or exceeds its velocity limits, or q0 or v0
+            does (:mod:`~nftsmc_pin.sim.limits`); by default such a run is refused before
+            it starts.
 
     Returns:
         The recorded :class:`~nftsmc_pin.sim.result.Result`.
 
     Raises:
         InvalidInputError: bad arguments (sizes, grid, limits, a configuration that is
-            not normalised), or a library controller already running in another thread.
+            not normalised), a reference, q0 or v0 outside the URDF's limits (naming the
+            joint, the instant and the value), or a library controller already running in
+            another thread.
         InsufficientMemoryError: the log (and the result built from it) would not fit in
             the available memory; the message gives the size and a ``record_every`` that
             fits. Checked before the run starts.
         SimulationDivergedError: the state left the finite range or the velocity bound, or
             the controller overflowed; it carries the time, the joint, the state and the
-            partial result.
+            partial result. When the step was too long for the plant's damping the message
+            names that joint and the two fixes (``substeps``, ``joint_dynamics=False``).
     """
     setup = RunSetup(plant, controller, reference, q0, v0, duration, dt, substeps=substeps,
                      disturbance=disturbance, friction=friction, noise=noise,
                      actuator_limit=actuator_limit, velocity_bound=velocity_bound,
                      progress=progress, record_every=record_every,
-                     joint_dynamics=joint_dynamics)
+                     joint_dynamics=joint_dynamics, allow_outside_limits=allow_outside_limits)
     with claimed(setup.law):
         if setup.engine is not None:
             return setup.plant.run(setup)

@@ -7,7 +7,9 @@ groups Rⁿ and SO(2), which commute) v_ref = δ̇ and a_ref = δ̈ exactly. On 
 models whose neutral configuration is zero, q_ref = δ: the paper's eq. 25 is written so.
 
 Each reference evaluates a whole time grid in one vectorised call (:meth:`sample`), so a
-simulation pays nothing per step for it.
+simulation pays nothing per step for it. :func:`default_reference` is a sinusoid fitted
+inside each joint's range (the URDF's position and velocity limits): the command line's
+default, and a reference any example or design can start from.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import pinocchio as pin
 from ..checks import as_vector, per_joint, real_number, real_option
 from ..exceptions import InvalidInputError
 from ..model.configuration import unit_configuration
+from .limits import limited_range, limited_speed
 
 
 @dataclass
@@ -148,3 +151,88 @@ class QuinticReference(Reference):
         ddp = 60 * tau * (1 - tau) * (1 - 2 * tau) / duration**2
         span = goal - start
         return start + span * p, span * dp, span * ddp
+
+
+def default_reference(model: pin.Model, amplitude=0.3, frequency=0.2, *, phase=0.0,
+                      initial_error=0.1, margin: float = 0.05, lower=None,
+                      upper=None) -> SinusoidReference:
+    r"""A sinusoid inside each joint's range: the default reference of ``nftsmc-pin simulate``.
+
+    q_ref,i(t) = c_i + a_i sin(2π f t + φ_i), with per joint, for a range [lo, hi] (the
+    URDF's position limits, or ``lower``/``upper``) of width w = hi − lo, a margin
+    m = ``margin`` w at each end and e_i = \|initial_error_i\|:
+
+    * centre c_i: the neutral configuration q_n,i when the band q_n,i ± (a + e_i) lies in
+      [lo + m, hi − m] (then the run is the one about q = 0 it always was), else the
+      middle (lo + hi) / 2;
+    * amplitude a_i = min(a, r_i − e_i, (1 − margin) v_max,i / (2π f)), r_i the room
+      min(c_i − lo, hi − c_i) − m and v_max,i the velocity limit, and at least 0: the
+      band q_ref(t) ± e_i, hence q0 = q_ref(0) + initial_error, stays inside the range
+      for any phase, and \|v_ref\| <= a_i 2π f under the velocity limit.
+
+    A joint without position limits (continuous, infinite, lower = upper, see
+    :func:`~nftsmc_pin.sim.limits.limited_range`) keeps c = q_n and a (velocity limit
+    still applied). A range narrower than 2 (e_i + m) gives a_i = 0 and leaves q0 outside
+    it: the run core then refuses q0, naming the joint (use a smaller initial error).
+
+    Args:
+        model: the robot (its limits and neutral configuration).
+        amplitude: a [rad] or [m], scalar or per dof (reduced where the range is narrow).
+        frequency: f [Hz], scalar or per dof.
+        phase: φ [rad], scalar or per dof.
+        initial_error: the offset of q0 from q_ref(0) the run will use [rad] (scalar or
+            per dof): the room kept for it.
+        margin: the fraction of each range kept free at each end (0 <= margin < 0.5).
+        lower: the lower end of another box to stay inside (per dof, e.g. a robust
+            design's region); None: the URDF's lower limits.
+        upper: its upper end; None: the URDF's upper limits.
+
+    Returns:
+        A :class:`SinusoidReference` about the neutral configuration (``offset`` c − q_n,
+        per-joint ``amplitude``).
+    """
+    nv = model.nv
+    owner = "default_reference"
+    a, f = per_joint(owner, "amplitude", amplitude, nv), per_joint(owner, "frequency",
+                                                                     frequency, nv)
+    error = np.abs(per_joint(owner, "initial_error", initial_error, nv))
+    margin = real_number(owner, "margin", margin, "0 <= margin < 0.5", "")
+    if not 0 <= margin < 0.5:
+        raise InvalidInputError(f"{owner}: margin must be >= 0 and < 0.5 (a fraction of each "
+                                f"range); got {margin!r}")
+    neutral = pin.neutral(model)
+    low, high = _box(model, lower, upper)
+    offset, amp, sign = np.zeros(nv), np.abs(a), np.where(a < 0, -1.0, 1.0)
+    omega = 2 * math.pi * np.abs(f)
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        if joint.nv != 1:
+            continue
+        i = joint.idx_v
+        speed = float(model.velocityLimit[i])
+        if limited_speed(speed) and omega[i] > 0:
+            amp[i] = min(amp[i], (1 - margin) * speed / omega[i])
+        if joint.nq != 1 or not limited_range(low[i], high[i]):
+            continue
+        q_n, m = neutral[joint.idx_q], margin * (high[i] - low[i])
+        room = min(q_n - low[i], high[i] - q_n) - m
+        centre = q_n if room >= amp[i] + error[i] else 0.5 * (low[i] + high[i])
+        room = min(centre - low[i], high[i] - centre) - m
+        offset[i], amp[i] = centre - q_n, max(0.0, min(amp[i], room - error[i]))
+    return SinusoidReference(offset=offset, amplitude=sign * amp, frequency=frequency,
+                             phase=phase)
+
+
+def _box(model: pin.Model, lower, upper) -> tuple[np.ndarray, np.ndarray]:
+    """Per dof: the position range to stay inside (URDF limits unless given), NaN if none."""
+    low, high = np.full(model.nv, np.nan), np.full(model.nv, np.nan)
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        if joint.nq == joint.nv == 1:
+            low[joint.idx_v] = model.lowerPositionLimit[joint.idx_q]
+            high[joint.idx_v] = model.upperPositionLimit[joint.idx_q]
+    if lower is not None:
+        low = per_joint("default_reference", "lower", lower, model.nv)
+    if upper is not None:
+        high = per_joint("default_reference", "upper", upper, model.nv)
+    return low, high

@@ -5,6 +5,11 @@ Every loop (our RK4 loop, :mod:`.batched`, the MuJoCo loop, and any later one) b
 
 * the checked grid (dt, duration, substeps, ``record_every``), initial state, velocity
   bound, actuator limits and progress callback;
+* the RK4 steps per control period that keep the plant's damping stable
+  (:mod:`.stability`): chosen when ``substeps`` is None, a warning when a given number is
+  below them, the likely cause and its fixes in a divergence's message;
+* the URDF's position and velocity limits (:mod:`.limits`): a reference, q0 or v0 outside
+  them is refused before the run unless ``allow_outside_limits=True``;
 * the controller to call: a library controller as it is, a law of your own wrapped so
   that each torque is checked, or zero torque;
 * the plant's friction as one law (:func:`~.forces.plant_friction_rows`): the run's
@@ -54,8 +59,10 @@ from ..model.configuration import unit_configuration
 from ..model.dynamics import joint_of_dof
 from .disturbance import Friction, MeasurementNoise
 from .forces import combined_friction_rows, disturbance_grid, friction_rows, joint_dynamics_of
+from .limits import JointLimits
 from .memory import check_log_memory
 from .result import Result
+from .stability import AUTO_TARGET, Stiffness, plant_stiffness
 
 #: Control periods per chunk: the reference, the external torque and the noise are sampled
 #: this many periods at a time, so that a long run holds only its log in memory.
@@ -107,20 +114,20 @@ class CheckedController:
 
 # -- checks -------------------------------------------------------------------------------
 
-def check_grid(duration, dt, substeps) -> tuple[int, float, float, int]:
+def check_grid(duration, dt, substeps) -> tuple[int, float, float, int | None]:
     """The number of control periods N and the checked ``dt``, ``duration``, ``substeps``.
 
     ``dt`` and ``duration`` are positive finite numbers [s] (a float32 read as its
     shortest decimal: ``np.float32(1e-3)`` is 1 ms), ``duration`` a whole number of
-    periods; ``substeps`` an integer >= 1 (NumPy integers accepted; bools and floats
-    refused).
+    periods; ``substeps`` None (automatic) or an integer >= 1 (NumPy integers accepted;
+    bools and floats refused).
 
     Raises:
         InvalidInputError: naming the argument.
     """
     dt = positive_number("", "dt", dt, "s")
     duration = positive_number("", "duration", duration, "s")
-    substeps = integer("", "substeps", substeps, 1)
+    substeps = None if substeps is None else integer("", "substeps", substeps, 1)
     steps = round(duration / dt)
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
         raise InvalidInputError(f"duration ({duration} s) must be a whole number of control "
@@ -213,18 +220,62 @@ def sample_reference(reference, plant: pin.Model, t: np.ndarray):
 
 
 def diverged_error(model: pin.Model, k: int, dt: float, message: str, q, v, dof=None,
-                   result=None) -> SimulationDivergedError:
+                   result=None, hint: str = "") -> SimulationDivergedError:
     """The error of a run stopped at control instant ``k``.
 
     It carries the time, the joint of velocity coordinate ``dof`` (if one is to blame),
-    the state (q, v) and the partial ``result``.
+    the state (q, v) and the partial ``result``; ``hint`` (the likely cause and its fixes,
+    :func:`divergence_hint`) goes before the state.
     """
     name = model.names[joint_of_dof(model, dof)] if dof is not None else None
     return SimulationDivergedError(
         f"simulation diverged at t = {k * dt:.6g} s"
         f"{'' if name is None else f', joint {name!r}'}:"
-        f" {message}; q = {q.tolist()}, v = {v.tolist()}",
+        f" {message}{hint}; q = {q.tolist()}, v = {v.tolist()}",
         time=k * dt, joint=name, q=q.copy(), v=v.copy(), result=result)
+
+
+def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bool = True,
+                    stacklevel: int = 2) -> tuple[int, str]:
+    """RK4 steps per control period and why: ``(n, "automatic")`` or ``(given, "given")``.
+
+    None chooses :meth:`~.stability.Stiffness.substeps` (h λ_max <= 2), with one
+    :class:`DiscretizationWarning` line when it subdivides; a given number is honoured,
+    with one warning line when it is below the stable count
+    (:meth:`~.stability.Stiffness.minimum`, h λ_max < 2.785). ``warn=False``: the caller
+    warns (a batch, once). ``stacklevel`` as :func:`warnings.warn`'s, from the caller.
+    """
+    if given is None:
+        count = stiffness.substeps(dt)
+        if count > 1 and warn:
+            warnings.warn(
+                f"simulate: the plant's RK4 step is dt/{count} = {dt / count:.3g} s "
+                f"({count} substeps per control period) for the {stiffness.cause()}; "
+                "substeps=N sets another count, joint_dynamics=False drops the URDF's damping",
+                DiscretizationWarning, stacklevel=stacklevel + 1)
+        return count, "automatic"
+    needed = stiffness.minimum(dt)
+    if warn and given < needed:
+        warnings.warn(
+            f"simulate: substeps = {given} (h = {dt / given:.3g} s) is below the {needed} RK4 "
+            f"steps per control period that keep the plant stable ({stiffness.cause()}): the "
+            f"run will likely diverge; leave substeps unset (automatic: "
+            f"{stiffness.substeps(dt)}) or pass joint_dynamics=False",
+            DiscretizationWarning, stacklevel=stacklevel + 1)
+    return given, "given"
+
+
+def divergence_hint(stiffness: Stiffness, dt: float, substeps: int) -> str:
+    """The likely cause of a divergence and its two fixes, when the damping is stiff for h.
+
+    Empty unless the step h = dt / substeps has h λ_max above the automatic choice's 2.
+    """
+    h = dt / substeps
+    if not h * stiffness.rate > AUTO_TARGET:
+        return ""
+    count = stiffness.substeps(dt)
+    return (f"; likely cause: {stiffness.cause()}, and this run's step is h = {h:.3g} s; "
+            f"fixes: substeps={count} (--substeps {count}), or joint_dynamics=False")
 
 
 # -- one controller, one run at a time -----------------------------------------------------
@@ -303,8 +354,10 @@ class RunSetup:
     """Everything one closed-loop run needs, its arguments checked (see the module docstring).
 
     The arguments are :func:`~nftsmc_pin.sim.loop.simulate`'s, and ``chunk`` (control
-    periods sampled at a time, :data:`CHUNK` by default) and ``warn_sampling`` (False: the
-    caller warns once for a batch of runs). One setup serves one run: its noise streams
+    periods sampled at a time, :data:`CHUNK` by default), ``warn_sampling`` (False: the
+    caller warns once for a batch of runs, of the sampling and of the substeps) and
+    ``check_reference`` (False: the caller checked this reference against the limits
+    already, a batch's runs sharing it). One setup serves one run: its noise streams
     advance as the run draws them.
 
     Attributes:
@@ -312,6 +365,9 @@ class RunSetup:
         model: its Pinocchio model (the plant itself, or an engine plant's ``model``).
         law: the controller as given; ``controller`` what the loop calls.
         steps, dt, duration, substeps, every: the grid (``every``: ``record_every``).
+        substeps_reason: ``"automatic"`` or ``"given"`` (or an engine's own, e.g. the
+            MuJoCo plant's fixed timestep).
+        stiffness: the plant's stiffest damped mode (:class:`~.stability.Stiffness`).
         q0, v0: the checked initial state.
         limit, floor: the actuators' ±limit [N m] (None: unlimited).
         joint_dynamics: whether the URDF's joint dynamics act.
@@ -321,13 +377,14 @@ class RunSetup:
         extra_settings: what an engine adds to the Result's settings.
     """
 
-    def __init__(self, plant, controller, reference, q0, v0, duration, dt, *, substeps=1,
+    def __init__(self, plant, controller, reference, q0, v0, duration, dt, *, substeps=None,
                  disturbance=None, friction=None, noise=None, actuator_limit=None,
                  velocity_bound=1e4, progress: Callable[[int, int], None] | None = None,
-                 record_every=1, joint_dynamics: bool | None = None, chunk: int | None = None,
-                 warn_sampling: bool = True):
-        self._check_arguments(controller, progress, joint_dynamics)
-        self.steps, self.dt, self.duration, self.substeps = check_grid(duration, dt, substeps)
+                 record_every=1, joint_dynamics: bool | None = None,
+                 allow_outside_limits: bool = False, chunk: int | None = None,
+                 warn_sampling: bool = True, check_reference: bool = True):
+        self._check_arguments(controller, progress, joint_dynamics, allow_outside_limits)
+        self.steps, self.dt, self.duration, given = check_grid(duration, dt, substeps)
         self.velocity_bound = check_velocity_bound(velocity_bound)
         self.every = integer("simulate", "record_every", record_every, 1)
         self.progress, self.report_every = progress, max(1, self.steps // 100)
@@ -345,14 +402,20 @@ class RunSetup:
         self.chunk = min(self.steps, CHUNK if chunk is None else chunk)
         self.t_rec = np.arange(0, self.steps, self.every) * self.dt
         self._friction(joint_dynamics)
+        self.stiffness = plant_stiffness(self.model, self._explicit_damping())
+        self.substeps, self.substeps_reason = choose_substeps(self.stiffness, self.dt, given,
+                                                              warn_sampling, stacklevel=3)
         self._draw_noise = noise.sampler(self.nv) if noise is not None else None
         self.limit = effort_limits("simulate", "actuator_limit", self.model, actuator_limit)
         self.floor = None if self.limit is None else -self.limit
         self.extra_settings: dict = {}
+        self.allow_outside_limits = bool(allow_outside_limits)
+        if not self.allow_outside_limits:
+            self._check_limits(check_reference)
 
     # -- construction ---------------------------------------------------------------------
     @staticmethod
-    def _check_arguments(controller, progress, joint_dynamics) -> None:
+    def _check_arguments(controller, progress, joint_dynamics, allow_outside_limits) -> None:
         if progress is not None and not callable(progress):
             raise InvalidInputError(f"simulate: progress must be None or a callable "
                                     f"progress(k, N); got {type(progress).__name__}")
@@ -360,6 +423,9 @@ class RunSetup:
         if joint_dynamics is not None and not isinstance(joint_dynamics, bool | np.bool_):
             raise InvalidInputError(f"joint_dynamics must be True or False; got "
                                     f"{joint_dynamics!r}")
+        if not isinstance(allow_outside_limits, bool | np.bool_):
+            raise InvalidInputError(f"allow_outside_limits must be True or False; got "
+                                    f"{allow_outside_limits!r}")
 
     @staticmethod
     def _plant(plant):
@@ -402,6 +468,38 @@ class RunSetup:
         self.loop_friction_rows = (combined_friction_rows(self.friction, self.nv,
                                                           np.zeros(self.nv), coulomb)
                                    if native else self.friction_rows)
+
+    def _explicit_damping(self) -> np.ndarray:
+        """The viscous b [per dof] the plant integrates explicitly (what limits its step).
+
+        All of it on our RK4; on an engine plant that damps implicitly
+        (``implicit_damping``, e.g. MuJoCo's Euler and implicit integrators) only the part
+        the loop applies itself.
+        """
+        if self.engine is not None and getattr(self.plant, "implicit_damping", False):
+            return self.loop_friction_rows[0]
+        return self.friction_rows[0]
+
+    def _check_limits(self, check_reference: bool) -> None:
+        """Refuse a reference (on the control grid), q0 or v0 outside the URDF's limits."""
+        limits = JointLimits.of(self.model)
+        if self.reference is not None and check_reference:
+            for first, stop in self.chunks():
+                q_ref, v_ref, _ = self.references(first, stop)
+                t = np.arange(first, stop) * self.dt
+                limits.check_positions("the reference q_ref", q_ref, t)
+                limits.check_speeds("the reference's velocity v_ref", v_ref, t)
+        limits.check_positions("the initial configuration q0", self.q0[None, :])
+        limits.check_speeds("the initial velocity v0", self.v0[None, :])
+
+    def use_substeps(self, substeps: int, reason: str) -> None:
+        """Let an engine step ``substeps`` times per period for its own ``reason``.
+
+        (The MuJoCo plant with a fixed ``timestep``.) Warns, as a given count, when it is
+        below the stable count.
+        """
+        self.substeps = choose_substeps(self.stiffness, self.dt, substeps, stacklevel=5)[0]
+        self.substeps_reason = reason
 
     # -- what a loop asks for, chunk by chunk ---------------------------------------------
     def check_memory(self, runs: int = 1) -> None:
@@ -467,13 +565,15 @@ class RunSetup:
         return jsonable({
             "controller": getattr(controller, "name", type(controller).__name__),
             "gains": getattr(controller, "gains", {}),
-            "dt": self.dt, "substeps": self.substeps, "duration": self.duration,
+            "dt": self.dt, "substeps": self.substeps, "substeps_reason": self.substeps_reason,
+            "damping_rate": self.stiffness.rate, "duration": self.duration,
             "steps": self.steps, "record_every": self.every,
             "plant": self.model.name, "nq": self.nq, "nv": self.nv,
             "plant_engine": self.engine or "pinocchio",
             "disturbance": repr(self.disturbance), "friction": repr(self.friction),
             "noise": repr(self.noise), "joint_dynamics": self.joint_dynamics,
-            "actuator_limit": self.limit, "q0": self.q0, "v0": self.v0,
+            "actuator_limit": self.limit, "allow_outside_limits": self.allow_outside_limits,
+            "q0": self.q0, "v0": self.v0,
             **self.extra_settings,
         })
 
@@ -506,5 +606,6 @@ class RunSetup:
                  ) -> SimulationDivergedError:
         """The error of the run stopped at instant k, with what was recorded up to it."""
         partial = self.result(recording, recording.recorded(k), q, v, counters={})
+        hint = divergence_hint(self.stiffness, self.dt, self.substeps)
         return diverged_error(self.model, k, self.dt, message, np.asarray(q), np.asarray(v),
-                              joint, partial)
+                              joint, partial, hint)

@@ -11,11 +11,13 @@ optional but ``urdf``, a path or an example-robot-data name such as ``"ur5"``)::
     controller = "nftsmc"              # nftsmc | smc | tsmc | computed_torque | module:Class
     duration = 5.0                     # [s]
     dt = 1e-3                          # [s] control period
+    substeps = 8                       # RK4 steps per period (default: automatic)
+    allow_outside_limits = false       # true: run a reference outside the URDF's limits
     plant_engine = "pinocchio"         # or "mujoco": MuJoCo steps the robot (docs/mujoco.md)
     [gains]                            # the controller's keyword arguments
     K = 0.5
     k1 = [5.0, 4.0]
-    [reference]                        # sinusoid | quintic | hold
+    [reference]                        # inside (the default) | sinusoid | quintic | hold
     kind = "sinusoid"
     amplitude = 0.3                    # [rad]
     frequency = 0.2                    # [Hz]
@@ -64,7 +66,7 @@ from ..sim.disturbance import (
     SumTorque,
 )
 from ..sim.loop import simulate
-from ..sim.reference import QuinticReference, SinusoidReference
+from ..sim.reference import QuinticReference, SinusoidReference, default_reference
 from ..sim.result import Result
 
 if sys.version_info >= (3, 11):
@@ -132,8 +134,11 @@ def check_scenario_values(values: dict) -> None:
         if key in values and not (_is_number(values[key]) and math.isfinite(values[key])
                                   and values[key] > 0):
             fail(f"'{key}'", "a positive number [s]", values[key])
-    if "substeps" in values and not (_integral(values["substeps"]) and values["substeps"] >= 1):
-        fail("'substeps'", "an integer >= 1", values["substeps"])
+    substeps = values.get("substeps")
+    if substeps is not None and not (_integral(substeps) and substeps >= 1):
+        fail("'substeps'", "an integer >= 1 (or absent: automatic)", substeps)
+    if not isinstance(values.get("allow_outside_limits", False), bool):
+        fail("'allow_outside_limits'", "true or false", values["allow_outside_limits"])
     if "initial_error" in values and not _is_numbers(values["initial_error"]):
         fail("'initial_error'", "a number or a list of numbers [rad]", values["initial_error"])
     limit = values.get("actuator_limit")
@@ -174,7 +179,11 @@ class Scenario:
             ``"module:Class"`` for a law of your own.
         gains: the controller's keyword arguments; unnamed ones keep its defaults (the
             paper's values for the library's laws).
-        reference: ``{"kind": "sinusoid", "offset", "amplitude", "frequency", "phase"}``,
+        reference: ``{"kind": "inside", "amplitude", "frequency", "phase", "margin"}``
+            (the default, 0.3 rad at 0.2 Hz: a sinusoid fitted inside each joint's range,
+            :func:`~nftsmc_pin.sim.reference.default_reference`, with room for
+            ``initial_error``), ``{"kind": "sinusoid", "offset", "amplitude", "frequency",
+            "phase"}`` (the default kind when a table names none),
             ``{"kind": "quintic", "start", "goal", "move_time", "t_start"}`` or
             ``{"kind": "hold"}``; angles [rad], frequency [Hz], times [s]. Around the
             neutral configuration, in the tangent space.
@@ -184,7 +193,10 @@ class Scenario:
             ``sine_frequency`` Hz) and ``random`` (std, with ``random_seed``) [N m].
         friction: ``viscous`` [N m s/rad], ``coulomb`` [N m].
         noise: ``q_std`` [rad], ``v_std`` [rad/s], ``seed``.
-        duration, dt, substeps: simulated time and control period [s], RK4 steps per period.
+        duration, dt, substeps: simulated time and control period [s], RK4 steps per period
+            (None: automatic, stable for the plant's damping; a given number wins).
+        allow_outside_limits: run a reference (or q0) outside the URDF's limits, which is
+            refused otherwise (:func:`~nftsmc_pin.sim.loop.simulate`).
         actuator_limit: None, "urdf" or limits [N m] applied to the plant's input.
         plant_engine: ``"pinocchio"`` (our RK4 on Pinocchio) or ``"mujoco"`` (a
             :class:`~nftsmc_pin.mujoco.plant.MujocoPlant` of the same URDF; the ``plant``
@@ -197,7 +209,7 @@ class Scenario:
     lock_joints: list = field(default_factory=list)
     controller: str = "nftsmc"
     gains: dict = field(default_factory=dict)
-    reference: dict = field(default_factory=lambda: {"kind": "sinusoid", "amplitude": 0.3,
+    reference: dict = field(default_factory=lambda: {"kind": "inside", "amplitude": 0.3,
                                                       "frequency": 0.2})
     initial_error: object = 0.1
     plant: dict = field(default_factory=dict)
@@ -206,8 +218,9 @@ class Scenario:
     noise: dict = field(default_factory=dict)
     duration: float = 5.0
     dt: float = 1e-3
-    substeps: int = 1
+    substeps: int | None = None
     actuator_limit: object = None
+    allow_outside_limits: bool = False
     plant_engine: str = "pinocchio"
     mujoco: dict = field(default_factory=dict)
 
@@ -298,11 +311,19 @@ class Scenario:
             return  # make_controller says why (an unknown name, a module not found)
         check_gain_names(cls, self.gains)
 
-    def make_reference(self):
-        """The reference trajectory object of :mod:`nftsmc_pin.sim.reference`."""
+    def make_reference(self, model: pin.Model | None = None):
+        """The reference trajectory object of :mod:`nftsmc_pin.sim.reference`.
+
+        ``model`` (the robot) is needed by the kind ``inside``, fitted in its limits.
+        """
         spec = dict(self.reference)
         kind = spec.pop("kind", "sinusoid")
         try:
+            if kind == "inside":
+                if model is None:
+                    raise InvalidInputError("reference kind 'inside' is fitted in the robot's "
+                                            "limits: make_reference(model) needs the model")
+                return default_reference(model, initial_error=self.initial_error, **spec)
             if kind == "sinusoid":
                 return SinusoidReference(**spec)
             if kind == "quintic":
@@ -313,8 +334,8 @@ class Scenario:
             raise InvalidInputError(f"bad [reference] keys for kind {kind!r}: {exc}") from exc
         if kind == "hold" and not spec:  # the neutral configuration, held
             return SinusoidReference()
-        raise InvalidInputError(f"unknown reference kind {kind!r} (sinusoid, quintic, hold) or "
-                                f"extra keys {sorted(spec)}")
+        raise InvalidInputError(f"unknown reference kind {kind!r} (inside, sinusoid, quintic, "
+                                f"hold) or extra keys {sorted(spec)}")
 
     def make_disturbance(self):
         """The sum of the ``disturbance`` entries, or None."""
@@ -342,7 +363,7 @@ class Scenario:
         nominal = self.nominal_model() if nominal is None else nominal
         engine_plant = self.engine_plant(self.plant_model(nominal))
         plant = getattr(engine_plant, "model", engine_plant)  # Pinocchio's view of it
-        reference = self.make_reference()
+        reference = self.make_reference(plant)
         q_ref0, v_ref0, _ = reference.at(plant, 0.0)
         error = per_joint("scenario", "initial_error", self.initial_error, plant.nv)
         try:
@@ -361,7 +382,8 @@ class Scenario:
         result = simulate(run.plant, run.controller, run.reference, run.q0, run.v0,
                           self.duration, self.dt, substeps=self.substeps,
                           disturbance=run.disturbance, friction=run.friction, noise=run.noise,
-                          actuator_limit=self.actuator_limit, progress=progress)
+                          actuator_limit=self.actuator_limit, progress=progress,
+                          allow_outside_limits=self.allow_outside_limits)
         result.settings["scenario"] = jsonable(dataclasses.asdict(self))
         return result
 
