@@ -14,7 +14,8 @@ The default budget describes what a robot met for the first time is likely to di
 * an unknown torque of 1 % of each joint's effort limit (none where the URDF gives none);
 * the URDF's own joint damping and Coulomb friction, which our plants apply and the laws'
   rigid-body model does not know, as ranges from 0 to the URDF's values;
-* the region of the default run: |e(0)| <= 0.1 rad about a reference inside the limits.
+* the region of the default run: |e(0)| <= 0.1 rad about its reference, 0.3 rad sines at
+  0.2 Hz inside the joints' ranges (:func:`~nftsmc_pin.sim.reference.default_reference`).
 
 Why a design rather than the paper's 2-link gains: the laws act on accelerations, so what a
 gain buys depends on the robot's inverse inertia. The paper's ρ + δ = 0.8 rad/s² beats a
@@ -30,6 +31,7 @@ import pinocchio as pin
 
 from ..exceptions import DesignError
 from ..model.cache import model_digest, remembered
+from ..sim.reference import default_reference
 from .budget import Uncertainty
 from .designer import design
 
@@ -69,8 +71,8 @@ def suited_design(model: pin.Model, law: str, dt: float = DT):
 def _design(model, law, dt):
     budget = default_budget(model)
     try:
-        return design(model, law, budget, dt=dt, n_states=STATES, n_interior=INTERIOR,
-                      fit_limits=True)
+        return design(model, law, budget, dt=dt, reference=default_reference(model),
+                      duration=5.0, n_states=STATES, n_interior=INTERIOR, fit_limits=True)
     except DesignError as exc:
         raise DesignError(f"no default gains for {law} on {model.name}: {exc}") from None
 

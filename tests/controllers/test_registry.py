@@ -79,8 +79,7 @@ def test_a_law_by_name_class_or_import_path():
 
 def test_defaults_and_gains_come_from_the_constructor():
     assert registry.default_gains(PDLaw) == {"kp": 100.0, "kd": 20.0}
-    assert registry.default_gains(nf.SMC) == {"lam": 1.0, "K": 10.0, "phi": 0.006,
-                                              "torque_limit": None}
+    assert registry.default_gains(nf.SMC) == {"lam": 1.0, "K": 10.0, "phi": 0.006}
     registry.check_gain_names(PDLaw, {"kp": 1.0})
     registry.check_gain_names(Anything, {"whatever": 1.0})  # **gains takes any name
     with pytest.raises(InvalidInputError, match=r"unknown gain\(s\) \['ki'\] for PDLaw; its "

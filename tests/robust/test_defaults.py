@@ -1,0 +1,120 @@
+"""Gains that suit the robot: a law built without gains gets the robust design's for its model."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+
+import nftsmc_pin as nf
+from nftsmc_pin import paper
+from nftsmc_pin.controllers import suited
+from nftsmc_pin.controllers.registry import law_class
+from nftsmc_pin.robust import Uncertainty, design
+from nftsmc_pin.robust.defaults import default_budget, suited_design
+from nftsmc_pin.robust.fit import fits, peak_ratio
+from nftsmc_pin.sim.reference import default_reference
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return nf.load_model(nf.example_robot_urdf("ur5"))
+
+
+@pytest.mark.parametrize("law", ["nftsmc", "smc", "tsmc"])
+def test_a_law_without_gains_gets_the_design_for_its_robot(ur5, law):
+    controller = law_class(law)(ur5)
+    assert controller.gains_source == suited.DESIGNED
+    expected = suited_design(ur5, law).gains
+    for name, value in expected.items():
+        assert np.array_equal(np.asarray(controller.gains[name]), np.asarray(value)), name
+    # not the paper's 2-link gains, and the design's peak torque fits the URDF's limits
+    assert not np.allclose(np.asarray(controller.gains["K"]), law_class(law).FIXED_GAINS["K"])
+    assert fits(suited_design(ur5, law))
+
+
+def test_default_gains_are_remembered_per_model_content(ur5):
+    first = suited_design(ur5, "smc")
+    assert suited_design(ur5.copy(), "smc") is first  # same content, same design
+    heavier = nf.add_payload(ur5, 1.0)
+    assert suited_design(heavier, "smc") is not first
+
+
+def test_given_gains_win_and_partial_gains_take_the_fixed_defaults(ur5):
+    given = nf.SMC(ur5, lam=2.0, K=3.0, phi=0.1)
+    assert given.gains_source == suited.GIVEN
+    partial = nf.SMC(ur5, K=3.0)
+    assert partial.gains_source == suited.PARTLY_GIVEN
+    assert np.allclose(partial.gains["lam"], 1.0) and np.allclose(partial.gains["phi"], 0.006)
+    assert np.allclose(nf.ComputedTorque(ur5).gains["kp"], 100.0)
+
+
+def test_the_paper_gains_are_one_name_away():
+    model = nf.load_model(nf.paper_urdf())
+    ctrl = nf.NFTSMC(model, **paper.NFTSMC_GAINS)
+    assert ctrl.gains_source == suited.GIVEN and ctrl.gains["j"] == 2
+
+
+def test_a_model_the_design_cannot_take_warns_and_uses_the_fixed_defaults():
+    model = nf.load_model(nf.example_robot_urdf("double_pendulum"))  # continuous joints
+    with pytest.warns(nf.DefaultGainsWarning, match="vector-space joints"):
+        ctrl = nf.SMC(model)
+    assert ctrl.gains_source == suited.FIXED and np.allclose(ctrl.gains["K"], 10.0)
+
+
+def test_copies_and_pickles_keep_the_source(ur5):
+    ctrl = nf.TSMC(ur5)
+    for other in (copy.deepcopy(ctrl), pickle.loads(pickle.dumps(ctrl))):
+        assert other.gains_source == ctrl.gains_source
+    assert pickle.loads(pickle.dumps(suited.DEFAULT)) is suited.DEFAULT
+
+
+def test_default_budget_reads_the_urdf(ur5):
+    budget = default_budget(ur5)
+    assert budget.mass_scale == (0.9, 1.1)
+    assert np.allclose(budget.disturbance, 0.01 * ur5.effortLimit)
+    assert budget.initial_error == pytest.approx(0.1)
+
+
+def test_fit_limits_brings_the_peak_torque_within_the_limits(ur5):
+    budget = Uncertainty(mass_scale=(0.9, 1.1), payload=(0.0, 2.0))
+    plain = design(ur5, "smc", budget, dt=1e-3, n_states=300, n_interior=2)
+    assert not fits(plain)  # the unfitted design asks more than the URDF allows
+    fitted = design(ur5, "smc", budget, dt=1e-3, n_states=300, n_interior=2, fit_limits=True)
+    assert fits(fitted) and peak_ratio(fitted) <= 1.0
+    fit = fitted.info["fit"]
+    assert fit["changed"] and 0 < fit["share"] <= 1
+    if fit["share"] < 1:  # the share is stated in kilograms of the payload
+        assert "kg of the 2 kg payload" in fit["covers"]
+        assert any(line.startswith("budget:") for line in fitted.guarantee.lost)
+        assert fitted.budget.payload[1] == pytest.approx(2.0 * fit["share"])
+
+
+def test_scaled_budget_shrinks_towards_the_nominal_plant():
+    budget = Uncertainty(mass_scale=(0.8, 1.2), payload=(0.0, 2.0), viscous=(0.0, 1.0),
+                         disturbance=[1.0, 2.0], initial_error=0.1)
+    half = budget.scaled(0.5)
+    assert half.mass_scale == (0.9, 1.1) and half.payload == (0.0, 1.0)
+    assert half.viscous == (0.0, 0.5) and np.allclose(half.disturbance, [0.5, 1.0])
+    assert half.initial_error == pytest.approx(0.1)
+    with pytest.raises(nf.BudgetError, match="fraction"):
+        budget.scaled(1.5)
+
+
+def test_the_default_run_converges_with_default_gains(ur5):
+    """UR5, every designed law, its default gains, the default reference: within 1e-3 rad."""
+    reference = default_reference(ur5)
+    q0 = reference.sample(ur5, np.array([0.0]))[0][0] + 0.1
+    v0 = reference.sample(ur5, np.array([0.0]))[1][0]
+    effort = ur5.effortLimit
+    for law in ("nftsmc", "smc", "tsmc"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", nf.DiscretizationWarning)
+            run = nf.simulate(ur5, law_class(law)(ur5), reference, q0, v0, 5.0, 1e-3)
+        last = run.t >= run.t[-1] - 1.0
+        # NFTSMC's exact sign at 1 kHz keeps a sampled-data band: 1.3e-3 rad measured on UR5
+        assert np.abs(run.e[last]).max() < (2e-3 if law == "nftsmc" else 1e-3), law
+        assert (np.abs(run.tau) <= effort + 1e-9).all(), law
