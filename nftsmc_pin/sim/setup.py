@@ -565,6 +565,7 @@ class RunSetup:
         return jsonable({
             "controller": getattr(controller, "name", type(controller).__name__),
             "gains": getattr(controller, "gains", {}),
+            "gains_source": getattr(controller, "gains_source", "given"),
             "dt": self.dt, "substeps": self.substeps, "substeps_reason": self.substeps_reason,
             "damping_rate": self.stiffness.rate, "duration": self.duration,
             "steps": self.steps, "record_every": self.every,
