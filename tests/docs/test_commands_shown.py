@@ -339,6 +339,10 @@ def test_benchmark_shown_runs(command, tmp_path, full_size):
     assert result.stdout.strip()
 
 
+PAPER_NFTSMC = {"k1": 5.0, "k2": 0.8, "gamma": 1.5, "beta": 1.2, "rho": 0.7, "delta": 0.1,
+                "K": 0.2, "j": 2}  # nftsmc_pin.paper.NFTSMC_GAINS, written out as the README does
+
+
 def test_readme_simulate_gains_work_where_the_papers_fail(tmp_path, capsys):
     """The README's claim, at its full 5 s: its gains track; the paper's leave a wrist away."""
     import numpy as np
@@ -349,8 +353,11 @@ def test_readme_simulate_gains_work_where_the_papers_fail(tmp_path, capsys):
     tokens = shlex.split(shown)[1:]
     paper = [t for i, t in enumerate(tokens)
              if t != "--gain" and (i == 0 or tokens[i - 1] != "--gain")]
+    for name, value in PAPER_NFTSMC.items():  # the paper's gains, given (not the defaults)
+        paper += ["--gain", f"{name}={value}"]
     final, iae = {}, {}
-    for name, args in (("shown", tokens), ("paper", paper)):
+    designed = paper[:len(paper) - 2 * len(PAPER_NFTSMC)]  # no gain: designed for the UR5
+    for name, args in (("shown", tokens), ("paper", paper), ("designed", designed)):
         out = tmp_path / name
         assert cli.main([*args, "--quiet", "--no-figures", "--out", str(out)]) == 0
         run = Result.load(out / "result.npz")
@@ -359,5 +366,6 @@ def test_readme_simulate_gains_work_where_the_papers_fail(tmp_path, capsys):
     capsys.readouterr()
     assert final["shown"].max() < 0.025  # README: within 0.022 rad
     assert final["paper"][-1] > 5.0  # README: wrist 3 6.8 rad away
+    assert 2.0 < final["designed"][-1] < 3.0  # README: the default gains, 2.4 rad away
     assert iae["shown"] == pytest.approx(0.47, abs=0.01)
     assert iae["paper"] == pytest.approx(46, abs=1)

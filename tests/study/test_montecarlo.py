@@ -418,7 +418,8 @@ def test_diverging_runs_are_recorded_and_the_study_goes_on(engine):
 @pytest.mark.parametrize("engine", ["serial", "batched"])
 def test_invalid_sample_is_an_error_row(engine):
     study = Study(Scenario(urdf=URDF, duration=0.2), {"plant.mass_scale": (-1.0, 2.0)})
-    table = monte_carlo(study, ("nftsmc", "smc"), n=6, seed=0, engine=engine)
+    # the paper's gains: a plant ten times lighter than the model diverges with them
+    table = monte_carlo(study, ("nftsmc", "smc"), n=6, seed=0, engine=engine, gains="paper")
     assert len(table.rows) == 12
     for row in table.rows:
         if row["plant.mass_scale"] < 0:
@@ -591,7 +592,7 @@ def test_unknown_sample_keys_never_run_silently(tmp_path):
 def test_study_table_csv_select_column(tmp_path):
     study = Study(Scenario(urdf=URDF, duration=0.2),
                   {"initial_error": (-0.1, 0.1), "disturbance.constant": (0.0, 5e4)})
-    table = monte_carlo(study, ("nftsmc", "smc"), n=5, seed=0)
+    table = monte_carlo(study, ("nftsmc", "smc"), n=5, seed=0, gains="paper")
     assert table.controllers == ("nftsmc", "smc")
     columns = table.columns
     assert columns[:4] == ["sample", "controller", "status", "error"]
