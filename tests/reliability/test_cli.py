@@ -310,12 +310,11 @@ def test_tune_whose_every_evaluation_fails_exits_1(capsys, tmp_path):
     assert "terminated successfully" not in err
 
 
-@pytest.mark.filterwarnings("ignore::nftsmc_pin.exceptions.DiscretizationWarning")
 def test_tune_reports_gains_inside_the_bounds_and_its_failures(tmp_path):
-    """The paper's SMC K = 10 lies outside [20, 30]: the answer must not fall back to it."""
-    result = tune("smc", small_study(tmp_path), {"K": (20.0, 30.0)}, n_scenarios=1,
+    """The paper's SMC K = 10 lies outside [2, 5]: the answer must not fall back to it."""
+    result = tune("smc", small_study(tmp_path), {"K": (2.0, 5.0)}, n_scenarios=1,
                   maxiter=2, popsize=3)
-    assert 20.0 <= result.gains["K"] <= 30.0
+    assert 2.0 <= result.gains["K"] <= 5.0
     assert result.runs == result.evaluations and result.failed_runs == 0
     with pytest.raises(RunFailedError, match="inside the bounds failed"):
         tune("smc", small_study(tmp_path), {"K": (-2.0, -1.0)}, n_scenarios=1, maxiter=1,
@@ -365,14 +364,18 @@ def test_warnings_print_once_per_cause_as_one_line(capsys, tmp_path):
 
 
 def test_tune_warnings_once_above_a_bar_that_finishes(capsys, tmp_path):
-    assert main(["tune", "--scenario", str(small_study(tmp_path)), "--controller", "smc",
-                 "--bound", "phi=0.001,0.002", "--maxiter", "5", "--popsize", "3",
+    """The starting gains (K = 10, phi = 0.001: dt K/phi = 10) are undersampled and no
+    candidate; the candidates (K <= 1) are not: one warning, with its count."""
+    study = small_study(tmp_path, 'controller = "smc"\n[gains]\nphi = 0.001')
+    assert main(["tune", "--scenario", str(study), "--controller", "smc",
+                 "--bound", "K=0.1,5", "--maxiter", "5", "--popsize", "3",
                  "--scenarios", "1", "--no-figures", "--out", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err
     warnings = [line for line in err.replace("\r", "\n").splitlines()
                 if "DiscretizationWarning" in line]
-    assert warnings[0].startswith("nftsmc-pin: DiscretizationWarning: SMC: dt K/phi")
-    assert len(warnings) == 2 and "came" in warnings[1] and "more time(s)" in warnings[1]
+    assert warnings[0].startswith("nftsmc-pin: DiscretizationWarning: SMC: dt K/phi = 10 ")
+    assert warnings[0].endswith("[1 such warning(s) in the tuning's runs]")
+    assert len(warnings) == 1
     bar = [line for line in err.replace("\r", "\n").splitlines() if "generations" in line]
     assert "100%" in bar[-1]
 
