@@ -365,8 +365,9 @@ def tune(
         failure_cost: the cost of a run that fails (diverges, bad gains).
         callback: called as ``callback(generation, best_cost)`` after each generation.
         sampling_ratio: the largest sampled-data ratio of a candidate, 0 < r < 2 (1: the
-            nominal layer deadbeat, stable on plants down to half the model's inertia);
-            ignored for a law without ``sampling_ratio``.
+            nominal layer deadbeat, stable on plants down to half the model's inertia; a
+            study whose plants are lighter, κ = (M⁻¹M̂)_ii up to κ_max, needs
+            r < 2/κ_max); ignored for a law without ``sampling_ratio``.
 
     Returns:
         The best gains and cost, the baseline (starting) gains and cost, the history, the
