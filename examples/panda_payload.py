@@ -3,14 +3,13 @@
 import argparse
 
 import numpy as np
-import pinocchio as pin
 
 import nftsmc_pin as nf
 from nftsmc_pin.model.perturb import add_payload
 from nftsmc_pin.paper import NFTSMC_GAINS, SMC_GAINS, TSMC_GAINS
 from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.sim.metrics import metrics
-from nftsmc_pin.sim.reference import SinusoidReference
+from nftsmc_pin.sim.reference import default_reference
 from nftsmc_pin.viz.plots import paper_figures
 
 parser = argparse.ArgumentParser(description=__doc__)
@@ -22,9 +21,9 @@ args = parser.parse_args()
 fingers = ("panda_finger_joint1", "panda_finger_joint2")
 nominal = nf.load_model(nf.example_robot_urdf("panda"), lock_joints=fingers)
 plant = add_payload(nominal, args.payload, frame="panda_hand_tcp")  # what the robot really is
-base = pin.neutral(nominal)
-base[3] = -1.5  # elbow bent (the neutral q4 = 0 is outside the Panda's joint range)
-reference = SinusoidReference(amplitude=0.3, frequency=0.25, base=base)
+# 0.3 rad at 0.25 Hz inside each joint's range (q4 = 0 and q6 = 0 are at or outside the
+# Panda's: those joints swing about the middle of their ranges)
+reference = default_reference(nominal, amplitude=0.3, frequency=0.25, initial_error=0.0)
 q0, _, _ = reference.at(plant, 0.0)
 controllers = {"NFTSMC": nf.NFTSMC(nominal, **NFTSMC_GAINS), "SMC": nf.SMC(nominal, **SMC_GAINS),
                "TSMC": nf.TSMC(nominal, **TSMC_GAINS)}

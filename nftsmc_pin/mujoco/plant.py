@@ -91,6 +91,9 @@ class MujocoPlant:
 
     #: The engine's name in results (``plant_engine``).
     engine = "mujoco"
+    #: How to run without the damping that limits the step (a divergence's message).
+    without_damping = ("MujocoPlant(..., damping=False), or an integrator that damps "
+                       "implicitly (integrator='implicitfast')")
 
     def __init__(
         self,

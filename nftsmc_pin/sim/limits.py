@@ -109,7 +109,7 @@ class JointLimits:
             ">", "upper", self.upper[i])
         when = "" if t is None else f" at t = {t[k]:.6g} s"
         raise InvalidInputError(
-            f"{what} leaves joint {self.q_names[i]!r}'s position range{when}: "
+            f"{what} leaves the position range of joint {self.q_names[i]!r}{when}: "
             f"{values[k, i]:.6g} {unit} {side[0]} its {side[1]} limit {side[2]:.6g} {unit} "
             f"(URDF range [{self.lower[i]:.6g}, {self.upper[i]:.6g}] {unit}); keep it inside "
             f"(nftsmc_pin.sim.reference.default_reference fits a sinusoid in the ranges) or "
@@ -126,6 +126,6 @@ class JointLimits:
         k, i = (int(x) for x in np.argwhere(bad)[0])
         unit, when = self.v_units[i], "" if t is None else f" at t = {t[k]:.6g} s"
         raise InvalidInputError(
-            f"{what} exceeds joint {self.v_names[i]!r}'s velocity limit{when}: "
+            f"{what} exceeds the velocity limit of joint {self.v_names[i]!r}{when}: "
             f"|{v[k, self.v_index[i]]:.6g}| {unit} > {self.speed[i]:.6g} {unit} (URDF "
             f"<limit velocity>); slow it down (a smaller amplitude or frequency) or {_HOW}")

@@ -265,17 +265,20 @@ def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bo
     return given, "given"
 
 
-def divergence_hint(stiffness: Stiffness, dt: float, substeps: int) -> str:
+def divergence_hint(stiffness: Stiffness, dt: float, substeps: int,
+                    without_damping: str = "joint_dynamics=False") -> str:
     """The likely cause of a divergence and its two fixes, when the damping is stiff for h.
 
     Empty unless the step h = dt / substeps has h λ_max above the automatic choice's 2.
+    ``without_damping``: how to run this plant without its damping (an engine plant's
+    ``without_damping``, e.g. MuJoCo's).
     """
     h = dt / substeps
     if not h * stiffness.rate > AUTO_TARGET:
         return ""
     count = stiffness.substeps(dt)
     return (f"; likely cause: {stiffness.cause()}, and this run's step is h = {h:.3g} s; "
-            f"fixes: substeps={count} (--substeps {count}), or joint_dynamics=False")
+            f"fixes: substeps={count} (--substeps {count}), or {without_damping}")
 
 
 # -- one controller, one run at a time -----------------------------------------------------
@@ -606,6 +609,7 @@ class RunSetup:
                  ) -> SimulationDivergedError:
         """The error of the run stopped at instant k, with what was recorded up to it."""
         partial = self.result(recording, recording.recorded(k), q, v, counters={})
-        hint = divergence_hint(self.stiffness, self.dt, self.substeps)
+        hint = divergence_hint(self.stiffness, self.dt, self.substeps,
+                               getattr(self.plant, "without_damping", "joint_dynamics=False"))
         return diverged_error(self.model, k, self.dt, message, np.asarray(q), np.asarray(v),
                               joint, partial, hint)
