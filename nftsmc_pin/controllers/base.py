@@ -37,6 +37,7 @@ import pinocchio as pin
 from ..checks import as_vector, effort_limits, gain_vector, positive_number, require
 from ..exceptions import InvalidGainError, InvalidInputError, NumericalError, UnsupportedModelError
 from ..model.configuration import UnitBlocks
+from ..model.dynamics import joint_dynamics_torque, urdf_joint_dynamics
 from ..model.dynamics import joint_of_dof as _joint_of_dof
 from . import layout, suited
 
@@ -67,6 +68,16 @@ class Controller:
         torque_limit: ``None`` (no saturation, the default), ``"urdf"`` for the model's
             ``effortLimit`` (0 meaning unlimited), or a scalar or length-nv array of
             positive limits [N m] or [N]; the torque is clipped to ±limit.
+        joint_dynamics: whether the law feeds forward the URDF's joint damping b and
+            Coulomb friction F_c (``<dynamics damping friction>``, which our plants apply):
+            τ = M a_cmd + C v + G + b v_ref + F_c tanh(v_ref / v_s), v_s = 1e-3 rad/s, the
+            plant's own friction law at the reference's velocity. At the measured velocity
+            instead, a light joint whose damping acts faster than the control period
+            (dt b / J > 1: xArm 7's last joint has 15) would lose most of what the law
+            commands between samples; at v_ref the rest, −b ė − F_c (tanh(v / v_s) −
+            tanh(v_ref / v_s)), opposes the error's rate. Default True; nothing changes on a
+            URDF without them. False: the rigid-body model only (the URDF's friction is
+            then a disturbance).
     """
 
     #: The law's id in the compiled kernels (:mod:`nftsmc_pin.controllers.kernels`).
@@ -87,7 +98,7 @@ class Controller:
     #: loads (the kernels import the laws' compiled parts, so this module cannot import them).
     _kernels = None
 
-    def __init__(self, model: pin.Model, *, torque_limit=None):
+    def __init__(self, model: pin.Model, *, torque_limit=None, joint_dynamics=True):
         if not isinstance(model, pin.Model):
             raise InvalidInputError(
                 f"{type(self).__name__}: model must be a pinocchio.Model (see load_model); "
@@ -106,6 +117,11 @@ class Controller:
         self._torque_limit = effort_limits(type(self).__name__, "torque_limit", model,
                                            torque_limit, error=InvalidGainError)
         self._torque_floor = None if self._torque_limit is None else -self._torque_limit
+        if not isinstance(joint_dynamics, bool | np.bool_):
+            raise InvalidInputError(f"{type(self).__name__}: joint_dynamics must be True or "
+                                    f"False; got {joint_dynamics!r}")
+        self.joint_dynamics = bool(joint_dynamics)
+        self._friction = urdf_joint_dynamics(model) if joint_dynamics else None
         self.guard_hits = 0
         self.calls = 0
         self._bind()
@@ -160,9 +176,9 @@ class Controller:
             self._diagnose(code, q, v, q_ref, v_ref, a_ref)
         self.guard_hits += code
         self.calls += 1
-        return self._torque(q, v)
+        return self._torque(q, v, v_ref)
 
-    def _torque(self, q, v) -> np.ndarray:
+    def _torque(self, q, v, v_ref) -> np.ndarray:
         tau = pin.rnea(self.model, self.data, q, v, self._a_cmd)
         # One cheap check: the sum of τ is finite unless an entry is not (or all add up to
         # beyond 1.8e308, where the diagnosis below lets it pass). No overflow warning either.
@@ -175,10 +191,21 @@ class Controller:
                     f"commanded acceleration a_cmd = {self._a_cmd.tolist()}: tau = "
                     f"{tau.tolist()}; a_cmd or v is too large for this model"
                 )
+        if self._friction is not None:  # fed forward at the reference's velocity
+            tau += joint_dynamics_torque(v_ref, *self._friction)
         if self._torque_limit is not None:  # in place, bounds made once: np.clip costs more
             np.minimum(tau, self._torque_limit, out=tau)
             np.maximum(tau, self._torque_floor, out=tau)
         return tau
+
+    def add_joint_dynamics(self, v_ref: np.ndarray, tau: np.ndarray) -> None:
+        """Add the URDF's joint dynamics the law feeds forward (``joint_dynamics``) to ``tau``.
+
+        For the batched simulator, whose torques are RNEA's of :meth:`control_batch`'s
+        a_cmd: ``v_ref`` is (B, nv) or (1, nv), ``tau`` (B, nv), updated in place.
+        """
+        if self._friction is not None:
+            tau += joint_dynamics_torque(v_ref, *self._friction)
 
     def _compute_checked(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         """The slow path: convert and check every argument, then run the law."""
@@ -200,7 +227,7 @@ class Controller:
             self._diagnose(code, q, v, q_ref, v_ref, a_ref)
         self.guard_hits += code
         self.calls += 1
-        return self._torque(q, v)
+        return self._torque(q, v, v_ref)
 
     def _diagnose(self, code, *state):
         if code in (layout.BAD_SIZE, layout.NONFINITE_INPUT):

@@ -56,8 +56,9 @@ class ComputedTorque(base.Controller):
     name = "ComputedTorque"
     sliding_unit = "rad/s"
 
-    def __init__(self, model: pin.Model, kp=DEFAULT, kd=DEFAULT, *, torque_limit=None):
-        super().__init__(model, torque_limit=torque_limit)
+    def __init__(self, model: pin.Model, kp=DEFAULT, kd=DEFAULT, *, torque_limit=None,
+                 joint_dynamics=True):
+        super().__init__(model, torque_limit=torque_limit, joint_dynamics=joint_dynamics)
         kp, kd = self._chosen(kp=kp, kd=kd)
         kp, kd = self._gain("kp", kp), self._gain("kd", kd)
         self._require("kp", kp, kp >= 0, "kp >= 0")

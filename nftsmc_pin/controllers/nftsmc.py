@@ -130,8 +130,9 @@ class NFTSMC(base.Controller):
     sliding_unit = "rad"
 
     def __init__(self, model: pin.Model, k1=DEFAULT, k2=DEFAULT, gamma=DEFAULT, beta=DEFAULT,
-                 rho=DEFAULT, delta=DEFAULT, K=DEFAULT, j=DEFAULT, *, torque_limit=None):
-        super().__init__(model, torque_limit=torque_limit)
+                 rho=DEFAULT, delta=DEFAULT, K=DEFAULT, j=DEFAULT, *, torque_limit=None,
+                 joint_dynamics=True):
+        super().__init__(model, torque_limit=torque_limit, joint_dynamics=joint_dynamics)
         k1, k2, gamma, beta, rho, delta, K, j = self._chosen(
             k1=k1, k2=k2, gamma=gamma, beta=beta, rho=rho, delta=delta, K=K, j=j)
         k1, k2 = self._gain("k1", k1), self._gain("k2", k2)

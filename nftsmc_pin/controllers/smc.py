@@ -68,8 +68,8 @@ class SMC(base.BoundaryLayerController):
     sliding_unit = "rad/s"
 
     def __init__(self, model: pin.Model, lam=DEFAULT, K=DEFAULT, phi=DEFAULT, *,
-                 torque_limit=None):
-        super().__init__(model, torque_limit=torque_limit)
+                 torque_limit=None, joint_dynamics=True):
+        super().__init__(model, torque_limit=torque_limit, joint_dynamics=joint_dynamics)
         lam, K, phi = self._chosen(lam=lam, K=K, phi=phi)
         lam, K, phi = self._gain("lam", lam), self._gain("K", K), self._gain("phi", phi)
         self._require("lam", lam, lam > 0, "lam > 0")

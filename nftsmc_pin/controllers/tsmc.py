@@ -92,8 +92,9 @@ class TSMC(base.BoundaryLayerController):
     sliding_unit = "rad/s"
 
     def __init__(self, model: pin.Model, alpha=DEFAULT, beta=DEFAULT, K=DEFAULT, phi=DEFAULT,
-                 eps=DEFAULT, *, torque_limit=None):
-        super().__init__(model, torque_limit=torque_limit)
+                 eps=DEFAULT, *, torque_limit=None,
+                 joint_dynamics=True):
+        super().__init__(model, torque_limit=torque_limit, joint_dynamics=joint_dynamics)
         alpha, beta, K, phi, eps = self._chosen(alpha=alpha, beta=beta, K=K, phi=phi, eps=eps)
         alpha, beta = self._gain("alpha", alpha), self._gain("beta", beta)
         K, phi, eps = self._gain("K", K), self._gain("phi", phi), self._gain("eps", eps)

@@ -54,3 +54,31 @@ def joint_of_dof(model: pin.Model, dof: int) -> int:
         if joint.idx_v <= dof < joint.idx_v + joint.nv:
             return joint_id
     return 0
+
+
+#: The velocity scale v_s [rad/s] of the URDF's Coulomb friction, τ_c = F_c tanh(v / v_s):
+#: the plant's (when no :class:`~nftsmc_pin.sim.disturbance.Friction` gives another) and the
+#: laws' compensation of it.
+JOINT_FRICTION_SMOOTHING = 1e-3
+
+
+def urdf_joint_dynamics(model: pin.Model) -> tuple[np.ndarray, np.ndarray] | None:
+    """The URDF's viscous damping b [N m s/rad] and Coulomb friction F_c [N m] per dof.
+
+    None when both are zero everywhere (or not finite: the loader refuses those).
+    """
+    damping = np.array(model.damping, dtype=float)
+    coulomb = np.array(model.friction, dtype=float)
+    if damping.shape != (model.nv,) or coulomb.shape != (model.nv,):
+        return None
+    if not (np.isfinite(damping).all() and np.isfinite(coulomb).all()):
+        return None
+    if not (damping.any() or coulomb.any()):
+        return None
+    return damping, coulomb
+
+
+def joint_dynamics_torque(v: np.ndarray, damping: np.ndarray, coulomb: np.ndarray,
+                          smoothing: float = JOINT_FRICTION_SMOOTHING) -> np.ndarray:
+    """τ_j = b v + F_c tanh(v / v_s) [N m]: what the URDF's joint dynamics resist at v."""
+    return damping * v + coulomb * np.tanh(v / smoothing)

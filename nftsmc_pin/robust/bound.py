@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..model.dynamics import mass_matrix
+from ..model.dynamics import mass_matrix, urdf_joint_dynamics
 from .budget import Uncertainty
 
 
@@ -177,6 +177,9 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     nv = model.nv
     nominal_mass, nominal_n = _masses_and_effects(model, model.createData(), q, v)
     tau_m, tau_n = np.abs(nominal_mass), np.abs(nominal_n)
+    friction = urdf_joint_dynamics(model)  # the laws add the URDF's b v + F_c tanh(v / v_s)
+    if friction is not None:
+        tau_n = tau_n + friction[0] * np.abs(v) + friction[1]
     d = budget.per_joint("disturbance", nv)
     b, f = budget.friction_high(nv)
     outside = d + b * np.abs(v) + f  # (S, nv): the bound on |τ_ext + τ_f|

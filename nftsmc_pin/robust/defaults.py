@@ -12,8 +12,8 @@ The default budget describes what a robot met for the first time is likely to di
 
 * every body's mass and inertia within ±10 % of the URDF's;
 * an unknown torque of 1 % of each joint's effort limit (none where the URDF gives none);
-* the URDF's own joint damping and Coulomb friction, which our plants apply and the laws'
-  rigid-body model does not know, as ranges from 0 to the URDF's values;
+* the URDF's joint damping and Coulomb friction, which our plants apply and the laws model
+  (``joint_dynamics=True``), wrong by up to 10 % (:data:`FRICTION_ERROR`);
 * the region of the default run: |e(0)| <= 0.1 rad about its reference, 0.3 rad sines at
   0.2 Hz inside the joints' ranges (:func:`~nftsmc_pin.sim.reference.default_reference`).
 
@@ -41,6 +41,8 @@ DT = 1e-3
 MASS_SPREAD = 0.1
 #: The unknown torque of the default budget, as a share of each joint's effort limit [-].
 DISTURBANCE_SHARE = 0.01
+#: How far the URDF's damping and friction may be off what the plant has, as a share [-].
+FRICTION_ERROR = 0.1
 #: The initial error the default gains' guarantee covers [rad] (the default run's).
 INITIAL_ERROR = 0.1
 #: States and interior plants sampled by the default design (a full design samples 2000, 8).
@@ -52,8 +54,10 @@ def default_budget(model: pin.Model, initial_error: float = INITIAL_ERROR) -> Un
     effort = np.asarray(model.effortLimit, dtype=float)
     effort = np.where(np.isfinite(effort) & (effort > 0), effort, 0.0)
     return Uncertainty(mass_scale=(1.0 - MASS_SPREAD, 1.0 + MASS_SPREAD),
-                       viscous=[(0.0, max(float(b), 0.0)) for b in model.damping],
-                       coulomb=[(0.0, max(float(f), 0.0)) for f in model.friction],
+                       viscous=[(0.0, FRICTION_ERROR * max(float(b), 0.0))
+                                for b in model.damping],
+                       coulomb=[(0.0, FRICTION_ERROR * max(float(f), 0.0))
+                                for f in model.friction],
                        disturbance=DISTURBANCE_SHARE * effort, initial_error=initial_error)
 
 

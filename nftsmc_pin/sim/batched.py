@@ -242,6 +242,7 @@ class _Batch:
                 self._fail(np.flatnonzero(alive & (codes < 0)), k,
                            "the controller overflowed or saw a non-finite state")
             pin.rneaInParallel(threads, pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
+            self.controller.add_joint_dynamics(v_ref, tau)  # the law's friction feed-forward
             for bound in bounds:  # the controller's, then the actuators'
                 np.minimum(tau, bound, out=tau)
                 np.maximum(tau, -bound, out=tau)

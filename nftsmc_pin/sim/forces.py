@@ -14,6 +14,7 @@ import pinocchio as pin
 
 from ..checks import per_joint
 from ..exceptions import InvalidInputError
+from ..model.dynamics import JOINT_FRICTION_SMOOTHING as _JOINT_FRICTION_SMOOTHING
 from .disturbance import ExternalTorque, Friction
 
 
@@ -70,8 +71,9 @@ def friction_rows(friction: Friction | None, nv: int) -> np.ndarray:
     return rows
 
 
-#: The velocity scale v_s [rad/s] of the URDF's Coulomb friction when no Friction gives one.
-JOINT_FRICTION_SMOOTHING = Friction().smoothing
+#: The velocity scale v_s [rad/s] of the URDF's Coulomb friction when no Friction gives one
+#: (the model layer's, which the laws' compensation uses too).
+JOINT_FRICTION_SMOOTHING = _JOINT_FRICTION_SMOOTHING
 
 
 def plant_friction_rows(plant: pin.Model, friction: Friction | None,
