@@ -1,15 +1,33 @@
-"""``nftsmc-pin info URDF``: a robot's joints, limits, masses and joint dynamics."""
+"""``nftsmc-pin info URDF``: a robot's joints, limits, masses and joint dynamics.
+
+``nftsmc-pin info --robots`` lists the robots of example-robot-data by name: the fixed-base
+arms the library takes as they are, then the others and why they are not arms.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import InvalidInputError
 from ..model.loader import load_model
-from .options import urdf_path
+from ..model.robots import (
+    canonical_name,
+    catalog,
+    example_robot_data_dir,
+    floating_base,
+    robot_table,
+)
+from .options import URDF_HELP, urdf_path
+
+#: The longest reason ``--robots`` prints on a robot's line (--json has all of it).
+REASON_CHARS = 110
 
 #: Pinocchio joint types by the URDF type they come from.
 _JOINT_TYPES = {
@@ -93,19 +111,78 @@ def _joint_dynamics_lines(model: pin.Model) -> list[str]:
 
 def add(commands) -> None:
     """Register ``info`` on the subcommands of ``nftsmc-pin``."""
-    info = commands.add_parser("info", help="show a URDF model's joints, limits and masses")
-    info.add_argument("urdf", help="path of the URDF file, or the name of an "
-                                   "example-robot-data robot: ur5, panda, double_pendulum")
+    info = commands.add_parser("info", help="show a URDF model's joints, limits and masses; "
+                                            "--robots: every robot by name")
+    info.add_argument("urdf", nargs="?", help=f"the robot: {URDF_HELP}")
     info.add_argument("--lock", action="append", default=[], metavar="JOINT",
                       help="lock this joint at its neutral position (repeatable)")
+    info.add_argument("--robots", action="store_true",
+                      help="list the robots of example-robot-data by name: the fixed-base "
+                           "arms (joints, file), then the others and why they are not arms")
+    info.add_argument("--json", action="store_true", help="with --robots: a JSON list")
     info.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Print the model's table (the resolved path first for a robot's name)."""
+    """Print the model's table (the resolved path first for a robot's name), or the robots."""
+    if args.robots:
+        if args.urdf is not None or args.lock:
+            raise InvalidInputError("info --robots lists every robot: give it no URDF and "
+                                    "no --lock")
+        print(json.dumps([i.to_dict() for i in robot_table()]) if args.json
+              else robots_listing())
+        return 0
+    if args.urdf is None:
+        raise InvalidInputError("info needs a URDF (a file or a robot's name such as ur5), or "
+                                "--robots to list the robots")
+    if args.json:
+        raise InvalidInputError("info --json goes with --robots (the model's table is text)")
     path = urdf_path(args.urdf)
     model = load_model(path, lock_joints=args.lock)
     if path != args.urdf:
         print(f"{args.urdf}: {path}")
+        name = canonical_name(args.urdf)
+        what = None if name is None else floating_base(catalog()[name])
+        if what is not None:
+            print(f"note: {args.urdf} is a {what} whose base is not fixed; this model pins its "
+                  "root link to the world")
     print(model_summary(model))
     return 0
+
+
+def robots_listing() -> str:
+    """``info --robots``: one line per robot, the fixed-base arms first."""
+    table = robot_table()
+    root = example_robot_data_dir()
+    arms = [i for i in table if i.kind == "arm"]
+    others = [i for i in table if i.kind == "refused"] + [i for i in table
+                                                          if i.kind == "floating"]
+    width = max(len(i.name) for i in table)
+    lines = [f"{len(table)} robots of example-robot-data ({root}); a name works wherever a "
+             "URDF is taken (--urdf ur5, urdf = \"ur5\" in a scenario file)",
+             f"fixed-base arms, {len(arms)}: name, joints, file"]
+    lines += [f"  {i.name:{width}}  {i.nv:2d} joints  {_relative(i.path, root)}"
+              f"{_aliases(i)}" for i in arms]
+    lines.append(f"not arms, {len(others)}: refused as they are, or a base that is not fixed "
+                 "(its URDF loads pinned to the world)")
+    lines += [f"  {i.name:{width}}  {_reason(i)}{_aliases(i)}" for i in others]
+    return "\n".join(lines)
+
+
+def _relative(path: Path, root: Path) -> str:
+    return path.relative_to(root).as_posix()
+
+
+def _aliases(info) -> str:
+    return f"  (also {', '.join(info.aliases)})" if info.aliases else ""
+
+
+def _reason(info) -> str:
+    """Why a robot is not an arm, in one short line."""
+    if info.kind == "floating":
+        return f"floating base ({info.what})"
+    reason = " ".join(info.refusal.split()).split("; ")[0]  # what, not how to fix it
+    if len(reason) > REASON_CHARS:
+        reason = reason[: REASON_CHARS - 1].rstrip() + "…"
+    hint = re.search(r"on the command line: ([^)]*)\)", info.refusal)
+    return f"refused: {reason}" + (f"; lock it ({hint.group(1)})" if hint else "")

@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 from ..controllers.registry import law_names
-from ..exceptions import InvalidInputError, URDFNotFoundError
-from ..model.robots import EXAMPLE_ROBOTS, example_robot_urdf
+from ..exceptions import InvalidInputError
+from ..model.robots import resolve_urdf
+
+#: The help of every option that takes a URDF.
+URDF_HELP = ("a URDF file, or the name of a robot of example-robot-data (ur5, ur10, panda, "
+             "xarm7, z1, so100, ...: nftsmc-pin info --robots lists them)")
 
 #: Keys whose values are integers: the sign function's order and random seeds.
 INTEGER_KEYS = {"j", "seed", "random_seed"}
@@ -25,15 +28,14 @@ def law_help(what: str) -> str:
 
 
 def urdf_path(text: str) -> str:
-    """A URDF argument: a path, or the name of an example-robot-data robot (``ur5``)."""
-    if Path(text).exists():
-        return text
-    if text in EXAMPLE_ROBOTS:
-        return str(example_robot_urdf(text))
-    if "/" not in text and "." not in text:  # a name, not a path: say which names work
-        raise URDFNotFoundError(f"URDF file not found: {text}, nor is it an "
-                                f"example-robot-data name ({', '.join(EXAMPLE_ROBOTS)})")
-    return text
+    """A URDF argument: a path, or a robot's name (``ur5``); see :data:`URDF_HELP`.
+
+    :func:`nftsmc_pin.model.robots.resolve_urdf`, the one resolver of names.
+
+    Raises:
+        URDFNotFoundError: a word that is neither a file nor a robot's name (with close names).
+    """
+    return resolve_urdf(text)
 
 
 def parse_values(text: str):

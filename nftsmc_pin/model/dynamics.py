@@ -54,3 +54,35 @@ def joint_of_dof(model: pin.Model, dof: int) -> int:
         if joint.idx_v <= dof < joint.idx_v + joint.nv:
             return joint_id
     return 0
+
+
+def _coordinate_names(model: pin.Model, size: str) -> list[str]:
+    names = []
+    for joint_id in range(1, model.njoints):
+        count = getattr(model.joints[joint_id], size)
+        joint = model.names[joint_id]
+        names += [joint] if count == 1 else [f"{joint}.{k}" for k in range(count)]
+    return names
+
+
+def dof_names(model: pin.Model) -> list[str]:
+    """One label per velocity coordinate (of v, τ, e, s): the URDF's joint names, in order.
+
+    A joint with several velocity coordinates (a spherical one) gives ``<joint>.<k>``,
+    k = 0, 1, ...; ``dof_names(model)[i]`` is the joint :func:`joint_of_dof` names for i.
+    """
+    return _coordinate_names(model, "nv")
+
+
+def configuration_names(model: pin.Model) -> list[str]:
+    """One label per configuration coordinate (of q): the joint's name, or ``<joint>.<k>``.
+
+    A continuous joint's (cos θ, sin θ) pair gives ``<joint>.0`` and ``<joint>.1``; every
+    other revolute or prismatic joint has one coordinate, its name.
+    """
+    return _coordinate_names(model, "nq")
+
+
+def joint_labels(model: pin.Model) -> dict[str, list[str]]:
+    """``{"dof_names": ..., "configuration_names": ...}``: what a run's settings store."""
+    return {"dof_names": dof_names(model), "configuration_names": configuration_names(model)}

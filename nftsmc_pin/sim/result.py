@@ -2,15 +2,19 @@
 
 A Result is what every loop returns (ours, the batched one, MuJoCo's) and what metrics,
 figures, the viewer and studies read. :meth:`Result.save` writes it as an ``.npz`` file,
-atomically; :meth:`Result.load` reads it back.
+atomically; :meth:`Result.load` reads it back. :meth:`Result.to_csv` writes its arrays as
+one table whose columns name the URDF's joints (``q.shoulder_pan_joint``); :func:`read_csv`
+reads such a table back, and the numbered tables (``q_0``) of earlier versions.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import json
 import os
+import re
 import secrets
 import zipfile
 from dataclasses import dataclass, field
@@ -19,8 +23,16 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InvalidInputError
+from ..model.dynamics import joint_labels
 
 _ARRAYS = ("t", "q", "v", "tau", "q_ref", "v_ref", "e", "s")
+
+#: The arrays with one column per configuration coordinate; the others have one per velocity
+#: coordinate.
+_CONFIGURATION_ARRAYS = ("q", "q_ref")
+
+#: A column of the numbered CSV of earlier versions: ``q_0``, ``q_ref_3``.
+_NUMBERED_COLUMN = re.compile(r"(q|v|tau|q_ref|v_ref|e|s)_(\d+)")
 
 
 @dataclass
@@ -39,7 +51,9 @@ class Result:
         e: tracking error q_k ⊖ q_ref,k of the true state (N, nv) [rad].
         s: the controller's sliding variable at t_k (from the state it measured) (N, nv).
         q_final, v_final: the state at t_N = N dt.
-        settings: what produced the run (controller, gains, dt, substeps, ...), JSON-able.
+        settings: what produced the run (controller, gains, dt, substeps, ...), JSON-able;
+            ``dof_names`` and ``configuration_names`` name the columns of v and q after the
+            URDF's joints (:attr:`dof_names`; a run saved without them numbers its joints).
     """
 
     t: np.ndarray
@@ -68,6 +82,43 @@ class Result:
     def sample_period(self) -> float:
         """The spacing of the recorded instants, r dt [s] (dt unless ``record_every`` > 1)."""
         return self.dt * self.record_every
+
+    @property
+    def has_joint_names(self) -> bool:
+        """Whether the settings name the joints (runs of earlier versions number them)."""
+        return (_labels(self.settings.get("dof_names"), self.v.shape[1]) is not None
+                and _labels(self.settings.get("configuration_names"), self.q.shape[1])
+                is not None)
+
+    @property
+    def dof_names(self) -> list[str]:
+        """One label per column of v, τ, e and s: the URDF's joint names.
+
+        From ``settings["dof_names"]`` (:func:`~nftsmc_pin.model.dynamics.dof_names` of the
+        run's model), or "0", "1", ... for a run recorded without them.
+        """
+        return (_labels(self.settings.get("dof_names"), self.v.shape[1])
+                or [str(i) for i in range(self.v.shape[1])])
+
+    @property
+    def configuration_names(self) -> list[str]:
+        """One label per column of q and q_ref (a continuous joint: ``<joint>.0``, ``.1``)."""
+        return (_labels(self.settings.get("configuration_names"), self.q.shape[1])
+                or [str(i) for i in range(self.q.shape[1])])
+
+    def with_joint_names(self, model) -> Result:
+        """This run with the joint names of ``model`` (its Pinocchio model) in its settings.
+
+        For a run saved without them; the arrays are shared, not copied.
+
+        Raises:
+            InvalidInputError: the model's nq or nv is not the run's.
+        """
+        if (model.nq, model.nv) != (self.q.shape[1], self.v.shape[1]):
+            raise InvalidInputError(
+                f"the model {model.name!r} has nq = {model.nq}, nv = {model.nv}; the run has "
+                f"nq = {self.q.shape[1]}, nv = {self.v.shape[1]}: not the run's robot")
+        return dataclasses.replace(self, settings={**self.settings, **joint_labels(model)})
 
     def save(self, path: str | os.PathLike, *, compress: bool = False) -> Path:
         """Write the run to an ``.npz`` file (NumPy's zip of ``.npy`` arrays), every sample kept.
@@ -127,18 +178,85 @@ class Result:
         return cls(**fields, settings=settings)
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write one row per control instant: t, then q, v, tau, q_ref, v_ref, e, s per joint."""
+        """Write one row per recorded instant: t, then q, v, tau, q_ref, v_ref, e, s per joint.
+
+        The columns are ``t`` [s], then ``<array>.<label>``: ``q.<joint>`` and
+        ``q_ref.<joint>`` for each configuration coordinate (:attr:`configuration_names`),
+        ``v.<joint>``, ``tau.<joint>``, ``v_ref.<joint>``, ``e.<joint>``, ``s.<joint>`` for
+        each velocity coordinate (:attr:`dof_names`), e.g. ``q.shoulder_pan_joint``;
+        ``q.joint1.0`` and ``q.joint1.1`` for a continuous joint's (cos, sin). Values are
+        written in full precision (:func:`read_csv` gets the same floats back).
+        """
         path = Path(path)
         columns, blocks = ["t"], [self.t[:, None]]
         for name in _ARRAYS[1:]:
             block = getattr(self, name)
-            columns += [f"{name}_{i}" for i in range(block.shape[1])]
+            labels = (self.configuration_names if name in _CONFIGURATION_ARRAYS
+                      else self.dof_names)
+            columns += [f"{name}.{label}" for label in labels]
             blocks.append(block)
         with path.open("w", newline="") as stream:
             writer = csv.writer(stream)
             writer.writerow(columns)
             writer.writerows(np.hstack(blocks).tolist())
         return path
+
+
+def _labels(value, size: int) -> list[str] | None:
+    """``value`` if it is a list of ``size`` strings (stored joint names), else None."""
+    if isinstance(value, list) and len(value) == size and all(isinstance(x, str) for x in value):
+        return list(value)
+    return None
+
+
+def read_csv(path: str | os.PathLike) -> dict:
+    """The table :meth:`Result.to_csv` wrote, as arrays, and its joint labels.
+
+    Reads the named columns (``q.<joint>``) and the numbered ones of earlier versions
+    (``q_0``; their labels are then "0", "1", ...).
+
+    Returns:
+        A dict: ``t`` (N,), ``q`` and ``q_ref`` (N, nq), ``v``, ``tau``, ``v_ref``, ``e``,
+        ``s`` (N, nv), ``dof_names`` and ``configuration_names`` (lists of labels).
+
+    Raises:
+        InvalidInputError: the file is not such a table (a column of another name, an array
+            missing, an empty or non-numeric cell).
+    """
+    with Path(path).open(newline="") as stream:
+        rows = list(csv.reader(stream))
+    if not rows or rows[0][:1] != ["t"]:
+        raise InvalidInputError(f"{path} is not a run's table written by Result.to_csv: its "
+                                "first column is not t")
+    header = rows[0]
+    owners = [_column_owner(path, column) for column in header[1:]]
+    try:
+        values = np.array(rows[1:], dtype=np.float64).reshape(len(rows) - 1, len(header))
+    except ValueError as exc:
+        raise InvalidInputError(f"{path}: a row is short or a cell is not a number ({exc})"
+                                ) from None
+    table: dict = {"t": values[:, 0]}
+    labels = {}
+    for name in _ARRAYS[1:]:
+        index = [i + 1 for i, (owner, _) in enumerate(owners) if owner == name]
+        if not index:
+            raise InvalidInputError(f"{path} is not a run's table written by Result.to_csv: "
+                                    f"it has no {name} columns")
+        table[name] = values[:, index]
+        labels[name] = [owners[i - 1][1] for i in index]
+    return {**table, "dof_names": labels["v"], "configuration_names": labels["q"]}
+
+
+def _column_owner(path, column: str) -> tuple[str, str]:
+    """(array, label) of a CSV column: ``q.joint1`` -> ("q", "joint1"); ``q_0`` -> ("q", "0")."""
+    name, dot, label = column.partition(".")
+    if dot and name in _ARRAYS[1:] and label:
+        return name, label
+    numbered = _NUMBERED_COLUMN.fullmatch(column)
+    if numbered:
+        return numbered.group(1), numbered.group(2)
+    raise InvalidInputError(f"{path}: column {column!r} is not one of a run's table (t, then "
+                            "q.<joint>, v.<joint>, ... or q_0, v_0, ...)")
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray], compress: bool) -> None:

@@ -3,24 +3,43 @@
 :class:`StudyTable` is what :func:`~nftsmc_pin.study.montecarlo.monte_carlo` returns: the
 rows sorted by sample then controller (in the order the controllers were given), their
 columns, per-controller selections and totals, a summary and a CSV export.
+
+A row's per-joint metrics are numbered by velocity coordinate (``iae_0``, ``iae_1``, ...:
+the columns of a run's v). A table that knows its robot's joints (:attr:`StudyTable.joint_names`)
+writes them under the URDF's names (``iae.shoulder_pan_joint``) and answers to those names.
 """
 
 from __future__ import annotations
 
 import csv
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..sim.metrics import PER_JOINT
+
+#: A per-joint metric's column in a row: ``iae_0``.
+_NUMBERED = re.compile(rf"({'|'.join(PER_JOINT)})_(\d+)")
+
 
 @dataclass
 class StudyTable:
-    """The rows of a study, one per (sample, controller), sorted by sample then controller."""
+    """The rows of a study, one per (sample, controller), sorted by sample then controller.
+
+    Attributes:
+        rows: the rows, each a dict of column -> value.
+        controllers: the controllers' labels, in the study's order.
+        joint_names: one name per velocity coordinate of the study's robot
+            (:func:`~nftsmc_pin.model.dynamics.dof_names`), or empty: the per-joint columns
+            are then numbered only.
+    """
 
     rows: list[dict]
     controllers: tuple[str, ...]
+    joint_names: tuple[str, ...] = ()
 
     @property
     def columns(self) -> list[str]:
@@ -35,9 +54,28 @@ class StudyTable:
         return [r for r in self.rows if (controller is None or r["controller"] == controller)
                 and (status is None or r["status"] == status)]
 
+    def named(self, column: str) -> str:
+        """A column's name in the CSV: ``iae_0`` -> ``iae.<joint 0's name>`` when known."""
+        numbered = _NUMBERED.fullmatch(column)
+        if numbered and int(numbered.group(2)) < len(self.joint_names):
+            return f"{numbered.group(1)}.{self.joint_names[int(numbered.group(2))]}"
+        return column
+
+    def _row_key(self, name: str) -> str:
+        """The row key of a column given by its CSV name (``iae.<joint>``) or its key."""
+        metric, dot, joint = name.partition(".")
+        if dot and metric in PER_JOINT and joint in self.joint_names:
+            return f"{metric}_{self.joint_names.index(joint)}"
+        return name
+
     def column(self, name: str, controller: str | None = None) -> list:
-        """One column's values (None where a row lacks it), optionally of one controller."""
-        return [row.get(name) for row in self.select(controller)]
+        """One column's values (None where a row lacks it), optionally of one controller.
+
+        ``name`` is a row key (``iae_0``) or, for a table that knows its joints, the CSV's
+        name of the column (``iae.shoulder_pan_joint``).
+        """
+        key = self._row_key(name)
+        return [row.get(key) for row in self.select(controller)]
 
     def totals(self, metric: str) -> dict[str, list[float]]:
         """Per controller, ``metric`` (e.g. "iae") summed over joints, for its finished runs."""
@@ -69,12 +107,16 @@ class StudyTable:
         return summary
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write the table as CSV (lists such as per-joint initial errors as 'a;b')."""
+        """Write the table as CSV (lists such as per-joint initial errors as 'a;b').
+
+        Per-joint metrics are headed ``<metric>.<joint>`` (:meth:`named`) when the table
+        knows its joints, ``<metric>_<i>`` otherwise.
+        """
         path = Path(path)
         columns = self.columns
         with path.open("w", newline="") as stream:
             writer = csv.writer(stream)
-            writer.writerow(columns)
+            writer.writerow([self.named(c) for c in columns])
             for row in self.rows:
                 writer.writerow([";".join(map(str, v)) if isinstance(v, list) else
                                  ("" if v is None else v) for v in (row.get(c) for c in columns)])

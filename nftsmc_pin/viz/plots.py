@@ -2,7 +2,8 @@
 
 The paper's Figs. 1-3 are joint angles, absolute tracking errors and torques of the three
 controllers; :func:`paper_figures` draws those and a fourth, the sliding variables, for
-any set of runs on the same robot (one panel per joint).
+any set of runs on the same robot (one panel per joint, labelled with the URDF's joint name;
+runs saved without names number their joints from 0).
 
 Every curve is drawn from the samples its pixels can show (:mod:`nftsmc_pin.viz.decimation`:
 per pixel column, the first, last, smallest and largest sample), so a 10 kHz run draws in
@@ -112,6 +113,17 @@ def _nv(results: dict[str, Result]) -> int:
     return next(iter(results.values())).v.shape[1]
 
 
+def joint_labels(result: Result) -> list[str]:
+    """The panel label of each joint: its URDF name, or "joint 0", "joint 1", ...
+
+    The names are :attr:`~nftsmc_pin.sim.result.Result.dof_names`; a run saved without
+    them is numbered from 0, as its velocity coordinates are.
+    """
+    if result.has_joint_names:
+        return result.dof_names
+    return [f"joint {i}" for i in range(result.v.shape[1])]
+
+
 def _panel_size(nv: int, columns: int = 1) -> tuple[float, float]:
     """(width, height) [inch] of a figure of ``nv`` rows and ``columns`` columns of panels."""
     width = 8.0 if columns == 1 else 3.4 * columns + 4.6
@@ -133,7 +145,8 @@ def _joint_panels(results: dict[str, Result], path, title: str, ylabel: str, ser
                   yscale: dict | None = None, reference=None, labels=None) -> Path:
     """One panel per joint, one curve per run: ``series(result)`` gives the (N, nv) values.
 
-    ``ylabel`` is formatted with the joint number ``j``; ``yscale`` holds the keyword
+    ``ylabel`` (the quantity and its unit) goes under each panel's joint name
+    (:func:`joint_labels` of the first run); ``yscale`` holds the keyword
     arguments of ``Axes.set_yscale``; ``reference`` adds a dashed black curve (N, nv);
     ``labels`` maps a run's name to its legend entry. Chattering curves are drawn first, as
     bands, so that the smooth ones stay visible on top of them.
@@ -146,13 +159,14 @@ def _joint_panels(results: dict[str, Result], path, title: str, ylabel: str, ser
     figure.suptitle(title)
     columns = _columns(figure)
     colours = _colours(plt, results)
+    joints = joint_labels(first)
     for j, ax in enumerate(axes[:, 0]):
         for name, result in results.items():
             _draw(ax, result.t, series(result)[:, j], columns, colours[name],
                   (labels or {}).get(name, name))
         if reference is not None:
             _draw(ax, first.t, reference[:, j], columns, "k", "reference", 0.0, ls="--")
-        ax.set_ylabel(ylabel.format(j=j + 1))
+        ax.set_ylabel(f"{joints[j]}\n{ylabel}")
         if yscale:
             ax.set_yscale(**yscale)
         ax.grid(alpha=0.3, which="major")
@@ -181,13 +195,13 @@ def plot_joint_angles(results: dict[str, Result], path) -> Path:
     """Joint angles of each run and the reference (the paper's Fig. 1)."""
     nv = _nv(results)
     reference = _angles(next(iter(results.values())).q_ref, nv)
-    return _joint_panels(results, path, "Joint angles", "q{j} [rad]",
+    return _joint_panels(results, path, "Joint angles", "q [rad]",
                          lambda r: _angles(r.q, nv), reference=reference)
 
 
 def plot_tracking_errors(results: dict[str, Result], path) -> Path:
     """Absolute tracking errors |e| on a log scale (the paper's Fig. 2)."""
-    return _joint_panels(results, path, "Absolute tracking errors", "|e{j}| [rad]",
+    return _joint_panels(results, path, "Absolute tracking errors", "|e| [rad]",
                          lambda r: np.maximum(np.abs(r.e), 1e-12), yscale={"value": "log"})
 
 
@@ -211,12 +225,13 @@ def plot_torques(results: dict[str, Result], path) -> Path:
     banded = {name: [value > CHATTER_SHARE for value in values]
               for name, values in rough.items()}
     if not any(any(flags) for flags in banded.values()):
-        return _joint_panels(results, path, "Control torques", "τ{j} [N m]", lambda r: r.tau)
+        return _joint_panels(results, path, "Control torques", "τ [N m]", lambda r: r.tau)
     figure, axes = plt.subplots(nv, 2, figsize=_panel_size(nv, 2), sharex=True, squeeze=False,
                                 layout="constrained")
     first = next(iter(results.values()))
     window = (first.t[-1] - first.t[0]) / TORQUE_WINDOWS
     chattering = ", ".join(n for n in names if any(banded[n]))
+    joints = joint_labels(first)
     figure.suptitle(f"Control torques ({chattering} chatters: its band is shaded)")
     for j in range(nv):
         mean_ax, band_ax = axes[j]
@@ -231,7 +246,7 @@ def plot_torques(results: dict[str, Result], path) -> Path:
         for ax in (mean_ax, band_ax):
             ax.grid(alpha=0.3)
             ax.margins(x=0)
-        mean_ax.set_ylabel(f"τ{j + 1} [N m]")
+        mean_ax.set_ylabel(f"{joints[j]}\nτ [N m]")
     axes[0, 0].set_title(f"mean of τ over each {1e3 * window:.3g} ms window", fontsize=10)
     axes[0, 1].set_title(f"shaded band: min to max of τ in each {1e3 * window:.3g} ms window",
                          fontsize=10)
@@ -249,7 +264,7 @@ def plot_sliding_variables(results: dict[str, Result], path) -> Path:
         units.add(unit)
         labels[name] = name if unit is None else f"{name}: s [{unit}]"
     single = units.pop() if len(units) == 1 else None
-    ylabel = "s{j}" + (f" [{single}]" if single else " (units: legend)" if None not in units
+    ylabel = "s" + (f" [{single}]" if single else " (units: legend)" if None not in units
                        else "")
     if single:
         labels = {}

@@ -400,7 +400,9 @@ def test_info_resolves_example_robot_names(capsys):
     assert out.splitlines()[0] == f"ur5: {nf.example_robot_urdf('ur5')}"
     assert "shoulder_pan_joint" in out
     err = one_line_error(capsys, ["info", "ur6"])
-    assert "URDF file not found: ur6, nor is it an example-robot-data name (ur5, " in err
+    assert err == ("nftsmc-pin info: error: URDF file not found: ur6, nor is it the name of a "
+                   "robot of example-robot-data (close names: ur5, ur3; every name: nftsmc-pin "
+                   "info --robots)")
 
 
 def test_simulate_prints_a_table_with_units(capsys, tmp_path):

@@ -403,8 +403,8 @@ def test_csv_export(tsmc_run, tmp_path):
     result, _ = tsmc_run
     path = result.to_csv(tmp_path / "run.csv")
     header = path.read_text().splitlines()[0].split(",")
-    expected = ["t"] + [f"{name}_{i}" for name in ("q", "v", "tau", "q_ref", "v_ref", "e", "s")
-                        for i in range(2)]
+    expected = ["t"] + [f"{name}.{joint}" for name in ("q", "v", "tau", "q_ref", "v_ref", "e",
+                                                      "s") for joint in result.dof_names]
     assert header == expected
     table = np.loadtxt(path, delimiter=",", skiprows=1)
     assert table.shape == (30, 15)

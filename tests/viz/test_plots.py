@@ -224,6 +224,27 @@ def test_tall_figures_keep_the_title_above_the_panels(tmp_path, figures):
         assert title.y0 >= top, f"{name}: the title overlaps the top panel"
 
 
+def test_panels_are_labelled_with_the_urdf_joint_names(tmp_path, figures):
+    named = _result("SMC", 2, 2001, False)
+    named.settings.update(dof_names=["shoulder", "elbow"], configuration_names=["shoulder",
+                                                                                "elbow"])
+    chattering = _result("TSMC", 2, 2001, True, 1)  # the torque figure's two-column layout
+    plots.paper_figures({"SMC": named, "TSMC": chattering}, tmp_path)
+    units = {"fig1_joint_angles.png": "q [rad]", "fig2_tracking_errors.png": "|e| [rad]",
+             "fig3_torques.png": "τ [N m]", "fig4_sliding_variables.png": "s"}
+    for name, unit in units.items():
+        labels = [ax.get_ylabel() for ax in figures[name].axes if ax.get_ylabel()]
+        assert [label.split("\n")[0] for label in labels] == ["shoulder", "elbow"], name
+        assert all(label.split("\n")[1].startswith(unit) for label in labels), name
+    assert plots.joint_labels(named) == ["shoulder", "elbow"]
+
+
+def test_panels_of_a_run_saved_without_names_are_numbered_from_0(tmp_path, figures):
+    plots.plot_joint_angles({"SMC": _result("SMC", 3, 501, False)}, tmp_path / "q.png")
+    labels = [ax.get_ylabel() for ax in figures["q.png"].axes]
+    assert labels == ["joint 0\nq [rad]", "joint 1\nq [rad]", "joint 2\nq [rad]"]
+
+
 def test_tuning_history_has_whole_generations_a_title_and_plain_labels(tmp_path, figures):
     history = [0.52, 0.41, 0.405, 0.39, 0.39, 0.388]
     plots.plot_tuning_history(history, 7.5, tmp_path / "cost.png")

@@ -1,0 +1,41 @@
+"""A study's table: per-joint metric columns under the URDF's joint names."""
+
+from __future__ import annotations
+
+import csv
+
+from nftsmc_pin.study.table import StudyTable
+
+ROWS = [
+    {"sample": 0, "controller": "smc", "status": "ok", "error": None, "initial_error": [0.1, 0.2],
+     "iae_0": 1.0, "iae_1": 2.0, "peak_torque_0": 3.0, "peak_torque_1": 4.0, "guard_share": 0.0},
+    {"sample": 0, "controller": "nftsmc", "status": "diverged", "error": "boom",
+     "initial_error": [0.1, 0.2]},
+    {"sample": 1, "controller": "smc", "status": "ok", "error": None, "initial_error": [0.3, 0.1],
+     "iae_0": 5.0, "iae_1": 6.0, "peak_torque_0": 7.0, "peak_torque_1": 8.0, "guard_share": 0.5},
+]
+
+
+def _header(path) -> list[str]:
+    with path.open(newline="") as stream:
+        return next(csv.reader(stream))
+
+
+def test_the_csv_names_per_joint_columns_after_the_joints(tmp_path):
+    table = StudyTable(ROWS, ("smc", "nftsmc"), joint_names=("shoulder", "elbow"))
+    header = _header(table.to_csv(tmp_path / "table.csv"))
+    assert header == ["sample", "controller", "status", "error", "initial_error",
+                      "iae.shoulder", "iae.elbow", "peak_torque.shoulder", "peak_torque.elbow",
+                      "guard_share"]
+    assert table.column("iae.elbow") == [2.0, None, 6.0] == table.column("iae_1")
+    assert table.column("peak_torque.shoulder", "smc") == [3.0, 7.0]
+    assert table.totals("iae") == {"smc": [3.0, 11.0], "nftsmc": []}
+    assert table.named("guard_share") == "guard_share" and table.named("iae_7") == "iae_7"
+
+
+def test_a_table_without_joint_names_keeps_the_numbered_columns(tmp_path):
+    table = StudyTable(ROWS, ("smc", "nftsmc"))
+    header = _header(table.to_csv(tmp_path / "table.csv"))
+    assert "iae_0" in header and "peak_torque_1" in header
+    assert not any("." in column for column in header)
+    assert table.column("iae.shoulder") == [None, None, None]  # no such column
