@@ -18,6 +18,7 @@ from pathlib import Path
 import pinocchio as pin
 
 from ..exceptions import InvalidInputError, RunFailedError, SimulationDivergedError
+from ..model.dynamics import dof_names
 from ..viz.meshcat_server import import_meshcat
 
 
@@ -135,16 +136,6 @@ def diverged(exc: SimulationDivergedError, out: Path, stem: str) -> RunFailedErr
     written = [exc.result.save(out / f"{stem}.npz"), exc.result.to_csv(out / f"{stem}.csv")]
     return RunFailedError(f"{exc}; the run up to that instant is in "
                           + " and ".join(map(str, written)))
-
-
-def dof_names(model: pin.Model) -> list[str]:
-    """One name per velocity coordinate: the joint's, numbered when a joint has several."""
-    names = []
-    for joint_id in range(1, model.njoints):
-        nv = model.joints[joint_id].nv
-        base = model.names[joint_id]
-        names += [base] if nv == 1 else [f"{base}[{i}]" for i in range(nv)]
-    return names
 
 
 def metrics_table(model: pin.Model, m) -> str:

@@ -16,6 +16,7 @@ from ..study.scenario import Scenario, read_toml
 from . import view
 from .design import gains_from
 from .options import (
+    URDF_HELP,
     add_plant_engine,
     add_run_outputs,
     key_values,
@@ -51,8 +52,7 @@ def add(commands) -> None:
                     "number or a comma list (one per joint).")
     sim.add_argument("--scenario", help="TOML scenario file (see nftsmc_pin.study.scenario), or "
                                         "a study file, whose base scenario runs (default: none)")
-    sim.add_argument("--urdf", help="robot URDF, or an example-robot-data name (ur5, panda, "
-                                    "double_pendulum); required without --scenario")
+    sim.add_argument("--urdf", help=f"the robot: {URDF_HELP}; required without --scenario")
     sim.add_argument("--lock", action="append", metavar="JOINT",
                      help="lock a joint at its neutral position (repeatable; default: none)")
     sim.add_argument("--controller", metavar="LAW",

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from .options import parse_values, urdf_path
+from .options import URDF_HELP, parse_values, urdf_path
 
 
 def add(commands) -> None:
@@ -17,8 +17,7 @@ def add(commands) -> None:
         "view", help="show a URDF's robot in a live 3-D viewer (meshcat)",
         description="Serve a meshcat scene of the robot at a configuration (neutral by "
                     "default) until Ctrl-C. Needs the extra nftsmc-pin[viz].")
-    view.add_argument("urdf", help="path of the URDF file, or an example-robot-data name (ur5, "
-                                   "panda, double_pendulum)")
+    view.add_argument("urdf", help=f"the robot: {URDF_HELP}")
     view.add_argument("--q", type=parse_values, metavar="Q1,Q2,...",
                       help="the configuration, one value per nq [rad or m] (default: neutral)")
     view.add_argument("--lock", action="append", default=[], metavar="JOINT",

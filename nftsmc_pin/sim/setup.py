@@ -56,7 +56,7 @@ from ..exceptions import (
     SimulationDivergedError,
 )
 from ..model.configuration import unit_configuration
-from ..model.dynamics import joint_of_dof
+from ..model.dynamics import joint_labels, joint_of_dof
 from .disturbance import Friction, MeasurementNoise
 from .forces import combined_friction_rows, disturbance_grid, friction_rows, joint_dynamics_of
 from .limits import JointLimits
@@ -578,7 +578,7 @@ class RunSetup:
             "noise": repr(self.noise), "joint_dynamics": self.joint_dynamics,
             "actuator_limit": self.limit, "allow_outside_limits": self.allow_outside_limits,
             "q0": self.q0, "v0": self.v0,
-            **self.extra_settings,
+            **joint_labels(self.model), **self.extra_settings,
         })
 
     def result(self, recording: Recording, n: int, q, v, counters: dict | None = None) -> Result:

@@ -28,6 +28,7 @@ from ..controllers.registry import (
 )
 from ..exceptions import EngineNotice, InvalidInputError, WorkerDiedError
 from ..model.cache import file_sha256
+from ..model.dynamics import dof_names
 from .chunks import (
     BATCH_KEYS,
     MIN_BATCH,
@@ -126,7 +127,8 @@ def monte_carlo(
             store.close()
     order = {label: i for i, (label, _) in enumerate(laws)}
     table = sorted(rows.values(), key=lambda r: (r["sample"], order[r["controller"]]))
-    return StudyTable(rows=table, controllers=tuple(label for label, _ in laws))
+    return StudyTable(rows=table, controllers=tuple(label for label, _ in laws),
+                      joint_names=tuple(dof_names(nominal)))
 
 
 def study_laws(controllers, engine=None) -> list[tuple[str, str]]:

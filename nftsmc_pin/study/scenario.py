@@ -55,7 +55,7 @@ from ..exceptions import InvalidInputError
 from ..model.cache import cached
 from ..model.loader import load_model
 from ..model.perturb import add_payload, scale_inertias
-from ..model.robots import EXAMPLE_ROBOTS, example_robot_urdf
+from ..model.robots import resolve_urdf
 from ..sim.disturbance import (
     ConstantTorque,
     Friction,
@@ -236,8 +236,9 @@ class Scenario:
         """Build a scenario from plain data (a parsed TOML file), checking the keys.
 
         A relative ``urdf`` is taken relative to ``base`` (the TOML file's folder) when it
-        exists there; a name of :data:`nftsmc_pin.model.robots.EXAMPLE_ROBOTS` that is not a file
-        (``urdf = "ur5"``) is that robot of example-robot-data.
+        exists there; a robot's name that is not a file (``urdf = "ur10"``) is that robot of
+        example-robot-data (:func:`nftsmc_pin.model.robots.resolve_urdf`, the command line's
+        resolver: an unknown name is an error listing close names).
         """
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
@@ -247,12 +248,7 @@ class Scenario:
             raise InvalidInputError("a scenario needs 'urdf', the path of the robot's URDF")
         check_scenario_values(values)
         values = dict(values)
-        if base is not None and not Path(values["urdf"]).is_absolute():
-            candidate = base / values["urdf"]
-            if candidate.exists():
-                values["urdf"] = str(candidate)
-        if values["urdf"] in EXAMPLE_ROBOTS and not Path(values["urdf"]).exists():
-            values["urdf"] = str(example_robot_urdf(values["urdf"]))
+        values["urdf"] = resolve_urdf(values["urdf"], base)
         return cls(**values)
 
     @classmethod

@@ -11,7 +11,7 @@ import pytest
 import nftsmc_pin as nf
 from nftsmc_pin.cli import main
 from nftsmc_pin.paper import TABLE_II
-from nftsmc_pin.sim.result import Result
+from nftsmc_pin.sim.result import Result, read_csv
 
 CHECKOUT = Path(nf.__file__).resolve().parents[1]
 
@@ -110,7 +110,10 @@ def test_simulate_on_example_robots(capsys, tmp_path, robot, extra):
     assert len(iae) == (6 if robot == "ur5" else 7)
     assert all(math.isfinite(x) for x in iae)
     assert summary["settings"]["scenario"]["urdf"] == urdf
-    assert (tmp_path / "result.csv").exists()
+    table = read_csv(tmp_path / "result.csv")  # its columns named after the URDF's joints
+    joint = "elbow_joint" if robot == "ur5" else "panda_joint4"
+    assert joint in table["dof_names"] and len(table["dof_names"]) == len(iae)
+    assert table["tau"].shape[1] == len(iae) == table["v"].shape[1]
 
 
 def test_simulate_from_a_scenario_file(capsys, tmp_path):

@@ -399,12 +399,22 @@ def test_save_and_load_keeps_infinite_limits(double_pendulum, tmp_path):
     assert loaded.settings == result.settings
 
 
+def test_a_run_names_its_joints_after_the_urdf(tsmc_run, double_pendulum):
+    result, _ = tsmc_run
+    assert result.has_joint_names and result.dof_names == ["joint1", "joint2"]
+    assert result.configuration_names == ["joint1", "joint2"]
+    run = simulate(double_pendulum, None, None, pin.neutral(double_pendulum), [0.0, 0.0],
+                   0.005, 1e-3)
+    assert run.dof_names == ["joint1", "joint2"]
+    assert run.configuration_names == ["joint1.0", "joint1.1", "joint2.0", "joint2.1"]
+
+
 def test_csv_export(tsmc_run, tmp_path):
     result, _ = tsmc_run
     path = result.to_csv(tmp_path / "run.csv")
     header = path.read_text().splitlines()[0].split(",")
     expected = ["t"] + [f"{name}.{joint}" for name in ("q", "v", "tau", "q_ref", "v_ref", "e",
-                                                      "s") for joint in result.dof_names]
+                                                      "s") for joint in ("joint1", "joint2")]
     assert header == expected
     table = np.loadtxt(path, delimiter=",", skiprows=1)
     assert table.shape == (30, 15)

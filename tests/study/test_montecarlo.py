@@ -599,11 +599,13 @@ def test_study_table_csv_select_column(tmp_path):
     assert {"seed", "initial_error", "disturbance.constant", "iae_0", "iae_1",
             "convergence_time_1", "guard_share"} <= set(columns)
 
+    assert table.joint_names == ("joint1", "joint2")
     path = table.to_csv(tmp_path / "table.csv")
     with path.open(newline="") as stream:
         reader = csv.DictReader(stream)
-        assert reader.fieldnames == columns
-        rows = list(reader)
+        assert reader.fieldnames == [table.named(c) for c in columns]
+        assert {"iae.joint1", "iae.joint2", "convergence_time.joint2"} <= set(reader.fieldnames)
+        rows = [{key: row[table.named(key)] for key in columns} for row in reader]
     assert len(rows) == len(table.rows) == 10
     for written, row in zip(rows, table.rows, strict=True):
         assert int(written["sample"]) == row["sample"]

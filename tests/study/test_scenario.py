@@ -1,0 +1,34 @@
+"""Scenario files name their robot as the command line does: a file, or a robot's name."""
+
+from __future__ import annotations
+
+import pytest
+
+import nftsmc_pin as nf
+from nftsmc_pin.exceptions import URDFNotFoundError
+from nftsmc_pin.study.scenario import Scenario
+
+
+def test_a_robot_name_in_a_scenario_file_is_that_robot(tmp_path):
+    path = tmp_path / "arm.toml"
+    path.write_text('urdf = "ur10"\nduration = 0.01\n')
+    scenario = Scenario.from_toml(path)
+    assert scenario.urdf == str(nf.example_robot_urdf("ur10"))
+    assert scenario.nominal_model().nv == 6
+    alias = Scenario.from_dict({"urdf": "asr_twodof"})
+    assert alias.urdf == str(nf.example_robot_urdf("twodofs"))
+
+
+def test_a_file_beside_the_scenario_wins_over_a_name(tmp_path):
+    (tmp_path / "ur10").write_text(nf.paper_urdf().read_text())
+    path = tmp_path / "arm.toml"
+    path.write_text('urdf = "ur10"\n')
+    assert Scenario.from_toml(path).urdf == str(tmp_path / "ur10")
+
+
+def test_an_unknown_name_in_a_scenario_file_lists_close_ones(tmp_path):
+    path = tmp_path / "arm.toml"
+    path.write_text('urdf = "ur11"\n')
+    with pytest.raises(URDFNotFoundError, match=r"ur11, .*close names: ur10; every name: "
+                                                r"nftsmc-pin info --robots"):
+        Scenario.from_toml(path)
