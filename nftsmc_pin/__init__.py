@@ -63,7 +63,7 @@ from .exceptions import (
 from .model.dynamics import coriolis_matrix, gravity, mass_matrix, nonlinear_effects
 from .model.loader import load_model
 from .model.perturb import add_payload, scale_inertias
-from .model.robots import example_robot_urdf
+from .model.robots import example_robot_urdf, robot_names
 from .paper import paper_urdf
 from .sim.disturbance import (
     ConstantTorque,
@@ -77,8 +77,8 @@ from .sim.disturbance import (
 )
 from .sim.loop import simulate
 from .sim.metrics import Metrics, metrics
-from .sim.reference import QuinticReference, Reference, SinusoidReference
-from .sim.result import Result
+from .sim.reference import QuinticReference, Reference, SinusoidReference, default_reference
+from .sim.result import Result, read_csv
 
 __version__ = "0.1.0"
 
@@ -187,6 +187,7 @@ __all__ = [
     "add_payload",
     "coriolis_matrix",
     "default_budget",
+    "default_reference",
     "design",
     "example_robot_urdf",
     "gravity",
@@ -197,7 +198,9 @@ __all__ = [
     "monte_carlo",
     "nonlinear_effects",
     "paper_urdf",
+    "read_csv",
     "register_law",
+    "robot_names",
     "scale_inertias",
     "sig",
     "sign_j",

@@ -10,12 +10,15 @@ import argparse
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import InvalidInputError
+from ..controllers.registry import LIBRARY_LAWS, law_class
+from ..controllers.suited import DESIGNED
+from ..exceptions import DefaultGainsWarning, InvalidInputError
 from ..model.loader import load_model
 from ..model.robots import (
     canonical_name,
@@ -24,6 +27,7 @@ from ..model.robots import (
     floating_base,
     robot_table,
 )
+from ..robust.defaults import suited_design
 from .options import URDF_HELP, urdf_path
 
 #: The longest reason ``--robots`` prints on a robot's line (--json has all of it).
@@ -119,6 +123,10 @@ def add(commands) -> None:
     info.add_argument("--robots", action="store_true",
                       help="list the robots of example-robot-data by name: the fixed-base "
                            "arms (joints, file), then the others and why they are not arms")
+    info.add_argument("--gains", action="store_true",
+                      help="also the gains each law takes on this robot when none is given "
+                           "(designed for it: docs/any_urdf.md; a few seconds per law the "
+                           "first time)")
     info.add_argument("--json", action="store_true", help="with --robots: a JSON list")
     info.set_defaults(handler=run)
 
@@ -147,7 +155,34 @@ def run(args: argparse.Namespace) -> int:
             print(f"note: {args.urdf} is a {what} whose base is not fixed; this model pins its "
                   "root link to the world")
     print(model_summary(model))
+    if args.gains:
+        print(default_gains_lines(model))
     return 0
+
+
+def default_gains_lines(model: pin.Model) -> str:
+    """The gains each library law takes on ``model`` when built without any, and why."""
+    lines = ["default gains (a law built without gains; --gain NAME=VALUE overrides):"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DefaultGainsWarning)
+        for name in LIBRARY_LAWS:
+            law = law_class(name)(model)
+            gains = ", ".join(f"{k} = {_gain_text(v)}" for k, v in law.gains.items())
+            source = law.gains_source
+            if source == DESIGNED:
+                fit = suited_design(model, name).info.get("fit", {})
+                source += f" (the default budget's share within the effort limits: " \
+                          f"{100 * fit.get('share', 1.0):.0f} %)"
+            lines.append(f"  {name:<16} {source}: {gains}")
+    lines += [f"  note: {w.message}" for w in caught if issubclass(w.category, DefaultGainsWarning)]
+    return "\n".join(lines)
+
+
+def _gain_text(value) -> str:
+    values = np.atleast_1d(np.asarray(value, dtype=object if value is None else float))
+    if value is None or values.size == 1 or np.all(values == values.flat[0]):
+        return "exact sign" if value is None else f"{float(values.flat[0]):.4g}"
+    return "[" + ", ".join(f"{float(x):.4g}" for x in values) + "]"
 
 
 def robots_listing() -> str:

@@ -122,6 +122,8 @@ class Controller:
                                     f"False; got {joint_dynamics!r}")
         self.joint_dynamics = bool(joint_dynamics)
         self._friction = urdf_joint_dynamics(model) if joint_dynamics else None
+        #: The last call's feed-forward of the URDF's joint dynamics [N m] (zeros: none).
+        self.joint_dynamics_feed = np.zeros(model.nv)
         self.guard_hits = 0
         self.calls = 0
         self._bind()
@@ -192,7 +194,8 @@ class Controller:
                     f"{tau.tolist()}; a_cmd or v is too large for this model"
                 )
         if self._friction is not None:  # fed forward at the reference's velocity
-            tau += joint_dynamics_torque(v_ref, *self._friction)
+            self.joint_dynamics_feed = joint_dynamics_torque(v_ref, *self._friction)
+            tau += self.joint_dynamics_feed
         if self._torque_limit is not None:  # in place, bounds made once: np.clip costs more
             np.minimum(tau, self._torque_limit, out=tau)
             np.maximum(tau, self._torque_floor, out=tau)

@@ -68,7 +68,7 @@ def joint(e, ed, a_ref, gains, i, out):
 class NFTSMCTerms:
     """The three parts of the last NFTSMC torque, τ = τ_eq + τ_sw + τ_c (eq. 9) [N m]."""
 
-    tau_eq: np.ndarray  # equivalent control, eq. 13
+    tau_eq: np.ndarray  # equivalent control, eq. 13 (with the URDF's friction fed forward)
     tau_sw: np.ndarray  # switching (robustness) term, eq. 16
     tau_c: np.ndarray  # stabilisation term, eq. 17
 
@@ -185,5 +185,6 @@ class NFTSMC(base.Controller):
         q, v = self._last_state()
         mass = mass_matrix(self.model, self.data, q)
         tau_eq = pin.rnea(self.model, self.data, q, v, self._out[A_EQ].copy())
+        tau_eq = tau_eq + self.joint_dynamics_feed  # the URDF's friction, fed forward
         return NFTSMCTerms(tau_eq=tau_eq, tau_sw=mass @ self._out[A_SW],
                            tau_c=mass @ self._out[A_C])

@@ -172,7 +172,8 @@ def _batched_rows(chunk: Chunk, nominal) -> Iterator[dict]:
             [r.v0 for r in runs], scenario.duration, scenario.dt,
             substeps=scenario.substeps, disturbances=[r.disturbance for r in runs],
             frictions=[r.friction for r in runs], noises=[r.noise for r in runs],
-            actuator_limit=scenario.actuator_limit, threads=chunk.threads, plants=plants)
+            actuator_limit=scenario.actuator_limit, threads=chunk.threads, plants=plants,
+            allow_outside_limits=scenario.allow_outside_limits)
     except (NftsmcError, ValueError):  # options the batch refuses: each run records its own
         yield from (run_task(task, nominal) for task in tasks)
         return

@@ -260,7 +260,8 @@ def test_closed_loop_drives_the_error_down(cls, robot):
     from tests.conftest import ROBOTS
 
     model = nf.load_model(ROBOTS[robot]())
-    controller = cls(model, **CLOSED_LOOP[cls])
+    # this plant is the rigid-body model alone (no URDF damping): so is the law's
+    controller = cls(model, **CLOSED_LOOP[cls], joint_dynamics=False)
     errors = closed_loop_errors(model, controller, duration=8.0, dt=1e-3)
     initial, final = errors[0].max(), errors[-500:].max()  # the last 0.5 s
     assert np.isfinite(errors).all()

@@ -118,3 +118,47 @@ def test_the_default_run_converges_with_default_gains(ur5):
         # NFTSMC's exact sign at 1 kHz keeps a sampled-data band: 1.3e-3 rad measured on UR5
         assert np.abs(run.e[last]).max() < (2e-3 if law == "nftsmc" else 1e-3), law
         assert (np.abs(run.tau) <= effort + 1e-9).all(), law
+
+
+def test_the_laws_feed_forward_the_urdf_joint_dynamics(ur5):
+    damped = ur5.copy()
+    damped.damping[:] = 2.0
+    damped.friction[:] = 1.0
+    q, v = np.full(6, 0.3), np.full(6, -0.2)
+    q_ref, v_ref, a_ref = np.zeros(6), np.full(6, 0.1), np.zeros(6)
+    gains = {"lam": 5.0, "K": 20.0, "phi": 0.05}
+    on = nf.SMC(damped, **gains).compute(q, v, q_ref, v_ref, a_ref)
+    off = nf.SMC(damped, **gains, joint_dynamics=False).compute(q, v, q_ref, v_ref, a_ref)
+    assert np.allclose(on - off, 2.0 * v_ref + 1.0 * np.tanh(v_ref / 1e-3), atol=1e-12)
+    # and it is what makes a damped UR5 track: the same run with and without it
+    reference = default_reference(damped)
+    q0 = reference.sample(damped, np.array([0.0]))[0][0] + 0.1
+    v0 = reference.sample(damped, np.array([0.0]))[1][0]
+    errors = {}
+    for flag in (True, False):
+        run = nf.simulate(damped, nf.SMC(damped, **gains, joint_dynamics=flag), reference,
+                          q0, v0, 3.0, 1e-3)
+        errors[flag] = np.abs(run.e[run.t >= 2.0]).max()
+    assert errors[True] < 1e-4 < errors[False]
+
+
+def test_the_batched_simulator_feeds_forward_the_same_torque(ur5):
+    from nftsmc_pin.sim.batched import simulate_batch
+
+    damped = ur5.copy()
+    damped.damping[:] = 2.0
+    damped.friction[:] = 1.0
+    reference = default_reference(damped)
+    q0 = reference.sample(damped, np.array([0.0]))[0][0] + 0.1
+    v0 = reference.sample(damped, np.array([0.0]))[1][0]
+    controller = nf.SMC(damped, lam=5.0, K=20.0, phi=0.05)
+    serial = nf.simulate(damped, controller, reference, q0, v0, 0.5, 1e-3)
+    batched = simulate_batch([damped], nf.SMC(damped, lam=5.0, K=20.0, phi=0.05), reference,
+                             [q0], [v0], 0.5, 1e-3)[0]
+    assert np.allclose(batched.tau, serial.tau, atol=1e-9)
+    assert np.allclose(batched.q, serial.q, atol=1e-9)
+
+
+def test_joint_dynamics_must_be_a_bool(ur5):
+    with pytest.raises(nf.InvalidInputError, match="joint_dynamics must be True or False"):
+        nf.SMC(ur5, joint_dynamics="yes")

@@ -1,0 +1,89 @@
+"""A design file carries its robot and scenario to ``simulate --gains-from``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import nftsmc_pin as nf
+from nftsmc_pin.cli import main
+from nftsmc_pin.model.cache import file_sha256
+
+ARM = str(Path(nf.paper_urdf()))
+
+
+@pytest.fixture(scope="module")
+def design_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("design") / "design.json"
+    assert main(["design", "--urdf", ARM, "--controller", "smc", "--mass-scale", "0.9,1.1",
+                 "--duration", "2", "--out", str(out), "--json"]) == 0
+    return out
+
+
+def simulate(capsys, *args):
+    code = main(["simulate", *args, "--json", "--no-figures", "--quiet"])
+    captured = capsys.readouterr()
+    return code, (json.loads(captured.out) if code == 0 else None), captured.err
+
+
+def test_the_design_file_records_robot_scenario_and_verdict(design_file):
+    data = json.loads(design_file.read_text())
+    assert data["robot"] == {"name": "two_link", "sha256": file_sha256(ARM), "nv": 2}
+    assert data["scenario"]["dt"] == 1e-3 and data["scenario"]["duration"] == 2.0
+    assert data["scenario"]["actuator_limit"] == "urdf"
+    assert data["scenario"]["reference"]["kind"] == "sinusoid"
+    assert len(data["scenario"]["reference"]["amplitude"]) == 2
+    assert data["verdict"] == "held"
+
+
+def test_gains_from_runs_the_design_scenario_on_its_robot(design_file, capsys, tmp_path):
+    code, summary, err = simulate(capsys, "--gains-from", str(design_file), "--out",
+                                  str(tmp_path))
+    assert code == 0 and "differs" not in err and "lost" not in err
+    settings = summary["settings"]
+    assert settings["duration"] == 2.0 and settings["plant"] == "two_link"
+    assert settings["actuator_limit"] == pytest.approx([200.0, 100.0])  # the URDF's
+    design = json.loads(design_file.read_text())
+    assert settings["gains"]["K"] == pytest.approx(design["gains"]["K"])
+    assert settings["q0"] == pytest.approx(
+        [a + 0.05 for a in design["scenario"]["reference"]["offset"]])  # |e0| = the budget's
+
+
+def test_an_option_that_changes_the_scenario_is_said(design_file, capsys, tmp_path):
+    code, summary, err = simulate(capsys, "--gains-from", str(design_file), "--dt", "2e-3",
+                                  "--out", str(tmp_path))
+    assert code == 0 and summary["settings"]["dt"] == 2e-3
+    assert "differs from the design's scenario: dt 0.002 (designed for 0.001)" in err
+    assert "guarantee does not cover it" in err
+
+
+def test_a_design_for_another_robot_is_refused(design_file, capsys, tmp_path):
+    code, _, err = simulate(capsys, "--gains-from", str(design_file), "--urdf", "ur5",
+                            "--out", str(tmp_path))
+    assert code == 2
+    assert "was designed for two_link" in err and "does not carry over" in err
+
+
+def test_a_lost_design_runs_with_a_warning(design_file, capsys, tmp_path):
+    data = json.loads(design_file.read_text())
+    data["verdict"] = "torque: the law may ask [300.0] N m on joints [0]"
+    lost = tmp_path / "lost.json"
+    lost.write_text(json.dumps(data))
+    code, _, err = simulate(capsys, "--gains-from", str(lost), "--out", str(tmp_path / "r"))
+    assert code == 0
+    assert "warning" in err and "guarantee was lost" in err and "300.0" in err
+
+
+def test_fit_limits_on_the_command_line(capsys, tmp_path):
+    out = tmp_path / "fit.json"
+    assert main(["design", "--urdf", "ur5", "--controller", "smc", "--mass-scale", "0.9,1.1",
+                 "--payload", "0,1.5", "--fit-limits", "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    data = json.loads(out.read_text())
+    assert data["verdict"] == "held"
+    bound = data["bound"]
+    assert all(p <= lim for p, lim in zip(bound["peak_torque"], bound["effort_limit"],
+                                          strict=True))
+    assert data["info"]["fit"]["share"] == 1.0 and data["info"]["fit"]["changed"]
