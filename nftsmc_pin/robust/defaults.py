@@ -34,6 +34,7 @@ from ..model.cache import model_digest, remembered
 from ..sim.reference import default_reference
 from .budget import Uncertainty
 from .designer import design
+from .fit import fit_limits
 
 #: The control period the default gains are designed for [s].
 DT = 1e-3
@@ -45,6 +46,11 @@ DISTURBANCE_SHARE = 0.01
 FRICTION_ERROR = 0.1
 #: The initial error the default gains' guarantee covers [rad] (the default run's).
 INITIAL_ERROR = 0.1
+#: The surface's bandwidth [rad/s], and the (bandwidth, margin) factors the fit may try:
+#: never slower than half of it, so that the default run's 0.1 rad error is gone within its
+#: 5 s (e^(−2.5 t) is 4e-5 after 4 s); beyond, the budget's share shrinks instead.
+BANDWIDTH = 5.0
+CHOICES = ((1.0, 1.0), (1.0, 0.5), (0.5, 1.0), (0.5, 0.5))
 #: States and interior plants sampled by the default design (a full design samples 2000, 8).
 STATES, INTERIOR = 400, 4
 
@@ -75,8 +81,11 @@ def suited_design(model: pin.Model, law: str, dt: float = DT):
 def _design(model, law, dt):
     budget = default_budget(model)
     try:
-        return design(model, law, budget, dt=dt, reference=default_reference(model),
-                      duration=5.0, n_states=STATES, n_interior=INTERIOR, fit_limits=True)
+        return fit_limits(design, model, law, budget, {
+            "dt": dt, "reference": default_reference(model), "duration": 5.0,
+            "bandwidth": BANDWIDTH, "margin": 0.2, "sampling_ratio": 0.5, "j": None,
+            "tolerance": 0.1, "n_states": STATES, "n_interior": INTERIOR, "seed": 0},
+            choices=CHOICES)
     except DesignError as exc:
         raise DesignError(f"no default gains for {law} on {model.name}: {exc}") from None
 

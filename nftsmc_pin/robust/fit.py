@@ -48,7 +48,8 @@ def peak_ratio(design) -> float:
     return float(ratio.max())
 
 
-def fit_limits(design_once: Callable, model, law: str, budget, options: dict):
+def fit_limits(design_once: Callable, model, law: str, budget, options: dict,
+               choices=CHOICES):
     """The first design that fits the effort limits (module docstring); ``info["fit"]`` set.
 
     Args:
@@ -58,12 +59,13 @@ def fit_limits(design_once: Callable, model, law: str, budget, options: dict):
         law: the law's name.
         budget: the :class:`~.budget.Uncertainty` asked for.
         options: the design's keyword arguments (``bandwidth`` and ``margin`` among them).
+        choices: the (bandwidth, margin) factors to try, in order (:data:`CHOICES`).
 
     Raises:
         DesignError: no choice gives a design at all (each raised); the last error's message.
     """
     tried, best, last_error = [], None, None
-    for factor_w, factor_m in CHOICES:
+    for factor_w, factor_m in choices:
         choice = {**options, "bandwidth": options["bandwidth"] * factor_w,
                   "margin": options["margin"] * factor_m}
         try:

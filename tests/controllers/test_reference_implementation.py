@@ -7,7 +7,9 @@ dynamics and ``pinocchio.difference``). Each law is compared with them at hundre
 seeded random states on the paper's 2-link arm (with eq. 3's closed form and with
 Pinocchio's matrices), the UR5, the Panda (fingers locked) and the continuous double
 pendulum (nq = 4, nv = 2), including exact zeros of e and ė (per joint and on all joints)
-and errors larger than 1, where sign_j differs from sign.
+and errors larger than 1, where sign_j differs from sign. The laws are built with
+``joint_dynamics=False``: the paper's rigid-body law (the feed-forward of the URDF's damping
+and friction is checked in tests/robust/test_defaults.py).
 """
 
 from __future__ import annotations
@@ -320,7 +322,7 @@ def test_nftsmc_matches_reference(robot_model, source, j, gains, rng):
         g = per_joint_gains(PAPER_NFTSMC, model.nv,
                             {"gamma": 0.5, "beta": 0.4, "k1": -0.6, "k2": 1.0, "rho": 0.8,
                              "delta": 2.0, "K": 3.0})
-    ctrl = nf.NFTSMC(model, **g, j=j)
+    ctrl = nf.NFTSMC(model, **g, j=j, joint_dynamics=False)
     g = {name: per_joint(value, model.nv) for name, value in g.items()}
     for i, state in enumerate(make_states(model, rng)):
         tau = ctrl.compute(*state.args())
@@ -346,7 +348,7 @@ def test_smc_matches_reference(robot_model, source, gains, rng):
     matrices = matrices_for(model, source)
     g = dict(PAPER_SMC) if gains == "paper" else per_joint_gains(
         PAPER_SMC, model.nv, {"lam": 2.0, "K": -0.5, "phi": 50.0})
-    ctrl = nf.SMC(model, **g)
+    ctrl = nf.SMC(model, **g, joint_dynamics=False)
     g = {name: per_joint(value, model.nv) for name, value in g.items()}
     for i, state in enumerate(make_states(model, rng)):
         tau = ctrl.compute(*state.args())
@@ -364,7 +366,7 @@ def test_tsmc_matches_reference_and_counts_guard_hits(robot_model, source, gains
     matrices = matrices_for(model, source)
     g = dict(PAPER_TSMC) if gains == "paper" else per_joint_gains(
         PAPER_TSMC, model.nv, {"alpha": 1.0, "beta": 0.3, "K": -0.8, "phi": 100.0, "eps": 9.0})
-    ctrl = nf.TSMC(model, **g)
+    ctrl = nf.TSMC(model, **g, joint_dynamics=False)
     g = {name: per_joint(value, model.nv) for name, value in g.items()}
     hits = 0
     for i, state in enumerate(make_states(model, rng)):
@@ -414,7 +416,7 @@ def test_computed_torque_matches_reference(robot_model, source, gains, rng):
     matrices = matrices_for(model, source)
     g = dict(PAPER_CT) if gains == "paper" else per_joint_gains(
         PAPER_CT, model.nv, {"kp": 3.0, "kd": -0.7})
-    ctrl = nf.ComputedTorque(model, **g)
+    ctrl = nf.ComputedTorque(model, **g, joint_dynamics=False)
     g = {name: per_joint(value, model.nv) for name, value in g.items()}
     for i, state in enumerate(make_states(model, rng)):
         tau = ctrl.compute(*state.args())

@@ -182,7 +182,7 @@ def test_without_normalising_the_torque_would_scale(double_pendulum):
     raw = pin.rnea(model, data, q * (1 + 9e-7), v, a)
     exact = pin.rnea(model, data, q, v, a).copy()
     assert np.abs(raw - exact).max() > 1e-7 * np.abs(exact).max()
-    controller = nf.ComputedTorque(model, kp=0.0, kd=0.0)
+    controller = nf.ComputedTorque(model, kp=0.0, kd=0.0, joint_dynamics=False)  # RNEA alone
     ours = controller.compute(q * (1 + 9e-7), v, angles_to_q([0.0, 0.0]), v, a)
     np.testing.assert_allclose(ours, exact, rtol=1e-13)
 

@@ -153,7 +153,7 @@ def test_the_batched_simulator_feeds_forward_the_same_torque(ur5):
     v0 = reference.sample(damped, np.array([0.0]))[1][0]
     controller = nf.SMC(damped, lam=5.0, K=20.0, phi=0.05)
     serial = nf.simulate(damped, controller, reference, q0, v0, 0.5, 1e-3)
-    batched = simulate_batch([damped], nf.SMC(damped, lam=5.0, K=20.0, phi=0.05), reference,
+    batched = simulate_batch(damped, nf.SMC(damped, lam=5.0, K=20.0, phi=0.05), reference,
                              [q0], [v0], 0.5, 1e-3)[0]
     assert np.allclose(batched.tau, serial.tau, atol=1e-9)
     assert np.allclose(batched.q, serial.q, atol=1e-9)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -47,8 +48,10 @@ def test_gains_from_runs_the_design_scenario_on_its_robot(design_file, capsys, t
     assert settings["actuator_limit"] == pytest.approx([200.0, 100.0])  # the URDF's
     design = json.loads(design_file.read_text())
     assert settings["gains"]["K"] == pytest.approx(design["gains"]["K"])
-    assert settings["q0"] == pytest.approx(
-        [a + 0.05 for a in design["scenario"]["reference"]["offset"]])  # |e0| = the budget's
+    reference = design["scenario"]["reference"]
+    start = [c + a * math.sin(p) for c, a, p in zip(reference["offset"], reference["amplitude"],
+                                                    reference["phase"], strict=True)]
+    assert settings["q0"] == pytest.approx([x + 0.05 for x in start])  # |e0|: the budget's
 
 
 def test_an_option_that_changes_the_scenario_is_said(design_file, capsys, tmp_path):
