@@ -19,7 +19,7 @@ study = Study.from_toml(Path(__file__).parent / "data" / "paper_montecarlo.toml"
 if args.duration:
     study.scenario = dataclasses.replace(study.scenario, duration=args.duration)
 table = monte_carlo(study, ["nftsmc", "tsmc", "smc"], n=args.runs, seed=2026,
-                    engine=args.engine)
+                    engine=args.engine, gains="paper")  # the paper's gains, as its Section IV
 Path(args.out).mkdir(parents=True, exist_ok=True)
 table.to_csv(Path(args.out) / "table.csv")
 for name, entry in table.summary().items():

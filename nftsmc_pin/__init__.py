@@ -85,9 +85,14 @@ __version__ = "0.1.0"
 _moved.install()  # the old import paths of modules that moved (with a DeprecationWarning)
 
 
-def _suited_gains(model, law: str) -> dict:
-    """The gains of a law built without any: the robust design's default rule (loaded on use)."""
-    return _importlib.import_module("nftsmc_pin.robust.defaults").suited_gains(model, law)
+def _suited_gains(model, law: str, dt: float, joint_dynamics: bool) -> dict:
+    """The gains of a law built without any: the robust design's default rule.
+
+    The robust design sits above the laws it designs, so the laws cannot import it: the
+    package binds it here, and imports it on the first law built without gains.
+    """
+    defaults = _importlib.import_module("nftsmc_pin.robust.defaults")
+    return defaults.suited_gains(model, law, dt, joint_dynamics)
 
 
 _suited.install(_suited_gains)

@@ -139,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     reference = None
     if args.reference:
         spec = key_values(args.reference, "--reference")
-        reference = Scenario(urdf=args.urdf, reference=spec).make_reference()
+        reference = Scenario(urdf=args.urdf, reference=spec).make_reference(model)
     result = design(model, args.controller, budget, dt=args.dt, reference=reference,
                     duration=args.duration, bandwidth=args.bandwidth, margin=args.margin,
                     sampling_ratio=args.sampling_ratio, j=args.j, seed=args.seed,
@@ -168,7 +168,7 @@ def _carried(args, model, result, report) -> dict:
     verdict = "held" if held else "; ".join(
         result.guarantee.lost + ([] if report is None or report.passed else
                                  ["the Monte Carlo check failed"]))
-    return {"urdf": str(args.urdf), "lock_joints": list(args.lock),
+    return {"urdf": str(Path(args.urdf).resolve()), "lock_joints": list(args.lock),
             "robot": {"name": model.name, "sha256": file_sha256(args.urdf), "nv": model.nv},
             "scenario": {"reference": reference, "initial_error": result.budget.to_dict()[
                 "initial_error"], "dt": result.dt, "duration": result.duration,
@@ -233,9 +233,10 @@ def gains_from(path, values: dict, asked: str | None = None, given=()) -> dict:
 def _same_robot(path, found: dict, values: dict) -> None:
     """Run the design's robot, or refuse a run on another one."""
     robot = found.get("robot")
-    if "urdf" not in values:
+    if values.get("urdf") is None:
         values["urdf"], values["lock_joints"] = found.get("urdf"), found.get("lock_joints", [])
-        return
+        if values["urdf"] is None:
+            raise InvalidInputError(f"--gains-from: {path} names no robot; give --urdf")
     if robot is None:
         return  # a design written before designs recorded their robot
     digest = file_sha256(values["urdf"])
@@ -249,10 +250,12 @@ def _same_robot(path, found: dict, values: dict) -> None:
 
 
 def study_with_gains(study, path):
-    """A study whose scenario runs the design's controller with its gains."""
+    """A study whose scenario runs the design's controller with its gains (its robot only)."""
     if not isinstance(study, Study):
         study = Study.from_toml(study)
     found = read_design(path)
+    _same_robot(path, found, {"urdf": study.scenario.urdf,
+                              "lock_joints": study.scenario.lock_joints})
     scenario = dataclasses.replace(study.scenario, controller=found["controller"],
                                    gains=found["gains"])
     return Study(scenario, study.ranges)

@@ -152,9 +152,9 @@ def scenario_values(args: argparse.Namespace) -> dict:
         if pairs:
             values[section] = {**values.get(section, {}), **key_values(pairs, option)}
     if args.gains_from:  # a design's controller, gains and scenario (nftsmc-pin design)
-        given = set(values) - {"controller"} if args.scenario else {
-            k for k, v in options.items() if v is not None} | {
-            section for section, _, name in _SECTIONS if getattr(args, name)}
+        given = ({k for k, v in options.items() if v is not None}
+                 | {section for section, _, name in _SECTIONS if getattr(args, name)}
+                 | (set(read_toml(args.scenario, "scenario")) if args.scenario else set()))
         values = gains_from(args.gains_from, values, args.controller, given)
     if values.get("urdf") is None:
         raise InvalidInputError("simulate needs --urdf or a --scenario file naming one")

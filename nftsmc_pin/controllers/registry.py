@@ -13,8 +13,9 @@ robust design take their laws from here. A law is named in one of three ways:
   Dask workers import the law by its module.
 
 A law's *label*, the name its rows carry in a study's table, is its registered name, else
-its ``name`` attribute, else its class name. Its default gains are its constructor's
-defaults.
+its ``name`` attribute, else its class name. Built without gains, the library's sliding-mode
+laws take gains designed for their robot (:mod:`.suited`); a law's fixed defaults
+(:func:`default_gains`) fill the gains not given among others.
 
 The library's laws are compiled (:mod:`.kernels`): importing this module binds the kernels
 to :class:`~nftsmc_pin.controllers.base.Controller`.
@@ -29,7 +30,7 @@ import sys
 from collections.abc import Mapping
 
 from ..exceptions import InvalidInputError, NftsmcError
-from . import kernels
+from . import kernels, suited
 from .base import Controller
 from .computed_torque import ComputedTorque
 from .nftsmc import NFTSMC
@@ -190,12 +191,13 @@ def is_library_law(law) -> bool:
 def gain_names(cls) -> list[str]:
     """The gains a law takes: its constructor's keyword arguments but the model.
 
-    A constructor that takes ``**kwargs`` accepts any name: the list then ends with
-    ``"**"``.
+    ``joint_dynamics`` (a choice of the law's model, not a gain) is left out. A constructor
+    that takes ``**kwargs`` accepts any name: the list then ends with ``"**"``.
     """
     names = []
     for name, parameter in inspect.signature(cls).parameters.items():
-        if name == "model" or parameter.kind is inspect.Parameter.VAR_POSITIONAL:
+        if (name in ("model", "joint_dynamics")
+                or parameter.kind is inspect.Parameter.VAR_POSITIONAL):
             continue
         names.append("**" if parameter.kind is inspect.Parameter.VAR_KEYWORD else name)
     return names
@@ -231,8 +233,11 @@ def check_gain_names(cls, gains: Mapping, owner: str = "") -> None:
                                 f"gains: {', '.join(known)}")
 
 
-def make_controller(law, model, gains: Mapping | None = None):
+def make_controller(law, model, gains: Mapping | None = None, dt: float | None = None):
     """``law`` built on ``model`` with ``gains`` (its defaults for the others).
+
+    With no gains, a library law takes gains designed for ``model`` (:mod:`.suited`), at the
+    control period ``dt`` [s] when given (else 1 ms).
 
     Raises:
         InvalidInputError: as :func:`law_class` and :func:`check_gain_names`, or a law of
@@ -243,6 +248,12 @@ def make_controller(law, model, gains: Mapping | None = None):
     gains = dict(gains or {})
     check_gain_names(cls, gains)
     if is_library_law(cls):
+        if not gains and dt is not None and dt != suited.DT:
+            found = suited.designed(model, cls, dt)
+            if found is not None:
+                controller = cls(model, **found)
+                controller.gains_source = suited.DESIGNED
+                return controller
         return cls(model, **gains)
     try:
         return cls(model, **gains)

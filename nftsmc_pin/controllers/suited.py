@@ -7,15 +7,20 @@ takes the others from its fixed defaults (``FIXED_GAINS``, the paper's 2-link va
 before; given all, it takes them as they are. ``controller.gains_source`` says which.
 
 The design lives above the laws (it simulates them), so the package installs its rule here
-when it loads (:func:`install`); until then, or where the design cannot give gains (a model
-with continuous joints, a law without design rules, a budget no gain dominates), the fixed
-defaults are used and a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning` says why.
+when it loads (:func:`install`). A law without design rules (computed torque, a law of your
+own) keeps its fixed defaults; where the design cannot give gains (a model with continuous
+joints, a budget no gain dominates within the effort limits) the fixed defaults are used and
+a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning` says why. The gains are designed for
+dt = 1 ms (:data:`DT`); a scenario, a study and the command line design them for their own
+dt (:func:`designed`).
 """
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
+
+import numpy as np
 
 from ..exceptions import DefaultGainsWarning, NftsmcError
 
@@ -42,15 +47,39 @@ GIVEN, PARTLY_GIVEN, DESIGNED, FIXED = ("given", "given, the others fixed defaul
 
 
 def install(rule: Callable | None) -> None:
-    """Set the rule that gives a law's gains on a model (None: the fixed defaults only)."""
+    """Set ``rule(model, law_name, dt, joint_dynamics) -> gains`` (None: fixed defaults)."""
     _RULE[0] = rule
+
+
+#: The control period the gains of a law built without any are designed for [s].
+DT = 1e-3
+
+
+def designed(model, cls, dt: float = DT, joint_dynamics: bool = True,
+             owner: str | None = None) -> dict | None:
+    """The gains the rule gives ``cls`` on ``model`` at ``dt``, or None (then said once).
+
+    None when no rule is installed, the law has no design rules, or the design fails: then
+    a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning` names the reason.
+    """
+    rule = _RULE[0]
+    if rule is None or not getattr(cls, "DESIGNED", False):
+        return None
+    try:
+        return rule(model, cls.key, dt, joint_dynamics)
+    except (NftsmcError, np.linalg.LinAlgError) as exc:
+        warnings.warn(f"{owner or cls.__name__}: no gains designed for {model.name} ({exc}); "
+                      "using the fixed defaults (the paper's 2-link gains): give gains, or "
+                      "design them with nftsmc_pin.design", DefaultGainsWarning, stacklevel=5)
+        return None
 
 
 def choose(law, given: dict) -> tuple[dict, str]:
     """The gains ``law`` (a controller being built) uses, and where they came from.
 
     Args:
-        law: the controller under construction (its ``model``, ``key``, ``FIXED_GAINS``).
+        law: the controller under construction (its ``model``, ``key``, ``FIXED_GAINS``,
+            ``joint_dynamics``).
         given: every gain argument, :data:`DEFAULT` where not given.
     """
     fixed = type(law).FIXED_GAINS
@@ -59,14 +88,7 @@ def choose(law, given: dict) -> tuple[dict, str]:
         return dict(given), GIVEN
     if len(missing) < len(given):
         return {k: fixed[k] if v is DEFAULT else v for k, v in given.items()}, PARTLY_GIVEN
-    rule = _RULE[0]
-    if rule is None or not getattr(type(law), "DESIGNED", False):
-        return dict(fixed), FIXED
-    try:
-        suited = rule(law.model, law.key)
-    except NftsmcError as exc:
-        warnings.warn(f"{law.name}: no gains designed for {law.model.name} ({exc}); using the "
-                      "fixed defaults (the paper's 2-link gains): give gains, or design them "
-                      "with nftsmc_pin.design", DefaultGainsWarning, stacklevel=4)
+    suited = designed(law.model, type(law), DT, law.joint_dynamics, law.name)
+    if suited is None:
         return dict(fixed), FIXED
     return {name: suited.get(name, fixed[name]) for name in given}, DESIGNED

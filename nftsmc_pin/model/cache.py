@@ -17,8 +17,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-import numpy as np
-
 T = TypeVar("T")
 
 #: How many objects the cache keeps (the oldest is forgotten first).
@@ -63,22 +61,12 @@ def remembered(key: tuple, build: Callable[[], T]) -> T:
 
 
 def model_digest(model) -> str:
-    """SHA-256 (hex) of what a model's dynamics depend on (equal digests, equal dynamics).
+    """SHA-256 (hex) of a model's whole content (Pinocchio's own serialisation).
 
-    Its joints' types and parents, placements, inertias, limits, damping, friction, gravity.
+    Equal digests, equal dynamics: joints (types, axes, parents), placements, inertias,
+    armature, limits, damping, friction and gravity are all in it.
     """
-    digest = hashlib.sha256(model.name.encode())
-    for index in range(1, model.njoints):
-        digest.update(model.joints[index].shortname().encode())
-        digest.update(np.asarray(model.jointPlacements[index].homogeneous).tobytes())
-        inertia = model.inertias[index]
-        digest.update(np.array([inertia.mass, *inertia.lever,
-                                *np.asarray(inertia.inertia).ravel()]).tobytes())
-        digest.update(str(model.parents[index]).encode())
-    for array in (model.lowerPositionLimit, model.upperPositionLimit, model.velocityLimit,
-                  model.effortLimit, model.damping, model.friction, model.gravity.linear):
-        digest.update(np.asarray(array, dtype=float).tobytes())
-    return digest.hexdigest()
+    return hashlib.sha256(model.saveToString().encode()).hexdigest()
 
 
 def clear() -> None:

@@ -176,10 +176,7 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     q, v = sample_states(q_lo, q_hi, np.asarray(v_bound, dtype=float), n_states, rng)
     nv = model.nv
     nominal_mass, nominal_n = _masses_and_effects(model, model.createData(), q, v)
-    tau_m, tau_n = np.abs(nominal_mass), np.abs(nominal_n)
-    friction = urdf_joint_dynamics(model)  # the laws add the URDF's b v + F_c tanh(v / v_s)
-    if friction is not None:
-        tau_n = tau_n + friction[0] * np.abs(v) + friction[1]
+    tau_m, tau_n = np.abs(nominal_mass), peak_rest(model, nominal_n, v)
     d = budget.per_joint("disturbance", nv)
     b, f = budget.friction_high(nv)
     outside = d + b * np.abs(v) + f  # (S, nv): the bound on |τ_ext + τ_f|
@@ -198,6 +195,19 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
                        tau_n=tau_n, n_plants=len(parameters), n_states=n_states,
                        states=(q, v), parameters=parameters)
     return bound, parameters
+
+
+def peak_rest(model: pin.Model, n_hat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The bound on |τ_i − (M̂ a_cmd)_i|: |n̂_i| plus the URDF's friction the laws feed forward.
+
+    The laws add b v_ref + F_c tanh(v_ref / v_s) (``joint_dynamics=True``); with v_ref in
+    the region's speed box, b |v| + F_c bounds it at a state of speed v [N m].
+    """
+    rest = np.abs(n_hat)
+    friction = urdf_joint_dynamics(model)
+    if friction is not None:
+        rest = rest + friction[0] * np.abs(v) + friction[1]
+    return rest
 
 
 def local_ascent(model: pin.Model, budget: Uncertainty, bound: DeltaBound, a_bound, q_lo, q_hi,
@@ -240,7 +250,7 @@ def local_ascent(model: pin.Model, budget: Uncertainty, bound: DeltaBound, a_bou
                 new_c.append(c)
                 new_e.append(e)
                 new_m.append(np.abs(mass))
-                new_n.append(np.abs(n_hat))
+                new_n.append(peak_rest(model, n_hat, v_try))
                 if value > best:
                     best, q, v = value, q_try, v_try
                 else:

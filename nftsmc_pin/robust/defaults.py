@@ -2,8 +2,10 @@ r"""The gains a law gets on a robot when none are given: a robust design with a 
 
 The rule (one for every robot): the law's :func:`~.designer.design` on the model with the
 budget of :func:`default_budget` at the control period ``dt`` (1 ms by default), fitted to the
-URDF's effort limits (:mod:`.fit`): a slower surface or a smaller margin first, then the
-largest share of the budget whose guaranteed peak torque fits. The design runs on a reduced
+URDF's effort limits (:mod:`.fit`): a smaller margin or a surface half as fast first, then the
+largest share of the budget whose guaranteed peak torque fits (slower surfaces only when not
+even the nominal plant fits; when nothing fits, the law keeps its fixed defaults and says so
+with a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning`). The design runs on a reduced
 sample of states (:data:`STATES`) and is remembered per model content (the digest of its
 joints, inertias, limits, damping and friction), law and dt, so a second controller on the
 same robot costs nothing.
@@ -29,15 +31,14 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import DesignError
+from ..controllers.suited import DT
+from ..exceptions import DesignError, NftsmcError
 from ..model.cache import model_digest, remembered
 from ..sim.reference import default_reference
 from .budget import Uncertainty
 from .designer import design
-from .fit import fit_limits
+from .fit import fit_limits, fits, peak_ratio
 
-#: The control period the default gains are designed for [s].
-DT = 1e-3
 #: Mass and inertia spread of the default budget [-].
 MASS_SPREAD = 0.1
 #: The unknown torque of the default budget, as a share of each joint's effort limit [-].
@@ -46,51 +47,74 @@ DISTURBANCE_SHARE = 0.01
 FRICTION_ERROR = 0.1
 #: The initial error the default gains' guarantee covers [rad] (the default run's).
 INITIAL_ERROR = 0.1
-#: The surface's bandwidth [rad/s], and the (bandwidth, margin) factors the fit may try:
-#: never slower than half of it, so that the default run's 0.1 rad error is gone within its
-#: 5 s (e^(−2.5 t) is 4e-5 after 4 s); beyond, the budget's share shrinks instead.
+#: The surface's bandwidth [rad/s], and the (bandwidth, margin) factors the fit tries first:
+#: not slower than half of it, so that the default run's 0.1 rad error is gone within its
+#: 5 s (e^(−2.5 t) is 4e-5 after 4 s), the budget's share shrinking instead; only when not
+#: even the nominal plant fits are slower surfaces tried (:data:`.fit.CHOICES`).
 BANDWIDTH = 5.0
 CHOICES = ((1.0, 1.0), (1.0, 0.5), (0.5, 1.0), (0.5, 0.5))
 #: States and interior plants sampled by the default design (a full design samples 2000, 8).
 STATES, INTERIOR = 400, 4
 
 
-def default_budget(model: pin.Model, initial_error: float = INITIAL_ERROR) -> Uncertainty:
-    """The budget the default gains are designed for (see the module docstring)."""
+def default_budget(model: pin.Model, initial_error: float = INITIAL_ERROR,
+                   joint_dynamics: bool = True) -> Uncertainty:
+    """The budget the default gains are designed for (see the module docstring).
+
+    With ``joint_dynamics=False`` (a law that does not feed the URDF's friction forward),
+    the whole of the URDF's damping and Coulomb friction is unknown to the law.
+    """
     effort = np.asarray(model.effortLimit, dtype=float)
     effort = np.where(np.isfinite(effort) & (effort > 0), effort, 0.0)
+    share = FRICTION_ERROR if joint_dynamics else 1.0
     return Uncertainty(mass_scale=(1.0 - MASS_SPREAD, 1.0 + MASS_SPREAD),
-                       viscous=[(0.0, FRICTION_ERROR * max(float(b), 0.0))
-                                for b in model.damping],
-                       coulomb=[(0.0, FRICTION_ERROR * max(float(f), 0.0))
-                                for f in model.friction],
+                       viscous=[(0.0, share * max(float(b), 0.0)) for b in model.damping],
+                       coulomb=[(0.0, share * max(float(f), 0.0)) for f in model.friction],
                        disturbance=DISTURBANCE_SHARE * effort, initial_error=initial_error)
 
 
-def suited_design(model: pin.Model, law: str, dt: float = DT):
+def suited_design(model: pin.Model, law: str, dt: float = DT, joint_dynamics: bool = True):
     """The :class:`~.guarantee.Design` of the default gains of ``law`` on ``model`` (remembered).
+
+    A failure is remembered too: the same model asks the design once.
 
     Raises:
         DesignError: the law cannot be designed on this model (the message says why).
         InvalidInputError: a law without design rules, a model with non-vector-space joints.
     """
-    key = ("suited-design", model_digest(model), law, float(dt))
-    return remembered(key, lambda: _design(model, law, dt))
+    key = ("suited-design", model_digest(model), law, float(dt), bool(joint_dynamics))
+    found = remembered(key, lambda: _design_or_error(model, law, dt, joint_dynamics))
+    if isinstance(found, Exception):
+        raise found
+    return found
 
 
-def _design(model, law, dt):
-    budget = default_budget(model)
+def _design_or_error(model, law, dt, joint_dynamics):
     try:
-        return fit_limits(design, model, law, budget, {
-            "dt": dt, "reference": default_reference(model), "duration": 5.0,
-            "bandwidth": BANDWIDTH, "margin": 0.2, "sampling_ratio": 0.5, "j": None,
-            "tolerance": 0.1, "n_states": STATES, "n_interior": INTERIOR, "seed": 0},
-            choices=CHOICES)
+        return _design(model, law, dt, joint_dynamics)
+    except (NftsmcError, np.linalg.LinAlgError) as exc:
+        return exc
+
+
+def _design(model, law, dt, joint_dynamics):
+    budget = default_budget(model, joint_dynamics=joint_dynamics)
+    try:
+        options = {"dt": dt, "reference": default_reference(model), "duration": 5.0,
+                   "bandwidth": BANDWIDTH, "margin": 0.2, "sampling_ratio": 0.5, "j": None,
+                   "tolerance": 0.1, "n_states": STATES, "n_interior": INTERIOR, "seed": 0}
+        found = fit_limits(design, model, law, budget, options, choices=CHOICES)
+        if not fits(found):  # not even the nominal plant at half the bandwidth: slower ones
+            found = fit_limits(design, model, law, budget, options)
+        if not fits(found):
+            raise DesignError("even on the nominal plant, the peak torque the design states "
+                              f"exceeds the effort limits ({peak_ratio(found):.3g} times)")
+        return found
     except DesignError as exc:
         raise DesignError(f"no default gains for {law} on {model.name}: {exc}") from None
 
 
-def suited_gains(model: pin.Model, law: str, dt: float = DT) -> dict:
+def suited_gains(model: pin.Model, law: str, dt: float = DT,
+                 joint_dynamics: bool = True) -> dict:
     """The default gains of ``law`` on ``model`` (copies: changing them changes nothing here)."""
-    found = suited_design(model, law, dt)
+    found = suited_design(model, law, dt, joint_dynamics)
     return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}

@@ -77,6 +77,8 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
                "tolerance": tolerance, "n_states": n_states, "n_interior": n_interior,
                "seed": seed}
     if fit_limits:
+        _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolerance,
+                         sampling_ratio, j)
         found = fit.fit_limits(design, model, law, budget, options)
         if strict and found.guarantee.lost:
             raise DesignError("design: the guarantee is lost on this budget: "

@@ -251,7 +251,8 @@ def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bo
             warnings.warn(
                 f"simulate: the plant's RK4 step is dt/{count} = {dt / count:.3g} s "
                 f"({count} substeps per control period) for the {stiffness.cause()}; "
-                "substeps=N sets another count, joint_dynamics=False drops the URDF's damping",
+                "substeps=N sets another count, joint_dynamics=False (for the plant and the "
+                "controller) drops the URDF's damping",
                 DiscretizationWarning, stacklevel=stacklevel + 1)
         return count, "automatic"
     needed = stiffness.minimum(dt)
@@ -266,7 +267,8 @@ def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bo
 
 
 def divergence_hint(stiffness: Stiffness, dt: float, substeps: int,
-                    without_damping: str = "joint_dynamics=False") -> str:
+                    without_damping: str = "joint_dynamics=False for the plant and the "
+                                           "controller") -> str:
     """The likely cause of a divergence and its two fixes, when the damping is stiff for h.
 
     Empty unless the step h = dt / substeps has h λ_max above the automatic choice's 2.
@@ -611,6 +613,7 @@ class RunSetup:
         """The error of the run stopped at instant k, with what was recorded up to it."""
         partial = self.result(recording, recording.recorded(k), q, v, counters={})
         hint = divergence_hint(self.stiffness, self.dt, self.substeps,
-                               getattr(self.plant, "without_damping", "joint_dynamics=False"))
+                               getattr(self.plant, "without_damping",
+                                       "joint_dynamics=False for the plant and the controller"))
         return diverged_error(self.model, k, self.dt, message, np.asarray(q), np.asarray(v),
                               joint, partial, hint)

@@ -247,7 +247,11 @@ class BatchPlan:
             reason = "MuJoCo steps the plant (the batched simulator is Pinocchio's)"
         elif nominal.nq != nominal.nv:
             reason = "the robot does not suit the batched simulator (nq != nv)"
-        return cls(reason, tuple(_sampled(study, BATCH_KEYS, False)),
+        unbatchable = _sampled(study, BATCH_KEYS, False)
+        if (study.scenario.reference.get("kind", "sinusoid") == "inside"
+                and "initial_error" in study.ranges):  # each run's reference fits its error
+            unbatchable = sorted({*unbatchable, "initial_error"})
+        return cls(reason, tuple(unbatchable),
                    tuple(label for label, spec in laws if not is_library_law(spec)),
                    tuple(_sampled(study, ("plant.",), True)))
 

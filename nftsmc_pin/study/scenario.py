@@ -177,8 +177,9 @@ class Scenario:
         lock_joints: joints locked at their neutral position (e.g. the Panda's fingers).
         controller: a law's name (:func:`~nftsmc_pin.controllers.registry.law_names`), or
             ``"module:Class"`` for a law of your own.
-        gains: the controller's keyword arguments; unnamed ones keep its defaults (the
-            paper's values for the library's laws).
+        gains: the controller's keyword arguments; none: the library's sliding-mode laws take
+            gains designed for the robot at ``dt`` (docs/any_urdf.md); some: the unnamed
+            ones keep the law's fixed defaults (the paper's values).
         reference: ``{"kind": "inside", "amplitude", "frequency", "phase", "margin"}``
             (the default, 0.3 rad at 0.2 Hz: a sinusoid fitted inside each joint's range,
             :func:`~nftsmc_pin.sim.reference.default_reference`, with room for
@@ -298,7 +299,7 @@ class Scenario:
         Raises:
             InvalidInputError: an unknown controller or gain (the message lists the known).
         """
-        return make_controller(self.controller, nominal, self.gains)
+        return make_controller(self.controller, nominal, self.gains, dt=self.dt)
 
     def _check_gain_names(self) -> None:
         try:

@@ -366,6 +366,6 @@ def test_readme_simulate_gains_work_where_the_papers_fail(tmp_path, capsys):
     capsys.readouterr()
     assert final["shown"].max() < 0.025  # README: within 0.022 rad
     assert final["paper"][-1] > 5.0  # README: wrist 3 6.8 rad away
-    assert 2.0 < final["designed"][-1] < 3.0  # README: the default gains, 2.4 rad away
+    assert 1.3 < final["designed"][-1] < 1.9  # README: the default gains, 1.6 rad away
     assert iae["shown"] == pytest.approx(0.47, abs=0.01)
     assert iae["paper"] == pytest.approx(46, abs=1)
