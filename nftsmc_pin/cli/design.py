@@ -25,7 +25,7 @@ from ..robust.designer import design
 from ..robust.laws import LAWS
 from ..study.samples import Study
 from ..study.scenario import Scenario
-from .options import key_values, urdf_path
+from .options import URDF_HELP, key_values, urdf_path
 from .output import output_file
 
 
@@ -66,8 +66,7 @@ def add(commands) -> None:
                     "torque against the URDF limits); --verify N checks it on N plants drawn "
                     "inside the budget. See docs/design.md.")
     p.add_argument("--urdf", required=True,
-                   help="robot URDF (the nominal model), or an example-robot-data name (ur5, "
-                        "panda, double_pendulum) (required)")
+                   help=f"the robot (the nominal model): {URDF_HELP} (required)")
     p.add_argument("--lock", action="append", default=[], metavar="JOINT",
                    help="lock a joint at its neutral position (repeatable)")
     p.add_argument("--controller", choices=list(LAWS), default="nftsmc",

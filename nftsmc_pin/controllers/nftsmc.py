@@ -1,9 +1,10 @@
 """Non-singular fast terminal sliding mode control with the smooth sign (the paper's law).
 
 One file holds the law: its sliding surface (:func:`surface`, evaluated by the compiled
-kernel, by the controller's diagnostics and by the robust design), its compiled law for
-one joint (:func:`joint`), its class with its default gains (the paper's, Section IV-B),
-and its kernel id.
+kernel, by the controller's diagnostics and by the robust design), its compiled law for one
+joint (:func:`joint`), its class with its fixed default gains (the paper's, Section IV-B; a
+law built with no gain at all takes gains designed for its robot, :mod:`.suited`), and its
+kernel id.
 """
 
 from __future__ import annotations

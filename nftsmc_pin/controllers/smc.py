@@ -1,8 +1,9 @@
 """Conventional sliding mode control with a boundary layer (the paper's first baseline).
 
 One file holds the law: its sliding surface (:func:`surface`), its compiled law for one
-joint (:func:`joint`), its class with its default gains (the paper's, Section IV-B), and
-its kernel id.
+joint (:func:`joint`), its class with its fixed default gains (the paper's, Section IV-B; a
+law built with no gain at all takes gains designed for its robot, :mod:`.suited`), and its
+kernel id.
 """
 
 from __future__ import annotations
