@@ -90,3 +90,12 @@ def test_fit_limits_on_the_command_line(capsys, tmp_path):
     assert all(p <= lim for p, lim in zip(bound["peak_torque"], bound["effort_limit"],
                                           strict=True))
     assert data["info"]["fit"]["share"] == 1.0 and data["info"]["fit"]["changed"]
+
+
+def test_a_study_refuses_a_design_for_another_robot(design_file, capsys, tmp_path):
+    study = tmp_path / "ur5.toml"
+    study.write_text('urdf = "ur5"\nduration = 0.1\n[sample]\n"initial_error" = [0.0, 0.1]\n')
+    code = main(["montecarlo", "--scenario", str(study), "--gains-from", str(design_file),
+                 "--runs", "1", "--out", str(tmp_path / "mc"), "--quiet", "--no-figures"])
+    assert code == 2
+    assert "does not carry over" in capsys.readouterr().err

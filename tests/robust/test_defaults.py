@@ -162,3 +162,50 @@ def test_the_batched_simulator_feeds_forward_the_same_torque(ur5):
 def test_joint_dynamics_must_be_a_bool(ur5):
     with pytest.raises(nf.InvalidInputError, match="joint_dynamics must be True or False"):
         nf.SMC(ur5, joint_dynamics="yes")
+
+
+def test_the_default_gains_follow_the_runs_period(ur5):
+    from nftsmc_pin.controllers.registry import make_controller
+
+    at_1ms = make_controller("smc", ur5, {}, dt=1e-3)
+    at_2ms = make_controller("smc", ur5, {}, dt=2e-3)
+    assert at_2ms.gains_source == suited.DESIGNED
+    # the boundary layer is designed for its period: dt K / phi = 0.5 at both
+    assert at_1ms.sampling_ratio(1e-3) == pytest.approx(0.5, rel=0.02)
+    assert at_2ms.sampling_ratio(2e-3) == pytest.approx(0.5, rel=0.02)
+    assert not np.allclose(at_1ms.gains["phi"], at_2ms.gains["phi"])
+
+
+def test_a_law_without_the_feed_forward_is_designed_for_all_the_urdf_friction(ur5):
+    damped = ur5.copy()
+    damped.damping[:] = 1.0
+    budget_on, budget_off = default_budget(damped), default_budget(damped, joint_dynamics=False)
+    assert budget_on.viscous == [(0.0, pytest.approx(0.1))] * 6
+    assert budget_off.viscous == [(0.0, 1.0)] * 6
+    on, off = nf.SMC(damped), nf.SMC(damped, joint_dynamics=False)
+    assert off.gains_source == on.gains_source == suited.DESIGNED
+    # the whole friction to beat: larger switching gains, on the wrists most
+    assert np.asarray(off.gains["K"]).sum() > 1.3 * np.asarray(on.gains["K"]).sum()
+    assert np.asarray(off.gains["K"])[-1] > 1.5 * np.asarray(on.gains["K"])[-1]
+
+
+def test_a_failed_default_design_is_tried_once(monkeypatch):
+    from nftsmc_pin.robust import defaults
+
+    model = nf.load_model(nf.example_robot_urdf("double_pendulum"))  # continuous joints
+    calls = []
+    original = defaults._design
+    monkeypatch.setattr(defaults, "_design",
+                        lambda *a: calls.append(a) or original(*a))
+    model.name = "a-fresh-model-for-this-test"  # a content the cache has not seen
+    for _ in range(3):
+        with pytest.warns(nf.DefaultGainsWarning):
+            nf.SMC(model)
+    assert len(calls) == 1
+
+
+def test_joint_dynamics_is_not_a_gain():
+    from nftsmc_pin.controllers.registry import gain_names
+
+    assert "joint_dynamics" not in gain_names(nf.SMC)
+    assert gain_names(nf.SMC) == ["lam", "K", "phi", "torque_limit"]

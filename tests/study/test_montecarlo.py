@@ -666,3 +666,29 @@ def test_dask_engine_same_table(serial_tables, study_name):
     pytest.importorskip("dask.distributed")
     table = monte_carlo(STUDIES[study_name], ALL, n=4, seed=11, engine="dask", workers=2)
     assert_same_table(serial_tables[study_name], table, STUDIES[study_name].ranges)
+
+
+def test_an_inside_reference_with_a_sampled_initial_error_is_not_batched():
+    from nftsmc_pin.study.montecarlo import BatchPlan
+
+    nominal = nf.load_model(URDF)
+    inside = Study(Scenario(urdf=URDF, duration=0.2), {"initial_error": (0.0, 0.2)})
+    assert "initial_error" in BatchPlan.of(inside, nominal, [("smc", "smc")]).unbatchable
+    given = Study(Scenario(urdf=URDF, duration=0.2,
+                           reference={"kind": "sinusoid", "amplitude": 0.3, "frequency": 0.2}),
+                  {"initial_error": (0.0, 0.2)})
+    assert "initial_error" not in BatchPlan.of(given, nominal, [("smc", "smc")]).unbatchable
+
+
+def test_the_summary_says_where_each_laws_gains_came_from():
+    from nftsmc_pin.study.montecarlo import gains_sources
+
+    study = Study(Scenario(urdf=URDF, controller="smc", gains={"K": 5.0}), {})
+    sources = gains_sources(study, ["smc", "nftsmc", "computed_torque"])
+    assert sources["smc"] == "the study file's [gains]"
+    assert sources["nftsmc"].startswith("designed for")
+    assert sources["computed_torque"] == "the law's fixed defaults"
+    paper = gains_sources(study, ["nftsmc"], gains="paper")
+    assert paper["nftsmc"] == "the law's fixed defaults (the paper's 2-link gains)"
+    with pytest.raises(nf.InvalidInputError, match="gains must be None"):
+        monte_carlo(study, ["nftsmc"], n=1, gains="designed-by-hand")
