@@ -14,8 +14,10 @@ import os
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+
+import numpy as np
 
 from ..controllers.registry import (
     default_gains,
@@ -248,8 +250,7 @@ class BatchPlan:
         elif nominal.nq != nominal.nv:
             reason = "the robot does not suit the batched simulator (nq != nv)"
         unbatchable = _sampled(study, BATCH_KEYS, False)
-        if (study.scenario.reference.get("kind", "sinusoid") == "inside"
-                and "initial_error" in study.ranges):  # each run's reference fits its error
+        if _reference_follows_the_error(study, nominal):
             unbatchable = sorted({*unbatchable, "initial_error"})
         return cls(reason, tuple(unbatchable),
                    tuple(label for label, spec in laws if not is_library_law(spec)),
@@ -259,6 +260,25 @@ class BatchPlan:
     def batchable(self) -> bool:
         """Whether the batched simulator can run any of the study's runs."""
         return self.reason is None
+
+
+def _reference_follows_the_error(study: Study, nominal) -> bool:
+    """Whether the sampled initial error changes the runs' reference (kind ``inside``).
+
+    The reference fitted inside the joints' ranges leaves room for |e(0)|, so it changes with
+    it only on joints whose range is narrow: compared at the range's two extremes of |e(0)|.
+    """
+    scenario = study.scenario
+    if (scenario.reference.get("kind", "sinusoid") != "inside"
+            or "initial_error" not in study.ranges):
+        return False
+    low, high = study.ranges["initial_error"]
+    least = 0.0 if low <= 0.0 <= high else min(abs(low), abs(high))
+    ends = [replace(scenario, initial_error=x).make_reference(nominal)
+            for x in (least, max(abs(low), abs(high)))]
+    return not all(np.array_equal(np.broadcast_to(getattr(ends[0], k), (nominal.nv,)),
+                                  np.broadcast_to(getattr(ends[1], k), (nominal.nv,)))
+                   for k in ("offset", "amplitude"))
 
 
 def _sampled(study: Study, prefixes: tuple[str, ...], inside: bool) -> list[str]:

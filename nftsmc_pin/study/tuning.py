@@ -351,7 +351,8 @@ def tune(
         study: the scenario and its sample ranges (a :class:`Study` or a TOML path).
         bounds: ``{gain: (low, high)}`` for the tuned gains (scalars, the same on every
             joint); the other gains keep the study's (when the study is of this law) or
-            the law's defaults.
+            the law's fixed defaults (``FIXED_GAINS``, the paper's: a tuned gain set is a
+            point of one family, not gains designed for the robot).
         cost: a function of one run's :class:`~nftsmc_pin.sim.metrics.Metrics`; the
             default :class:`Cost` ``()`` is Σ IAE alone (tracking; see :class:`Cost` why).
         n_scenarios: samples the cost is averaged over.

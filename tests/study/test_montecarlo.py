@@ -672,12 +672,20 @@ def test_an_inside_reference_with_a_sampled_initial_error_is_not_batched():
     from nftsmc_pin.study.montecarlo import BatchPlan
 
     nominal = nf.load_model(URDF)
-    inside = Study(Scenario(urdf=URDF, duration=0.2), {"initial_error": (0.0, 0.2)})
-    assert "initial_error" in BatchPlan.of(inside, nominal, [("smc", "smc")]).unbatchable
-    given = Study(Scenario(urdf=URDF, duration=0.2,
-                           reference={"kind": "sinusoid", "amplitude": 0.3, "frequency": 0.2}),
-                  {"initial_error": (0.0, 0.2)})
-    assert "initial_error" not in BatchPlan.of(given, nominal, [("smc", "smc")]).unbatchable
+    # the paper's arm has room for any of these errors: one reference, batched
+    roomy = Study(Scenario(urdf=URDF, duration=0.2), {"initial_error": (0.0, 0.2)})
+    assert "initial_error" not in BatchPlan.of(roomy, nominal, [("smc", "smc")]).unbatchable
+    panda = nf.load_model(nf.example_robot_urdf("panda"),
+                          lock_joints=["panda_finger_joint1", "panda_finger_joint2"])
+    narrow = Study(Scenario(urdf=nf.example_robot_urdf("panda"),
+                            lock_joints=["panda_finger_joint1", "panda_finger_joint2"],
+                            duration=0.2), {"initial_error": (0.0, 1.3)})
+    assert "initial_error" in BatchPlan.of(narrow, panda, [("smc", "smc")]).unbatchable
+    inside = narrow
+    given = dataclasses.replace(inside.scenario, reference={"kind": "sinusoid",
+                                                            "amplitude": 0.3, "frequency": 0.2})
+    assert "initial_error" not in BatchPlan.of(Study(given, inside.ranges), panda,
+                                               [("smc", "smc")]).unbatchable
 
 
 def test_the_summary_says_where_each_laws_gains_came_from():
