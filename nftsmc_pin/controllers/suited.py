@@ -47,7 +47,7 @@ GIVEN, PARTLY_GIVEN, DESIGNED, FIXED = ("given", "given, the others fixed defaul
 
 
 def install(rule: Callable | None) -> None:
-    """Set ``rule(model, law_name, dt, joint_dynamics) -> gains`` (None: fixed defaults)."""
+    """Set ``rule(model, law_name, dt, joint_dynamics, conditions) -> gains`` (None: fixed)."""
     _RULE[0] = rule
 
 
@@ -56,17 +56,19 @@ DT = 1e-3
 
 
 def designed(model, cls, dt: float = DT, joint_dynamics: bool = True,
-             owner: str | None = None) -> dict | None:
+             owner: str | None = None, conditions: dict | None = None) -> dict | None:
     """The gains the rule gives ``cls`` on ``model`` at ``dt``, or None (then said once).
 
-    None when no rule is installed, the law has no design rules, or the design fails: then
-    a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning` names the reason.
+    ``conditions``: what a study varies (its scenario's plant, disturbance, friction, initial
+    error, reference and its sampled ranges), read as the design's budget; None: the default
+    budget. None is returned when no rule is installed, the law has no design rules, or the
+    design fails: then a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning` names the reason.
     """
     rule = _RULE[0]
     if rule is None or not getattr(cls, "DESIGNED", False):
         return None
     try:
-        return rule(model, cls.key, dt, joint_dynamics)
+        return rule(model, cls.key, dt, joint_dynamics, conditions)
     except (NftsmcError, np.linalg.LinAlgError) as exc:
         warnings.warn(f"{owner or cls.__name__}: no gains designed for {model.name} ({exc}); "
                       "using the fixed defaults (the paper's 2-link gains): give gains, or "

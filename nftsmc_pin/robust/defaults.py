@@ -3,8 +3,8 @@ r"""The gains a law gets on a robot when none are given: a robust design with a 
 The rule (one for every robot): the law's :func:`~.designer.design` on the model with the
 budget of :func:`default_budget` at the control period ``dt`` (1 ms by default), fitted to the
 URDF's effort limits (:mod:`.fit`): a smaller margin or a surface half as fast first, then the
-largest share of the budget whose guaranteed peak torque fits (slower surfaces only when not
-even the nominal plant fits; when nothing fits, the law keeps its fixed defaults and says so
+largest share of the budget whose guaranteed peak torque fits (slower surfaces too when that
+share is below half; when nothing fits, the law keeps its fixed defaults and says so
 with a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning`). The design runs on a reduced
 sample of states (:data:`STATES`) and is remembered per model content (the digest of its
 joints, inertias, limits, damping and friction), law and dt, so a second controller on the
@@ -49,10 +49,12 @@ FRICTION_ERROR = 0.1
 INITIAL_ERROR = 0.1
 #: The surface's bandwidth [rad/s], and the (bandwidth, margin) factors the fit tries first:
 #: not slower than half of it, so that the default run's 0.1 rad error is gone within its
-#: 5 s (e^(−2.5 t) is 4e-5 after 4 s), the budget's share shrinking instead; only when not
-#: even the nominal plant fits are slower surfaces tried (:data:`.fit.CHOICES`).
+#: 5 s (e^(−2.5 t) is 4e-5 after 4 s), the budget's share shrinking instead; only when that
+#: share is below :data:`ENOUGH` are slower surfaces tried (:data:`.fit.CHOICES`).
 BANDWIDTH = 5.0
 CHOICES = ((1.0, 1.0), (1.0, 0.5), (0.5, 1.0), (0.5, 0.5))
+#: The share of the budget below which slower surfaces are tried too (the larger share wins).
+ENOUGH = 0.5
 #: States and interior plants sampled by the default design (a full design samples 2000, 8).
 STATES, INTERIOR = 400, 4
 
@@ -89,22 +91,28 @@ def suited_design(model: pin.Model, law: str, dt: float = DT, joint_dynamics: bo
     return found
 
 
-def _design_or_error(model, law, dt, joint_dynamics):
+def _design_or_error(model, law, dt, joint_dynamics, conditions=None):
     try:
-        return _design(model, law, dt, joint_dynamics)
+        return _design(model, law, dt, joint_dynamics, conditions)
     except (NftsmcError, np.linalg.LinAlgError) as exc:
         return exc
 
 
-def _design(model, law, dt, joint_dynamics):
-    budget = default_budget(model, joint_dynamics=joint_dynamics)
+def _design(model, law, dt, joint_dynamics, conditions=None):
+    budget = (default_budget(model, joint_dynamics=joint_dynamics) if conditions is None
+              else study_budget(model, conditions))
+    reference = (default_reference(model) if conditions is None or
+                 conditions.get("reference") is None else conditions["reference"])
+    duration = 5.0 if conditions is None else conditions.get("duration", 5.0)
     try:
-        options = {"dt": dt, "reference": default_reference(model), "duration": 5.0,
+        options = {"dt": dt, "reference": reference, "duration": duration,
                    "bandwidth": BANDWIDTH, "margin": 0.2, "sampling_ratio": 0.5, "j": None,
                    "tolerance": 0.1, "n_states": STATES, "n_interior": INTERIOR, "seed": 0}
         found = fit_limits(design, model, law, budget, options, choices=CHOICES)
-        if not fits(found):  # not even the nominal plant at half the bandwidth: slower ones
-            found = fit_limits(design, model, law, budget, options)
+        if not fits(found) or _share(found) < ENOUGH:  # then slower surfaces too
+            slower = fit_limits(design, model, law, budget, options)
+            if fits(slower) and (not fits(found) or _share(slower) > _share(found)):
+                found = slower
         if not fits(found):
             raise DesignError("even on the nominal plant, the peak torque the design states "
                               f"exceeds the effort limits ({peak_ratio(found):.3g} times)")
@@ -113,8 +121,68 @@ def _design(model, law, dt, joint_dynamics):
         raise DesignError(f"no default gains for {law} on {model.name}: {exc}") from None
 
 
+def _share(found) -> float:
+    return found.info.get("fit", {}).get("share", 1.0)
+
+
 def suited_gains(model: pin.Model, law: str, dt: float = DT,
                  joint_dynamics: bool = True) -> dict:
     """The default gains of ``law`` on ``model`` (copies: changing them changes nothing here)."""
     found = suited_design(model, law, dt, joint_dynamics)
+    return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}
+
+
+def study_budget(model: pin.Model, conditions: dict) -> Uncertainty:
+    r"""A study's conditions read as a budget: the default one widened by what it varies.
+
+    ``conditions`` holds the scenario's ``plant``, ``disturbance``, ``friction`` and
+    ``initial_error`` and the study's sampled ``ranges`` (dotted keys, ``"plant.payload"``).
+    Each quantity is the sampled range when sampled, else the scenario's value:
+    ``plant.mass_scale`` and ``plant.payload`` (at ``plant.payload_frame``) replace the
+    default's; the largest |constant|, |step| and |sine| torques plus 3 times the random
+    one's standard deviation add to its disturbance bound; ``friction.viscous`` and
+    ``friction.coulomb`` add to its friction; the initial error is the largest |e(0)|.
+    """
+    ranges, plant = conditions.get("ranges", {}), conditions.get("plant", {})
+    values = default_budget(model).to_dict()
+
+    def span(key, fixed):
+        if key in ranges:
+            return tuple(float(np.max(np.abs(np.asarray(x, dtype=float))))
+                         if key != "plant.mass_scale" else float(x) for x in ranges[key])
+        return None if fixed is None else (float(np.max(np.abs(fixed))),) * 2
+
+    scale = span("plant.mass_scale", plant.get("mass_scale"))
+    if scale is not None:
+        values["mass_scale"] = (min(scale), max(scale))
+    payload = span("plant.payload", plant.get("payload"))
+    if payload is not None:
+        values.update(payload=(0.0, max(payload)), payload_frame=plant.get("payload_frame"))
+    torque = [span(f"disturbance.{k}", conditions.get("disturbance", {}).get(k))
+              for k in ("constant", "step", "sine", "random")]
+    extra = sum(max(t) * (3.0 if k == 3 else 1.0) for k, t in enumerate(torque) if t)
+    values["disturbance"] = (np.asarray(values["disturbance"], dtype=float) + extra).tolist()
+    for name in ("viscous", "coulomb"):
+        added = span(f"friction.{name}", conditions.get("friction", {}).get(name))
+        if added is not None:
+            values[name] = [(0.0, hi + max(added)) for _, hi in values[name]]
+    error = span("initial_error", conditions.get("initial_error"))
+    values["initial_error"] = max(error) if error is not None else INITIAL_ERROR
+    return Uncertainty.from_dict(values)
+
+
+def study_gains(model: pin.Model, law: str, dt: float, conditions: dict) -> dict:
+    """The gains of ``law`` designed for a study's conditions (:func:`study_budget`).
+
+    Fitted to the effort limits as the default rule, on the study's reference and duration;
+    remembered per model and conditions.
+
+    Raises:
+        DesignError: as :func:`suited_design`.
+    """
+    key = ("study-design", model_digest(model), law, float(dt), repr(sorted(
+        (k, repr(v)) for k, v in conditions.items())))
+    found = remembered(key, lambda: _design_or_error(model, law, dt, True, conditions))
+    if isinstance(found, Exception):
+        raise found
     return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import jsonable
 from ..controllers.registry import (
     default_gains,
     is_library_law,
@@ -28,6 +29,7 @@ from ..controllers.registry import (
     law_spec,
     same_law,
 )
+from ..controllers.suited import designed
 from ..exceptions import EngineNotice, InvalidInputError, WorkerDiedError
 from ..model.cache import file_sha256
 from ..model.dynamics import dof_names
@@ -72,9 +74,10 @@ def monte_carlo(
         controllers: the laws to run, each a registered name (``"nftsmc"``, ``"smc"``, ...),
             a law of your own (a class built as ``Law(model, **gains)`` with a ``compute``
             method) or ``"module:Class"``; none twice. The study's ``[gains]`` apply to its
-            own ``controller`` only; the library's other laws get gains designed for the
-            study's robot (the default rule of :mod:`nftsmc_pin.robust.defaults`), so that
-            each law runs with gains suited to the robot (:func:`gains_sources` says which).
+            own ``controller`` only; the library's other sliding-mode laws get gains designed
+            for the study's robot with its conditions and ranges as the budget
+            (:func:`law_gains`), so that each law runs with gains suited to the robot and
+            the study (:func:`gains_sources` says which).
             Worker processes and Dask workers import a law of your own by its module.
         n: number of samples (each run by every controller).
         seed: the samples' seed.
@@ -112,7 +115,7 @@ def monte_carlo(
     if isinstance(engine, str) and engine not in ENGINES:
         raise InvalidInputError(f"unknown engine {engine!r}; choose from {ENGINES}")
     nominal = study.scenario.nominal_model()
-    tasks = study_tasks(study, laws, n, seed, nominal.nv, gains)
+    tasks = study_tasks(study, laws, n, seed, nominal.nv, gains, nominal)
     store = None
     if out is not None:
         store = ResultsFile(Path(out) / "runs.jsonl", study_header(study, n, seed, laws, gains),
@@ -165,41 +168,68 @@ def study_laws(controllers, engine=None) -> list[tuple[str, str]]:
 
 
 def study_tasks(study: Study, laws: list[tuple[str, str]], n: int, seed: int,
-                nv: int, gains: str | None = None) -> list[Task]:
-    """Every run of the study, sample by sample: one task per (sample, controller)."""
-    if gains not in (None, "paper"):
-        raise InvalidInputError(f"gains must be None (designed for the robot) or 'paper'; got "
-                                f"{gains!r}")
+                nv: int, gains: str | None = None, nominal=None) -> list[Task]:
+    """Every run of the study, sample by sample: one task per (sample, controller).
+
+    ``nominal``: the study's robot, for the gains designed for the study (:func:`law_gains`);
+    None: the laws without the study's gains design their own on the default budget.
+    """
+    chosen, _ = law_gains(study, laws, gains, nominal)
     base = asdict(study.scenario)
-    scenarios = {label: {**base, "controller": spec, "gains": _task_gains(study, spec, gains)}
+    scenarios = {label: {**base, "controller": spec, "gains": chosen[label]}
                  for label, spec in laws}
     samples = draw_samples(study.ranges, n, seed, nv)
     return [Task(scenarios[label], label, sample) for sample in samples for label, _ in laws]
 
 
-def _task_gains(study: Study, spec: str, gains: str | None) -> dict:
-    """The gains a law's runs take: the study's, the paper's, or none (designed for the robot)."""
-    if same_law(spec, study.scenario.controller) and study.scenario.gains:
-        return dict(study.scenario.gains)
-    if gains == "paper":
-        return default_gains(law_class(spec))
-    return {}
+def law_gains(study: Study, laws: list[tuple[str, str]], gains: str | None,
+              nominal=None) -> tuple[dict, dict]:
+    """Each law's gains in a study, and where they came from (one phrase per label).
+
+    The study file's ``[gains]`` for its own controller; ``gains="paper"``: the others'
+    fixed defaults; else a library sliding-mode law gets gains designed for the study's robot
+    with its conditions and sampled ranges as the budget (the plant's mass scale and payload,
+    the disturbance, the friction, the initial error: :func:`nftsmc_pin.robust.defaults.
+    study_budget`), computed once here so that every worker runs the same gains.
+
+    Raises:
+        InvalidInputError: ``gains`` is neither None nor ``"paper"``.
+    """
+    if gains not in (None, "paper"):
+        raise InvalidInputError(f"gains must be None (designed for the robot) or 'paper'; got "
+                                f"{gains!r}")
+    scenario, chosen, sources = study.scenario, {}, {}
+    for label, spec in laws:
+        cls = law_class(spec)
+        if same_law(spec, scenario.controller) and scenario.gains:
+            chosen[label], sources[label] = dict(scenario.gains), "the study file's [gains]"
+        elif not getattr(cls, "DESIGNED", False) or gains == "paper":
+            chosen[label] = default_gains(cls) if gains == "paper" else {}
+            sources[label] = "the law's fixed defaults" + (
+                " (the paper's 2-link gains)" if getattr(cls, "DESIGNED", False) else "")
+        else:
+            found = None if nominal is None else designed(
+                nominal, cls, scenario.dt, True, label, _conditions(study, nominal))
+            chosen[label] = {} if found is None else jsonable(found)
+            sources[label] = (f"designed for {(nominal or scenario.nominal_model()).name}"
+                              + (" on the study's conditions and ranges" if found else
+                                 " (the default budget)"))
+    return chosen, sources
+
+
+def _conditions(study: Study, nominal) -> dict:
+    """What the study varies, for the design of its laws' gains (hashable by repr)."""
+    scenario = study.scenario
+    return {"ranges": dict(sorted(study.ranges.items())), "plant": dict(scenario.plant),
+            "disturbance": dict(scenario.disturbance), "friction": dict(scenario.friction),
+            "initial_error": scenario.initial_error, "duration": scenario.duration,
+            "reference": scenario.make_reference(nominal)}
 
 
 def gains_sources(study: Study, controllers: Sequence, gains: str | None = None) -> dict:
     """Where each law's gains come from in :func:`monte_carlo`, one phrase per label."""
-    robot = study.scenario.nominal_model().name
-    sources = {}
-    for label, spec in study_laws(controllers, "serial"):
-        if same_law(spec, study.scenario.controller) and study.scenario.gains:
-            sources[label] = "the study file's [gains]"
-        elif gains == "paper" or not getattr(law_class(spec), "DESIGNED", False):
-            sources[label] = "the law's fixed defaults" + (
-                " (the paper's 2-link gains)" if getattr(law_class(spec), "DESIGNED", False)
-                else "")
-        else:
-            sources[label] = f"designed for {robot} (the default budget)"
-    return sources
+    return law_gains(study, study_laws(controllers, "serial"), gains,
+                     study.scenario.nominal_model())[1]
 
 
 def study_header(study: Study, n: int, seed: int, laws, gains: str | None = None) -> dict:

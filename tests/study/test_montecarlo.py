@@ -694,9 +694,31 @@ def test_the_summary_says_where_each_laws_gains_came_from():
     study = Study(Scenario(urdf=URDF, controller="smc", gains={"K": 5.0}), {})
     sources = gains_sources(study, ["smc", "nftsmc", "computed_torque"])
     assert sources["smc"] == "the study file's [gains]"
-    assert sources["nftsmc"].startswith("designed for")
+    assert sources["nftsmc"] == "designed for two_link on the study's conditions and ranges"
     assert sources["computed_torque"] == "the law's fixed defaults"
     paper = gains_sources(study, ["nftsmc"], gains="paper")
     assert paper["nftsmc"] == "the law's fixed defaults (the paper's 2-link gains)"
     with pytest.raises(nf.InvalidInputError, match="gains must be None"):
         monte_carlo(study, ["nftsmc"], n=1, gains="designed-by-hand")
+
+
+def test_laws_without_gains_are_designed_for_the_studys_ranges():
+    from nftsmc_pin.robust.defaults import study_budget
+    from nftsmc_pin.study.montecarlo import _conditions, law_gains
+
+    nominal = nf.load_model(URDF)
+    light = Study(Scenario(urdf=URDF, duration=2.0), {"initial_error": (-0.05, 0.05)})
+    heavy = Study(Scenario(urdf=URDF, duration=2.0),
+                  {"initial_error": (-0.05, 0.05), "plant.payload": (0.0, 2.0),
+                   "disturbance.constant": (0.0, 3.0)})
+    budget = study_budget(nominal, _conditions(heavy, nominal))
+    assert budget.payload == (0.0, 2.0) and budget.initial_error == pytest.approx(0.05)
+    assert np.allclose(budget.disturbance, 0.01 * nominal.effortLimit + 3.0)
+    laws = [("smc", "smc"), ("computed_torque", "computed_torque")]
+    (few, _), (more, sources) = (law_gains(s, laws, None, nominal) for s in (light, heavy))
+    assert sources["smc"] == "designed for two_link on the study's conditions and ranges"
+    assert few["computed_torque"] == more["computed_torque"] == {}
+    # a heavier budget, larger switching gains: what each run gets
+    assert np.sum(more["smc"]["K"]) > 1.5 * np.sum(few["smc"]["K"])
+    table = monte_carlo(heavy, ("smc",), n=2, seed=0)
+    assert table.select(status="ok")
