@@ -209,3 +209,45 @@ def test_joint_dynamics_is_not_a_gain():
 
     assert "joint_dynamics" not in gain_names(nf.SMC)
     assert gain_names(nf.SMC) == ["lam", "K", "phi", "torque_limit"]
+
+
+# -- every law's default run on real arms: the checks of docs/any_urdf.md ----------------------
+# Slow (a design each). Reduced by default (two arms); ``--full-size`` runs the five arms of
+# the table that pass; ``benchmarks/any_urdf.py`` runs all seven from the command line.
+
+PANDA_LOCKS = ["panda_finger_joint1", "panda_finger_joint2"]
+#: (robot, locked joints, laws that pass every check with their default gains)
+ARMS = [
+    ("paper", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
+    ("ur3", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
+    ("ur10", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
+    ("panda", PANDA_LOCKS, ("nftsmc", "smc", "tsmc", "computed_torque")),
+    ("so100", None, ("smc", "tsmc")),
+]
+REDUCED = ("paper", "so100")
+
+
+def default_run(model, law):
+    """The command line's default run: the inside reference, 0.1 rad off, 5 s at 1 kHz."""
+    reference = nf.default_reference(model)
+    q_ref, v_ref, _ = reference.sample(model, np.array([0.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", nf.DefaultGainsWarning)
+        controller = law_class(law)(model)
+    return nf.simulate(model, controller, reference, q_ref[0] + 0.1, v_ref[0], 5.0, 1e-3)
+
+
+@pytest.mark.slow
+def test_the_default_run_passes_every_check(full_size):
+    for robot, locks, laws in ARMS if full_size else [a for a in ARMS if a[0] in REDUCED]:
+        path = nf.paper_urdf() if robot == "paper" else nf.example_robot_urdf(robot)
+        model = nf.load_model(path, lock_joints=locks)
+        effort = np.where(model.effortLimit > 0, model.effortLimit, np.inf)
+        lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+        for law in laws:
+            run = default_run(model, law)
+            last = run.t >= run.t[-1] - 1.0
+            assert np.abs(run.e[last]).max() <= 1e-3, (robot, law)
+            assert (np.abs(run.tau) <= effort + 1e-9).all(), (robot, law)
+            inside = (run.q_ref >= lower - 1e-9) & (run.q_ref <= upper + 1e-9)
+            assert inside.all(), (robot, law)
