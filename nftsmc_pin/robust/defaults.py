@@ -1,14 +1,15 @@
 r"""The gains a law gets on a robot when none are given: a robust design with a stated budget.
 
 The rule (one for every robot): the law's :func:`~.designer.design` on the model with the
-budget of :func:`default_budget` at the control period ``dt`` (1 ms by default), fitted to the
-URDF's effort limits (:mod:`.fit`): a smaller margin or a surface half as fast first, then the
-largest share of the budget whose guaranteed peak torque fits (slower surfaces too when that
-share is below half; when nothing fits, the law keeps its fixed defaults and says so
-with a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning`). The design runs on a reduced
-sample of states (:data:`STATES`) and is remembered per model content (the digest of its
-joints, inertias, limits, damping and friction), law and dt, so a second controller on the
-same robot costs nothing.
+budget of :func:`default_budget` at the control period ``dt`` (1 ms by default), fitted to
+the URDF's effort limits (:mod:`.fit`): a smaller margin or a surface half as fast first,
+then the largest share of the budget whose guaranteed peak torque fits (slower surfaces only
+when nothing fits, or for a study's budget when that share is below half; when nothing fits,
+the law keeps its fixed defaults and says so with a
+:class:`~nftsmc_pin.exceptions.DefaultGainsWarning`). The design runs on a reduced sample of
+states (:data:`STATES`) and is remembered per model content (the digest of its joints,
+inertias, limits, damping and friction), law and dt, so a second controller on the same
+robot costs nothing.
 
 The default budget describes what a robot met for the first time is likely to differ by:
 
@@ -49,11 +50,12 @@ FRICTION_ERROR = 0.1
 INITIAL_ERROR = 0.1
 #: The surface's bandwidth [rad/s], and the (bandwidth, margin) factors the fit tries first:
 #: not slower than half of it, so that the default run's 0.1 rad error is gone within its
-#: 5 s (e^(−2.5 t) is 4e-5 after 4 s), the budget's share shrinking instead; only when that
-#: share is below :data:`ENOUGH` are slower surfaces tried (:data:`.fit.CHOICES`).
+#: 5 s (e^(−2.5 t) is 4e-5 after 4 s), the budget's share shrinking instead; slower
+#: surfaces (:data:`.fit.CHOICES`) only when nothing fits (for a study: below :data:`ENOUGH`).
 BANDWIDTH = 5.0
 CHOICES = ((1.0, 1.0), (1.0, 0.5), (0.5, 1.0), (0.5, 0.5))
-#: The share of the budget below which slower surfaces are tried too (the larger share wins).
+#: For a study's budget, the share below which slower surfaces are tried too (the larger
+#: share wins); the default run's gains keep the faster surface unless nothing fits with it.
 ENOUGH = 0.5
 #: States and interior plants sampled by the default design (a full design samples 2000, 8).
 STATES, INTERIOR = 400, 4
@@ -109,7 +111,8 @@ def _design(model, law, dt, joint_dynamics, conditions=None):
                    "bandwidth": BANDWIDTH, "margin": 0.2, "sampling_ratio": 0.5, "j": None,
                    "tolerance": 0.1, "n_states": STATES, "n_interior": INTERIOR, "seed": 0}
         found = fit_limits(design, model, law, budget, options, choices=CHOICES)
-        if not fits(found) or _share(found) < ENOUGH:  # then slower surfaces too
+        enough = 0.0 if conditions is None else ENOUGH  # a study's budget: its coverage first
+        if not fits(found) or _share(found) < enough:  # then slower surfaces too
             slower = fit_limits(design, model, law, budget, options)
             if fits(slower) and (not fits(found) or _share(slower) > _share(found)):
                 found = slower
