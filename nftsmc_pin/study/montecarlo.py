@@ -115,13 +115,15 @@ def monte_carlo(
     if isinstance(engine, str) and engine not in ENGINES:
         raise InvalidInputError(f"unknown engine {engine!r}; choose from {ENGINES}")
     nominal = study.scenario.nominal_model()
-    tasks = study_tasks(study, laws, n, seed, nominal.nv, gains, nominal)
+    tasks = study_tasks(study, laws, n, seed, nominal.nv, gains)  # the runs, gains not designed
     store = None
-    if out is not None:
+    if out is not None:  # the folder is taken (or refused) before any design work
         store = ResultsFile(Path(out) / "runs.jsonl", study_header(study, n, seed, laws, gains),
                             resume=resume, expected={task.key: task.sample for task in tasks})
     try:
         rows: dict = {} if store is None else store.rows
+        if any(task.key not in rows for task in tasks):  # the laws' gains, designed once
+            tasks = study_tasks(study, laws, n, seed, nominal.nv, gains, nominal)
         pending = [task for task in tasks if task.key not in rows]
         plan = BatchPlan.of(study, nominal, laws)
         runner = _engine_for(engine, pending, plan, workers=workers, address=address,
