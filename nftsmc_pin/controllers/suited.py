@@ -38,7 +38,7 @@ class _Default:
 #: The value of a gain argument that was not given.
 DEFAULT = _Default()
 
-#: The rule ``rule(model, law_name) -> gains`` (installed by the package), or None.
+#: The rule of :func:`install` (installed by the package when it loads), or None.
 _RULE: list[Callable | None] = [None]
 
 #: Where a controller's gains came from (``controller.gains_source``).
