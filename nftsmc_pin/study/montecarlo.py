@@ -213,9 +213,9 @@ def law_gains(study: Study, laws: list[tuple[str, str]], gains: str | None,
             found = None if nominal is None else designed(
                 nominal, cls, scenario.dt, True, label, _conditions(study, nominal))
             chosen[label] = {} if found is None else jsonable(found)
-            sources[label] = (f"designed for {(nominal or scenario.nominal_model()).name}"
-                              + (" on the study's conditions and ranges" if found else
-                                 " (the default budget)"))
+            robot = "the study's robot" if nominal is None else nominal.name
+            sources[label] = (f"designed for {robot}" + (
+                " on the study's conditions and ranges" if found else " (the default budget)"))
     return chosen, sources
 
 
