@@ -22,8 +22,38 @@ T = TypeVar("T")
 #: How many objects the cache keeps (the oldest is forgotten first).
 SIZE = 8
 
-_CACHE: OrderedDict = OrderedDict()
-_LOCK = threading.Lock()
+
+class Memo:
+    """The most recent ``size`` objects by hashable key, each made once; thread-safe.
+
+    An error the maker raises is passed on and nothing is kept.
+    """
+
+    def __init__(self, size: int):
+        self.size = size
+        self._items: OrderedDict = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key, build: Callable[[], T]) -> T:
+        """The object ``build()`` made for ``key``, made now if not kept."""
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+        value = build()
+        with self._lock:
+            self._items[key] = value
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+        return value
+
+    def clear(self) -> None:
+        """Forget every object."""
+        with self._lock:
+            self._items.clear()
+
+
+_CACHE = Memo(SIZE)
 
 
 def file_sha256(path: str | os.PathLike) -> str | None:
@@ -48,16 +78,7 @@ def cached(kind: str, path: str | os.PathLike, options: tuple, build: Callable[[
 
 def remembered(key: tuple, build: Callable[[], T]) -> T:
     """The object ``build()`` made for the hashable ``key``, made once (see :func:`cached`)."""
-    with _LOCK:
-        if key in _CACHE:
-            _CACHE.move_to_end(key)
-            return _CACHE[key]
-    value = build()
-    with _LOCK:
-        _CACHE[key] = value
-        while len(_CACHE) > SIZE:
-            _CACHE.popitem(last=False)
-    return value
+    return _CACHE.get(key, build)
 
 
 def model_digest(model) -> str:
@@ -71,5 +92,4 @@ def model_digest(model) -> str:
 
 def clear() -> None:
     """Forget every cached object."""
-    with _LOCK:
-        _CACHE.clear()
+    _CACHE.clear()

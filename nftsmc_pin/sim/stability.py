@@ -28,15 +28,13 @@ velocity of a light joint chatter near v = 0 by at most h F_c / J per step.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from ..model.cache import Memo, model_digest
 from ..model.dynamics import joint_of_dof
 from .limits import limited_range
 
@@ -49,8 +47,7 @@ SAMPLES = 64
 #: How many plants' stiffness are kept (the oldest is forgotten first).
 CACHE_SIZE = 32
 
-_CACHE: OrderedDict = OrderedDict()
-_LOCK = threading.Lock()
+_CACHE = Memo(CACHE_SIZE)
 
 
 @dataclass(frozen=True)
@@ -100,11 +97,6 @@ class Stiffness:
                 f"{b_unit}, J = {self.inertia:.3g} {j_unit} (b/J = "
                 f"{self.damping / self.inertia:.3g} 1/s, stiffest mode of M^-1 B "
                 f"{self.rate:.3g} 1/s), RK4 step limit h < {self.step_limit:.3g} s")
-
-
-def _fingerprint(model: pin.Model, damping: np.ndarray) -> tuple:
-    text = model.saveToString().encode()
-    return hashlib.sha256(text).hexdigest(), np.ascontiguousarray(damping, float).tobytes()
 
 
 def sample_configurations(model: pin.Model, count: int = SAMPLES, seed: int = 0) -> list:
@@ -160,20 +152,10 @@ def plant_stiffness(model: pin.Model, damping) -> Stiffness:
     damping = np.asarray(damping, dtype=float)
     if not (damping > 0).any():
         return Stiffness(0.0)
-    key = _fingerprint(model, damping)
-    with _LOCK:
-        if key in _CACHE:
-            _CACHE.move_to_end(key)
-            return _CACHE[key]
-    value = _compute(model, damping)
-    with _LOCK:
-        _CACHE[key] = value
-        while len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    return value
+    key = (model_digest(model), np.ascontiguousarray(damping, float).tobytes())
+    return _CACHE.get(key, lambda: _compute(model, damping))
 
 
 def clear_cache() -> None:
     """Forget every cached stiffness (benchmarks time the first call with it)."""
-    with _LOCK:
-        _CACHE.clear()
+    _CACHE.clear()
