@@ -38,7 +38,7 @@ from ..model.cache import model_digest, remembered
 from ..sim.reference import default_reference
 from .budget import Uncertainty
 from .designer import design
-from .fit import fit_limits, fits, peak_ratio
+from .fit import fits, peak_ratio
 
 #: Mass and inertia spread of the default budget [-].
 MASS_SPREAD = 0.1
@@ -48,11 +48,10 @@ DISTURBANCE_SHARE = 0.01
 FRICTION_ERROR = 0.1
 #: The initial error the default gains' guarantee covers [rad] (the default run's).
 INITIAL_ERROR = 0.1
-#: The surface's bandwidth [rad/s], and the (bandwidth, margin) factors the fit tries first:
+#: The (bandwidth, margin) factors the fit tries first, on the design's own 5 rad/s and 0.2:
 #: not slower than half of it, so that the default run's 0.1 rad error is gone within its
 #: 5 s (e^(−2.5 t) is 4e-5 after 4 s), the budget's share shrinking instead; slower
 #: surfaces (:data:`.fit.CHOICES`) only when nothing fits (for a study: below :data:`ENOUGH`).
-BANDWIDTH = 5.0
 CHOICES = ((1.0, 1.0), (1.0, 0.5), (0.5, 1.0), (0.5, 0.5))
 #: For a study's budget, the share below which slower surfaces are tried too (the larger
 #: share wins); the default run's gains keep the faster surface unless nothing fits with it.
@@ -107,13 +106,12 @@ def _design(model, law, dt, joint_dynamics, conditions=None):
                  conditions.get("reference") is None else conditions["reference"])
     duration = 5.0 if conditions is None else conditions.get("duration", 5.0)
     try:
-        options = {"dt": dt, "reference": reference, "duration": duration,
-                   "bandwidth": BANDWIDTH, "margin": 0.2, "sampling_ratio": 0.5, "j": None,
-                   "tolerance": 0.1, "n_states": STATES, "n_interior": INTERIOR, "seed": 0}
-        found = fit_limits(design, model, law, budget, options, choices=CHOICES)
+        options = {"dt": dt, "reference": reference, "duration": duration, "n_states": STATES,
+                   "n_interior": INTERIOR, "fit_limits": True}  # the design's own otherwise
+        found = design(model, law, budget, **options, fit_choices=CHOICES)
         enough = 0.0 if conditions is None else ENOUGH  # a study's budget: its coverage first
         if not fits(found) or _share(found) < enough:  # then slower surfaces too
-            slower = fit_limits(design, model, law, budget, options)
+            slower = design(model, law, budget, **options)
             if fits(slower) and (not fits(found) or _share(slower) > _share(found)):
                 found = slower
         if not fits(found):

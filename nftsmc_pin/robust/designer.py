@@ -38,7 +38,7 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
            reference: Reference | None = None, duration: float = 4.0, bandwidth: float = 5.0,
            margin: float = 0.2, sampling_ratio: float = 0.5, j: int | None = None,
            tolerance: float = 0.1, n_states: int = 2000, n_interior: int = 8, seed: int = 0,
-           strict: bool = False, fit_limits: bool = False) -> Design:
+           strict: bool = False, fit_limits: bool = False, fit_choices=None) -> Design:
     r"""Gains of ``law`` robust to ``budget``, and what they guarantee.
 
     Args:
@@ -63,6 +63,8 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
         fit_limits: when the stated peak torque exceeds the effort limits, search a slower
             surface and a smaller margin, then the largest share of the budget, for a design
             within them (:mod:`.fit`; ``info["fit"]`` says what was changed).
+        fit_choices: with ``fit_limits``, the (bandwidth, margin) factors tried, in order
+            (None: :data:`.fit.CHOICES`).
 
     Returns:
         The :class:`Design`.
@@ -72,21 +74,20 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
             too large: ρ((1+m) Ē) >= 1), or with ``strict``, a lost guarantee.
         InvalidInputError: bad arguments (unknown law, dt, a malformed budget).
     """
-    options = {"dt": dt, "reference": reference, "duration": duration, "bandwidth": bandwidth,
-               "margin": margin, "sampling_ratio": sampling_ratio, "j": j,
-               "tolerance": tolerance, "n_states": n_states, "n_interior": n_interior,
-               "seed": seed}
+    _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolerance,
+                     sampling_ratio, j)
     if fit_limits:
-        _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolerance,
-                         sampling_ratio, j)
-        found = fit.fit_limits(design, model, law, budget, options)
+        options = {"dt": dt, "reference": reference, "duration": duration,
+                   "bandwidth": bandwidth, "margin": margin, "sampling_ratio": sampling_ratio,
+                   "j": j, "tolerance": tolerance, "n_states": n_states,
+                   "n_interior": n_interior, "seed": seed}
+        found = fit.fit_limits(design, model, law, budget, options,
+                               fit.CHOICES if fit_choices is None else fit_choices)
         if strict and found.guarantee.lost:
             raise DesignError("design: the guarantee is lost on this budget: "
                               + "; ".join(found.guarantee.lost))
         return found
     started = time.perf_counter()
-    _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolerance,
-                     sampling_ratio, j)
     run = _Designing(model, law, budget, dt=dt, reference=reference, duration=duration,
                      bandwidth=bandwidth, margin=margin, sampling_ratio=sampling_ratio, j=j,
                      tolerance=tolerance, n_states=n_states, n_interior=n_interior, seed=seed)
