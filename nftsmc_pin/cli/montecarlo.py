@@ -7,7 +7,7 @@ import json
 
 from ..exceptions import RunFailedError
 from ..study.engines import ENGINES
-from ..study.montecarlo import DEFAULT_CONTROLLERS, gains_sources, monte_carlo
+from ..study.montecarlo import DEFAULT_CONTROLLERS, monte_carlo
 from ..study.samples import Study
 from .design import study_with_gains
 from .options import add_plant_engine, add_study_engine, law_help, positive_int, seed
@@ -65,9 +65,7 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     summary = {"runs": args.runs, "seed": args.seed, "engine": args.engine,
-               "controllers": table.summary(),
-               "gains": gains_sources(study if isinstance(study, Study) else
-                                      Study.from_toml(study), args.controllers, _gains(args))}
+               "controllers": table.summary(), "gains": table.gains_sources}
     written = [write_json(out / "summary.json", summary), table.to_csv(out / "table.csv"),
                out / "runs.jsonl"]
     if not args.no_figures:

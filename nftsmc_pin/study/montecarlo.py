@@ -122,8 +122,8 @@ def monte_carlo(
                             resume=resume, expected={task.key: task.sample for task in tasks})
     try:
         rows: dict = {} if store is None else store.rows
-        if any(task.key not in rows for task in tasks):  # the laws' gains, designed once
-            tasks = study_tasks(study, laws, n, seed, nominal.nv, gains, nominal)
+        chosen, sources = law_gains(study, laws, gains, nominal)  # designed once, folder held
+        tasks = study_tasks(study, laws, n, seed, nominal.nv, gains, chosen)
         pending = [task for task in tasks if task.key not in rows]
         plan = BatchPlan.of(study, nominal, laws)
         runner = _engine_for(engine, pending, plan, workers=workers, address=address,
@@ -135,7 +135,7 @@ def monte_carlo(
     order = {label: i for i, (label, _) in enumerate(laws)}
     table = sorted(rows.values(), key=lambda r: (r["sample"], order[r["controller"]]))
     return StudyTable(rows=table, controllers=tuple(label for label, _ in laws),
-                      joint_names=tuple(dof_names(nominal)))
+                      joint_names=tuple(dof_names(nominal)), gains_sources=sources)
 
 
 def study_laws(controllers, engine=None) -> list[tuple[str, str]]:
@@ -170,13 +170,14 @@ def study_laws(controllers, engine=None) -> list[tuple[str, str]]:
 
 
 def study_tasks(study: Study, laws: list[tuple[str, str]], n: int, seed: int,
-                nv: int, gains: str | None = None, nominal=None) -> list[Task]:
+                nv: int, gains: str | None = None, chosen: dict | None = None) -> list[Task]:
     """Every run of the study, sample by sample: one task per (sample, controller).
 
-    ``nominal``: the study's robot, for the gains designed for the study (:func:`law_gains`);
-    None: the laws without the study's gains design their own on the default budget.
+    ``chosen``: each law's gains by label (:func:`law_gains`); None: the study's and the
+    fixed ones only, the others left to design their own on the default budget.
     """
-    chosen, _ = law_gains(study, laws, gains, nominal)
+    if chosen is None:
+        chosen = law_gains(study, laws, gains)[0]
     base = asdict(study.scenario)
     scenarios = {label: {**base, "controller": spec, "gains": chosen[label]}
                  for label, spec in laws}

@@ -14,7 +14,7 @@ from __future__ import annotations
 import csv
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,11 +35,14 @@ class StudyTable:
         joint_names: one name per velocity coordinate of the study's robot
             (:func:`~nftsmc_pin.model.dynamics.dof_names`), or empty: the per-joint columns
             are then numbered only.
+        gains_sources: where each controller's gains came from, by label
+            (:func:`~nftsmc_pin.study.montecarlo.law_gains`), or empty.
     """
 
     rows: list[dict]
     controllers: tuple[str, ...]
     joint_names: tuple[str, ...] = ()
+    gains_sources: dict = field(default_factory=dict)
 
     @property
     def columns(self) -> list[str]:
