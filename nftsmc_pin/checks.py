@@ -182,6 +182,18 @@ def integer(owner: str, name: str, value, minimum: int, maximum: int | None = No
     return value
 
 
+def flag(owner: str, name: str, value) -> bool:
+    """``value`` as a bool: True or False (a NumPy bool too); anything else refused.
+
+    Raises:
+        InvalidInputError: "{owner}: {name} must be True or False; got {value!r}".
+    """
+    if not isinstance(value, bool | np.bool_):
+        where = f"{owner}: " if owner else ""
+        raise InvalidInputError(f"{where}{name} must be True or False; got {value!r}")
+    return bool(value)
+
+
 def gain_vector(owner: str, name: str, value, nv: int) -> np.ndarray:
     """Normalise a gain given as a scalar or a length-``nv`` array to a length-``nv`` vector.
 

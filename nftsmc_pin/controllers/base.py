@@ -34,7 +34,7 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
-from ..checks import as_vector, effort_limits, gain_vector, positive_number, require
+from ..checks import as_vector, effort_limits, flag, gain_vector, positive_number, require
 from ..exceptions import InvalidGainError, InvalidInputError, NumericalError, UnsupportedModelError
 from ..model.configuration import UnitBlocks
 from ..model.dynamics import joint_dynamics_torque, urdf_joint_dynamics
@@ -117,10 +117,7 @@ class Controller:
         self._torque_limit = effort_limits(type(self).__name__, "torque_limit", model,
                                            torque_limit, error=InvalidGainError)
         self._torque_floor = None if self._torque_limit is None else -self._torque_limit
-        if not isinstance(joint_dynamics, bool | np.bool_):
-            raise InvalidInputError(f"{type(self).__name__}: joint_dynamics must be True or "
-                                    f"False; got {joint_dynamics!r}")
-        self.joint_dynamics = bool(joint_dynamics)
+        self.joint_dynamics = flag(type(self).__name__, "joint_dynamics", joint_dynamics)
         self._friction = urdf_joint_dynamics(model) if joint_dynamics else None
         #: The last call's feed-forward of the URDF's joint dynamics [N m] (zeros: none).
         self.joint_dynamics_feed = np.zeros(model.nv)

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..checks import positive_number
+from ..checks import flag, positive_number
 from ..exceptions import InvalidInputError, UnsupportedModelError
 from ..model.cache import cached
 from ..model.dynamics import mass_matrix
@@ -111,9 +111,7 @@ class MujocoPlant:
         mujoco = import_mujoco()
         for name, value in (("contacts", contacts), ("joint_limits", joint_limits),
                             ("damping", damping)):
-            if not isinstance(value, bool | np.bool_):
-                raise InvalidInputError(f"MujocoPlant: {name} must be True or False; "
-                                        f"got {value!r}")
+            flag("MujocoPlant", name, value)
         if integrator not in INTEGRATORS:
             raise InvalidInputError(f"MujocoPlant: integrator must be one of {INTEGRATORS}; "
                                     f"got {integrator!r}")

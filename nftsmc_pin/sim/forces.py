@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..checks import per_joint
+from ..checks import flag, per_joint
 from ..exceptions import InvalidInputError
 from ..model.dynamics import JOINT_FRICTION_SMOOTHING as _JOINT_FRICTION_SMOOTHING
 from .disturbance import ExternalTorque, Friction
@@ -97,8 +97,7 @@ def plant_friction_rows(plant: pin.Model, friction: Friction | None,
         InvalidInputError: as :func:`friction_rows`, or a plant whose damping or friction
             is negative or not finite.
     """
-    if not isinstance(joint_dynamics, bool | np.bool_):
-        raise InvalidInputError(f"joint_dynamics must be True or False; got {joint_dynamics!r}")
+    flag("", "joint_dynamics", joint_dynamics)
     if not joint_dynamics:
         return friction_rows(friction, plant.nv)
     return combined_friction_rows(friction, plant.nv, *joint_dynamics_of(plant))

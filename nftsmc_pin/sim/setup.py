@@ -40,6 +40,7 @@ import pinocchio as pin
 from ..checks import (
     as_vector,
     effort_limits,
+    flag,
     integer,
     jsonable,
     positive_number,
@@ -425,12 +426,9 @@ class RunSetup:
             raise InvalidInputError(f"simulate: progress must be None or a callable "
                                     f"progress(k, N); got {type(progress).__name__}")
         check_controller(controller)
-        if joint_dynamics is not None and not isinstance(joint_dynamics, bool | np.bool_):
-            raise InvalidInputError(f"joint_dynamics must be True or False; got "
-                                    f"{joint_dynamics!r}")
-        if not isinstance(allow_outside_limits, bool | np.bool_):
-            raise InvalidInputError(f"allow_outside_limits must be True or False; got "
-                                    f"{allow_outside_limits!r}")
+        if joint_dynamics is not None:
+            flag("", "joint_dynamics", joint_dynamics)
+        flag("", "allow_outside_limits", allow_outside_limits)
 
     @staticmethod
     def _plant(plant):
