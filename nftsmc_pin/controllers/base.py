@@ -70,14 +70,18 @@ class Controller:
             positive limits [N m] or [N]; the torque is clipped to ±limit.
         joint_dynamics: whether the law feeds forward the URDF's joint damping b and
             Coulomb friction F_c (``<dynamics damping friction>``, which our plants apply):
-            τ = M a_cmd + C v + G + b v_ref + F_c tanh(v_ref / v_s), v_s = 1e-3 rad/s, the
-            plant's own friction law at the reference's velocity. At the measured velocity
-            instead, a light joint whose damping acts faster than the control period
-            (dt b / J > 1: xArm 7's last joint has 15) would lose most of what the law
-            commands between samples; at v_ref the rest, −b ė − F_c (tanh(v / v_s) −
-            tanh(v_ref / v_s)), opposes the error's rate. Default True; nothing changes on a
-            URDF without them. False: the rigid-body model only (the URDF's friction is
-            then a disturbance).
+            τ = M a_cmd + C v + G + b v_r + F_c tanh(v_r / v_s), v_s = 1e-3 rad/s, the
+            plant's own friction law at the velocity the sliding surface asks for,
+            v_r = v_ref + ė*(e) with s(e, ė*) = 0 (:meth:`surface_rate`; computed torque
+            takes its PD loop's ė* = −(k_p / k_d) e). The rest, −b (v − v_r) −
+            F_c (tanh(v / v_s) − tanh(v_r / v_s)), then has the sign of −s on each joint:
+            it drives the joint towards the surface instead of holding it off it. At the
+            measured velocity v instead, a light joint whose damping acts faster than the
+            control period (dt b / J > 1: xArm 7's last joint has 15) would lose most of
+            what the law commands between samples; at v_ref alone the rest −b ė fights the
+            surface's −λ e and a heavily damped joint barely moves towards its reference.
+            Default True; nothing changes on a URDF without them. False: the rigid-body
+            model only (the URDF's friction is then a disturbance).
     """
 
     #: The law's id in the compiled kernels (:mod:`nftsmc_pin.controllers.kernels`).
@@ -190,22 +194,33 @@ class Controller:
                     f"commanded acceleration a_cmd = {self._a_cmd.tolist()}: tau = "
                     f"{tau.tolist()}; a_cmd or v is too large for this model"
                 )
-        if self._friction is not None:  # fed forward at the reference's velocity
-            self.joint_dynamics_feed = joint_dynamics_torque(v_ref, *self._friction)
+        if self._friction is not None:  # at the velocity the surface asks for
+            feed_velocity = v_ref + self.surface_rate(self._out[layout.E])
+            self.joint_dynamics_feed = joint_dynamics_torque(feed_velocity, *self._friction)
             tau += self.joint_dynamics_feed
         if self._torque_limit is not None:  # in place, bounds made once: np.clip costs more
             np.minimum(tau, self._torque_limit, out=tau)
             np.maximum(tau, self._torque_floor, out=tau)
         return tau
 
-    def add_joint_dynamics(self, v_ref: np.ndarray, tau: np.ndarray) -> None:
+    def add_joint_dynamics(self, v_ref: np.ndarray, tau: np.ndarray, e: np.ndarray) -> None:
         """Add the URDF's joint dynamics the law feeds forward (``joint_dynamics``) to ``tau``.
 
         For the batched simulator, whose torques are RNEA's of :meth:`control_batch`'s
-        a_cmd: ``v_ref`` is (B, nv) or (1, nv), ``tau`` (B, nv), updated in place.
+        a_cmd: ``v_ref`` is (B, nv) or (1, nv), ``tau`` and the errors ``e`` (B, nv);
+        ``tau`` is updated in place.
         """
         if self._friction is not None:
-            tau += joint_dynamics_torque(v_ref, *self._friction)
+            tau += joint_dynamics_torque(v_ref + self.surface_rate(e), *self._friction)
+
+    def surface_rate(self, e: np.ndarray) -> np.ndarray:
+        """ė*(e): the error rate on the sliding surface at the error e, s(e, ė*) = 0 [rad/s].
+
+        The laws whose surface is s = f(e) + ė (SMC, TSMC) give ė* = −f(e); NFTSMC
+        inverts its g; computed torque has its own. The URDF's joint dynamics are fed forward at
+        v_r = v_ref + ė*(e) (``joint_dynamics``). Arrays of any shape ending in nv.
+        """
+        return -self.sliding_surface(self.gains, e, 0.0 * e)[0]
 
     def _compute_checked(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         """The slow path: convert and check every argument, then run the law."""

@@ -71,6 +71,15 @@ class ComputedTorque(base.Controller):
         """(f(e), g(ė)) of :func:`surface` (the gains do not enter it)."""
         return surface(e, ed)
 
+    def surface_rate(self, e: np.ndarray) -> np.ndarray:
+        """ė*(e) = −(k_p / k_d) e [rad/s], the PD loop's first-order part (0 where k_d = 0).
+
+        The URDF's joint dynamics are fed forward at v_ref + ė* (``joint_dynamics``).
+        """
+        kp, kd = self.gains["kp"], self.gains["kd"]
+        ratio = np.divide(kp, kd, out=np.zeros_like(kp), where=kd > 0)
+        return -ratio * e
+
     def _terms(self, e, ed):
         return [("the term kp e", self.gains["kp"] * e, ("kp",)),
                 ("the term kd ė", self.gains["kd"] * ed, ("kd",))]

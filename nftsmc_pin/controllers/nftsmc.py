@@ -162,6 +162,40 @@ class NFTSMC(base.Controller):
         return surface(e, ed, gains["k1"], gains["k2"], gains["gamma"], gains["beta"],
                        order_value(gains.get("j")))
 
+    def surface_rate(self, e: np.ndarray) -> np.ndarray:
+        r"""ė*(e) with s(e, ė*) = 0, i.e. g(ė*) = −f(e) [rad/s].
+
+        With the exact sign (``j=None``, the designed gains) in closed form,
+
+        .. math:: \dot e^* = -\operatorname{sign}(f(e))\, (|f(e)| / k_2)^{1/\beta};
+
+        with sign_j (j >= 2), g(x) = k₂ |x|^β sign_j(x) is odd and increasing for β > 1
+        (sign_j(x) = sign_j(1/x) decays like j/|x|, slower than |x|^β grows), and ė* is found
+        by bisection from that closed form, to 2⁻⁶⁰ of its bracket.
+        """
+        g = self.gains
+        f = self.sliding_surface(g, e, 0.0 * e)[0]
+        target = np.abs(f) / g["k2"]
+        guess = target ** (1.0 / g["beta"])
+        if g.get("j") is None:
+            return -np.sign(f) * guess
+        order = order_value(g["j"])
+
+        def part(x):  # |x|^beta sign_j(x) for x >= 0
+            return x ** g["beta"] * smooth_sign(x, order)
+
+        low, high = np.zeros_like(guess), np.maximum(guess, 1e-300)
+        for _ in range(200):  # widen until g(high) >= |f| / k2
+            short = part(high) < target
+            if not short.any():
+                break
+            high = np.where(short, 2.0 * high, high)
+        for _ in range(60):
+            middle = 0.5 * (low + high)
+            below = part(middle) < target
+            low, high = np.where(below, middle, low), np.where(below, high, middle)
+        return -np.sign(f) * 0.5 * (low + high)
+
     def _terms(self, e, ed):
         g = self.gains
         f, h = self.sliding_surface(g, e, ed)

@@ -4,9 +4,11 @@ The rule (one for every robot): the law's :func:`~.designer.design` on the model
 budget of :func:`default_budget` at the control period ``dt`` (1 ms by default), fitted to
 the URDF's effort limits (:mod:`.fit`): a smaller margin or a surface half as fast first,
 then the largest share of the budget whose guaranteed peak torque fits (slower surfaces only
-when nothing fits, or for a study's budget when that share is below half; when nothing fits,
-the law keeps its fixed defaults and says so with a
-:class:`~nftsmc_pin.exceptions.DefaultGainsWarning`). The design runs on a reduced sample of
+when nothing fits, or for a study's budget when that share is below half; when even the
+nominal plant's design does not fit, its gains are used all the same and a
+:class:`~nftsmc_pin.exceptions.DefaultGainsWarning` says that its guarantee does not hold;
+where the design cannot run at all, the law keeps its fixed defaults and the warning says
+why). The design runs on a reduced sample of
 states (:data:`STATES`) and is remembered per model content (the digest of its joints,
 inertias, limits, damping and friction), law and dt, so a second controller on the same
 robot costs nothing.
@@ -29,11 +31,13 @@ docs/any_urdf.md reports what the rule gives on real arms.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 
 from ..controllers.suited import DT
-from ..exceptions import DesignError, NftsmcError
+from ..exceptions import DefaultGainsWarning, DesignError, NftsmcError
 from ..model.cache import model_digest, remembered
 from ..sim.reference import default_reference
 from .budget import Uncertainty
@@ -114,9 +118,8 @@ def _design(model, law, dt, joint_dynamics, conditions=None):
             slower = design(model, law, budget, **options)
             if fits(slower) and (not fits(found) or _share(slower) > _share(found)):
                 found = slower
-        if not fits(found):
-            raise DesignError("even on the nominal plant, the peak torque the design states "
-                              f"exceeds the effort limits ({peak_ratio(found):.3g} times)")
+        if not fits(found):  # the nominal plant's design: the robot's own, still
+            found.info["beyond_limits"] = peak_ratio(found)
         return found
     except DesignError as exc:
         raise DesignError(f"no default gains for {law} on {model.name}: {exc}") from None
@@ -128,8 +131,23 @@ def _share(found) -> float:
 
 def suited_gains(model: pin.Model, law: str, dt: float = DT,
                  joint_dynamics: bool = True) -> dict:
-    """The default gains of ``law`` on ``model`` (copies: changing them changes nothing here)."""
-    found = suited_design(model, law, dt, joint_dynamics)
+    """The default gains of ``law`` on ``model`` (copies: changing them changes nothing here).
+
+    A design whose stated peak torque exceeds the effort limits even on the nominal plant
+    still gives its gains, the robot's own, with one :class:`DefaultGainsWarning` (its
+    guarantee does not hold; the paper's 2-link gains would be further off the robot).
+    """
+    return _gains_of(suited_design(model, law, dt, joint_dynamics), model, law)
+
+
+def _gains_of(found, model: pin.Model, law: str) -> dict:
+    ratio = found.info.get("beyond_limits")
+    if ratio is not None:
+        warnings.warn(
+            f"{law}: the gains designed for {model.name}'s nominal plant are used, but the "
+            f"peak torque the design states is {ratio:.3g} times its effort limits, so its "
+            "guarantee does not hold (the run's torques may stay within them: check "
+            "them, or clip with torque_limit='urdf')", DefaultGainsWarning, stacklevel=6)
     return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}
 
 
@@ -186,4 +204,4 @@ def study_gains(model: pin.Model, law: str, dt: float, conditions: dict) -> dict
     found = remembered(key, lambda: _design_or_error(model, law, dt, True, conditions))
     if isinstance(found, Exception):
         raise found
-    return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}
+    return _gains_of(found, model, law)

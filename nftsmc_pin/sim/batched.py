@@ -118,7 +118,8 @@ def _setups(plant, controller, reference, q0, v0, duration, dt, substeps, distur
 def _share_substeps(setups: list[RunSetup], given: int | None) -> None:
     """One substeps for the batch: the given one, or the largest automatic choice."""
     stiffest = max(setups, key=lambda setup: setup.stiffness.rate)
-    count, reason = choose_substeps(stiffest.stiffness, stiffest.dt, given,
+    warn = not (given is not None and all(setup.implicit_at(given) for setup in setups))
+    count, reason = choose_substeps(stiffest.stiffness, stiffest.dt, given, warn,
                                     stacklevel=4)  # at the line that called simulate_batch
     for setup in setups:
         setup.substeps, setup.substeps_reason = count, reason
@@ -151,7 +152,12 @@ class _Batch:
         work[integrator.Q], work[integrator.V] = self.q0, np.array([s.v0 for s in setups])
         for b, setup in enumerate(setups):
             work[integrator.VISCOUS, b], work[integrator.COULOMB, b], \
-                work[integrator.SMOOTHING, b] = setup.loop_friction_rows
+                work[integrator.SMOOTHING, b] = setup.loop_rows()
+        #: Each run's implicit-friction step (:mod:`.implicit_friction`) or None (RK4), and
+        #: which runs take one (None: none does, the RK4 path untouched).
+        self.implicit = [setup.friction_step() for setup in setups]
+        runs = np.array([step is not None for step in self.implicit])
+        self.implicit_runs = runs if runs.any() else None
         self.out = np.zeros((layout.N_ROWS, batch, nv))  # run b's diagnostics: out[:, b]
         self.codes = np.zeros(batch, dtype=np.int64)
         self.bad = np.full(batch, -1, dtype=np.int64)
@@ -242,7 +248,7 @@ class _Batch:
                 self._fail(np.flatnonzero(alive & (codes < 0)), k,
                            "the controller overflowed or saw a non-finite state")
             pin.rneaInParallel(threads, pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
-            self.controller.add_joint_dynamics(v_ref, tau)  # the law's friction feed-forward
+            self.controller.add_joint_dynamics(v_ref, tau, out[layout.E])  # friction fed forward
             for bound in bounds:  # the controller's, then the actuators'
                 np.minimum(tau, bound, out=tau)
                 np.maximum(tau, -bound, out=tau)
@@ -251,15 +257,30 @@ class _Batch:
                 row = 3 * ((k - start) * substeps + sub) * stride
                 integrator.rk4_begin_batch(work, tau, s_rows, log, log_row if sub == 0 else -1,
                                            ext, row, alive)
+                rk4 = alive
+                if self.implicit_runs is not None:  # those runs step here, the rest by RK4
+                    self._implicit_steps(k + 1)
+                    rk4 = alive & ~self.implicit_runs
+                    if not rk4.any():
+                        continue
                 for index, offset in ((0, 1), (1, 1), (2, 2)):
                     aba_all()
                     integrator.rk4_stage_batch(index, h, work, acc, ext, row + offset * stride,
-                                               alive)
+                                               rk4)
                 aba_all()
-                if integrator.rk4_finish_batch(h, work, acc, alive, velocity_bound, bad):
-                    self._fail(np.flatnonzero(alive & (bad >= 0)), k + 1,
+                if integrator.rk4_finish_batch(h, work, acc, rk4, velocity_bound, bad):
+                    self._fail(np.flatnonzero(rk4 & (bad >= 0)), k + 1,
                                "state not finite or beyond the velocity bound "
                                f"({velocity_bound:g} rad/s)", joints=bad)
+
+    def _implicit_steps(self, k: int) -> None:
+        """Each live run's implicit-friction step, as the serial loop's (TAUS = τ + τ_ext)."""
+        q, v, taus = self.work[integrator.Q], self.work[integrator.V], self.work[integrator.TAUS]
+        for b, step in enumerate(self.implicit):
+            if step is not None and self.alive[b]:
+                failed = step(q[b], v[b], taus[b])[1]
+                if failed:
+                    self._fail(np.array([b]), k, failed)
 
     def _recording(self, b: int) -> Recording:
         record = self.records[0 if self.shared else b]

@@ -138,8 +138,9 @@ class _State:
     def __init__(self, setup: RunSetup):
         nv = setup.nv
         self.work = work = np.zeros((integrator.WORK_ROWS, nv))
-        rows = setup.loop_friction_rows
+        rows = setup.loop_rows()  # none where the friction is taken implicitly
         work[integrator.VISCOUS], work[integrator.COULOMB], work[integrator.SMOOTHING] = rows
+        self.implicit = setup.friction_step()
         self.data = setup.model.createData()
         self.recording = setup.recording()
         self.s_row = setup.sliding_row()
@@ -187,6 +188,7 @@ def _advance(setup: RunSetup, state: _State, first: int, log_rows, q_ref, v_ref,
     world = pin.Convention.WORLD
     begin, stage, finish = integrator.rk4_begin, integrator.rk4_stage, integrator.rk4_finish
     limit, floor, velocity_bound = setup.limit, setup.floor, setup.velocity_bound
+    implicit = state.implicit  # None (RK4), or the implicit-friction step
     progress, report_every, steps = setup.progress, setup.report_every, setup.steps
     substep_range = range(substeps)
     for i, (log_row, q_ref_k, v_ref_k, a_ref_k) in enumerate(
@@ -206,6 +208,12 @@ def _advance(setup: RunSetup, state: _State, first: int, log_rows, q_ref, v_ref,
         for sub in substep_range:
             row = 3 * (i * substeps + sub) * stride
             begin(work, q, tau, s_row, log, log_row if sub == 0 else -1, ext, row, vector_space)
+            if implicit is not None:  # TAUS = τ + τ_ext: the kernels apply no friction here
+                q, failed = implicit(q, v, taus)
+                state.q = q
+                if failed:
+                    raise setup.diverged(first + i + 1, failed, q, v, recording)
+                continue
             acc = aba(plant, data, qs if vector_space else q, vs, taus, world)
             stage(0, h, work, acc, ext, row + stride, vector_space)
             acc = aba(plant, data, qs if vector_space else integrate(plant, q, dq), vs, taus,

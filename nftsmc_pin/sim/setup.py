@@ -60,6 +60,7 @@ from ..model.configuration import unit_configuration
 from ..model.dynamics import joint_labels, joint_of_dof
 from .disturbance import Friction, MeasurementNoise
 from .forces import combined_friction_rows, disturbance_grid, friction_rows, joint_dynamics_of
+from .implicit_friction import IMPLICIT, RK4, ImplicitFrictionStep, implicit_friction_step
 from .limits import JointLimits
 from .memory import check_log_memory
 from .result import Result
@@ -409,8 +410,10 @@ class RunSetup:
         self.t_rec = np.arange(0, self.steps, self.every) * self.dt
         self._friction(joint_dynamics)
         self.stiffness = plant_stiffness(self.model, self._explicit_damping())
+        self._friction_h, self._friction_step = None, None  # friction_step's, per step h
+        warn = warn_sampling and not (given is not None and self.implicit_at(given))
         self.substeps, self.substeps_reason = choose_substeps(self.stiffness, self.dt, given,
-                                                              warn_sampling, stacklevel=3)
+                                                              warn, stacklevel=3)
         self._draw_noise = noise.sampler(self.nv) if noise is not None else None
         self.limit = effort_limits("simulate", "actuator_limit", self.model, actuator_limit)
         self.floor = None if self.limit is None else -self.limit
@@ -504,6 +507,36 @@ class RunSetup:
         self.substeps = choose_substeps(self.stiffness, self.dt, substeps, stacklevel=5)[0]
         self.substeps_reason = reason
 
+    def friction_step(self) -> ImplicitFrictionStep | None:
+        """The step our loop takes instead of RK4 (:mod:`.implicit_friction`), or None.
+
+        None when RK4 resolves the Coulomb friction the loop applies (or an engine plant
+        runs the loop).
+        """
+        return self._step_for(self.dt / self.substeps)
+
+    def implicit_at(self, substeps: int) -> bool:
+        """Whether ``substeps`` steps per period take the implicit-friction step (stable at
+        any count: no count is then too few for the damping)."""
+        return self._step_for(self.dt / substeps) is not None
+
+    def _step_for(self, h: float) -> ImplicitFrictionStep | None:
+        if self.engine is not None:
+            return None
+        if self._friction_h != h:  # one step kept: the run's own h
+            self._friction_h = h
+            self._friction_step = implicit_friction_step(self.model, self.loop_friction_rows, h)
+            if self._friction_step is not None:
+                self._friction_step.velocity_bound = self.velocity_bound
+        return self._friction_step
+
+    def loop_rows(self) -> np.ndarray:
+        """(3, nv) friction rows the RK4 kernels apply: none where the friction is implicit."""
+        rows = np.array(self.loop_friction_rows, dtype=float)
+        if self.friction_step() is not None:
+            rows[:2] = 0.0
+        return rows
+
     # -- what a loop asks for, chunk by chunk ---------------------------------------------
     def check_memory(self, runs: int = 1) -> None:
         """Refuse (InsufficientMemoryError) ``runs`` such runs that would not fit in memory."""
@@ -570,7 +603,9 @@ class RunSetup:
             "gains": getattr(controller, "gains", {}),
             "gains_source": getattr(controller, "gains_source", "given"),
             "dt": self.dt, "substeps": self.substeps, "substeps_reason": self.substeps_reason,
-            "damping_rate": self.stiffness.rate, "duration": self.duration,
+            "damping_rate": self.stiffness.rate,
+            "plant_step": RK4 if self.friction_step() is None else IMPLICIT,
+            "duration": self.duration,
             "steps": self.steps, "record_every": self.every,
             "plant": self.model.name, "nq": self.nq, "nv": self.nv,
             "plant_engine": self.engine or "pinocchio",

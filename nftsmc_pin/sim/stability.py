@@ -22,8 +22,8 @@ under the limit for the configurations the samples missed and the rest of the dy
 
 The smoothed Coulomb friction −F_c tanh(v / v_s) has a slope F_c / v_s at v = 0 (1e3
 N m s/rad for F_c = 1 N m, v_s = 1e-3 rad/s) that would need thousands of steps per period
-to resolve; it is not counted: a bounded torque cannot make the run diverge, it makes the
-velocity of a light joint chatter near v = 0 by at most h F_c / J per step.
+to resolve; it is not counted here. Where RK4 at the chosen step cannot resolve it, the
+plant takes the friction implicitly instead (:mod:`.implicit_friction`).
 """
 
 from __future__ import annotations

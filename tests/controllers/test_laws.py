@@ -290,3 +290,32 @@ def test_boundary_layer_sampling_ratio_and_warning(two_link_model):
         warnings.simplefilter("error", DiscretizationWarning)
         simulate(two_link_model, smc, None, q0, np.zeros(2), 0.01, 1e-3)
         simulate(two_link_model, tsmc, None, q0, np.zeros(2), 0.01, 4e-5)
+
+
+@pytest.mark.parametrize("cls", CONTROLLERS)
+def test_the_joint_dynamics_are_fed_at_the_velocity_the_surface_asks_for(two_link_model, cls):
+    """τ(joint_dynamics) − τ(without) = b v_r + F_c tanh(v_r / v_s), v_r = v_ref + ė*(e)."""
+    damped = two_link_model.copy()
+    damped.damping[:], damped.friction[:] = [0.7, 0.2], [0.3, 0.1]
+    gains = PAPER[cls]  # NFTSMC's with the paper's sign_2; the exact sign below
+    q, v, q_ref = np.array([0.3, -0.05]), np.array([-0.2, 0.4]), np.array([0.1, 0.02])
+    v_ref, a_ref = np.array([0.1, -0.3]), np.zeros(2)
+    on = cls(damped, **gains)
+    tau = on.compute(q, v, q_ref, v_ref, a_ref)
+    off = cls(damped, **gains, joint_dynamics=False).compute(q, v, q_ref, v_ref, a_ref)
+    e = q - q_ref
+    rate = on.surface_rate(e)
+    f, g = on.sliding_surface(on.gains, e, rate)
+    if cls is nf.ComputedTorque:  # its PD loop's first-order part
+        assert np.allclose(rate, -(100.0 / 20.0) * e)
+    else:  # on the surface: s(e, ė*) = 0
+        assert np.allclose(f + g, 0.0, atol=1e-12)
+    v_r = v_ref + rate
+    assert np.allclose(tau - off, [0.7, 0.2] * v_r + [0.3, 0.1] * np.tanh(v_r / 1e-3),
+                       atol=1e-12)
+    if cls is nf.NFTSMC:  # the exact sign's closed form: −sign(f) (|f| / k2)^(1/beta)
+        exact = cls(damped, **dict(gains, j=None))
+        f = exact.sliding_surface(exact.gains, e, 0.0 * e)[0]
+        closed = -np.sign(f) * (np.abs(f) / gains["k2"]) ** (1.0 / gains["beta"])
+        assert np.allclose(exact.surface_rate(e), closed, rtol=1e-15)
+        assert not np.allclose(closed, rate)  # sign_2's g is another curve

@@ -65,6 +65,21 @@ def test_a_model_the_design_cannot_take_warns_and_uses_the_fixed_defaults():
     assert ctrl.gains_source == suited.FIXED and np.allclose(ctrl.gains["K"], 10.0)
 
 
+def test_limits_no_design_fits_give_the_nominal_design_with_a_warning(two_link_model):
+    """Effort limits below the nominal plant's own needs: the robot's design, said, not the paper's."""
+    weak = two_link_model.copy()
+    weak.effortLimit[:] = 0.5  # [N m]: below what the default run's gravity alone asks
+    with pytest.warns(nf.DefaultGainsWarning, match="guarantee does not hold") as caught:
+        ctrl = nf.SMC(weak)
+    message = str(caught[0].message)
+    assert "nominal plant" in message and "times its effort limits" in message
+    assert ctrl.gains_source == suited.DESIGNED
+    assert not np.allclose(ctrl.gains["K"], nf.SMC.FIXED_GAINS["K"])
+    found = suited_design(weak, "smc")
+    assert found.info["beyond_limits"] > 1.0
+    assert found.info["fit"]["share"] == 0.0
+
+
 def test_copies_and_pickles_keep_the_source(ur5):
     ctrl = nf.TSMC(ur5)
     for other in (copy.deepcopy(ctrl), pickle.loads(pickle.dumps(ctrl))):
@@ -129,7 +144,9 @@ def test_the_laws_feed_forward_the_urdf_joint_dynamics(ur5):
     gains = {"lam": 5.0, "K": 20.0, "phi": 0.05}
     on = nf.SMC(damped, **gains).compute(q, v, q_ref, v_ref, a_ref)
     off = nf.SMC(damped, **gains, joint_dynamics=False).compute(q, v, q_ref, v_ref, a_ref)
-    assert np.allclose(on - off, 2.0 * v_ref + 1.0 * np.tanh(v_ref / 1e-3), atol=1e-12)
+    # at the velocity the surface asks for: v_r = v_ref - lam e, e = q - q_ref
+    v_r = v_ref - 5.0 * (q - q_ref)
+    assert np.allclose(on - off, 2.0 * v_r + 1.0 * np.tanh(v_r / 1e-3), atol=1e-12)
     # and it is what makes a damped UR5 track: the same run with and without it
     reference = default_reference(damped)
     q0 = reference.sample(damped, np.array([0.0]))[0][0] + 0.1

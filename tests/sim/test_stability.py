@@ -19,6 +19,7 @@ from nftsmc_pin.exceptions import DiscretizationWarning, SimulationDivergedError
 from nftsmc_pin.model.robots import example_robot_data_dir
 from nftsmc_pin.sim import stability
 from nftsmc_pin.sim.batched import simulate_batch
+from nftsmc_pin.sim.implicit_friction import IMPLICIT
 from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.sim.reference import default_reference
 from nftsmc_pin.sim.stability import RK4_REAL_LIMIT, plant_stiffness
@@ -163,16 +164,23 @@ def test_the_paper_arm_ur5_and_panda_keep_one_step(name):
 
 @pytest.mark.parametrize(("urdf", "count"), [("xarm_description/urdf/xarm7.urdf", 8),
                                              ("z1_description/urdf/z1.urdf", 2)])
-def test_the_xarm_and_z1_default_runs_no_longer_diverge(urdf, count):
+def test_the_xarm_and_z1_default_runs_stay_stable(urdf, count):
     model = nf.load_model(example_robot_data_dir() / urdf)
     reference = default_reference(model)
     q_ref, v_ref, _ = reference.at(model, 0.0)
     with pytest.warns(DiscretizationWarning, match=f"{count} substeps per control period"):
         result = simulate(model, nf.NFTSMC(model), reference, q_ref + 0.1, v_ref, 0.3, DT)
     assert result.settings["substeps"] == count and np.isfinite(result.v).all()
-    with pytest.warns(DiscretizationWarning), pytest.raises(SimulationDivergedError,
-                                                            match="likely cause"):
-        simulate(model, nf.NFTSMC(model), reference, q_ref + 0.1, v_ref, 0.3, DT, substeps=1)
+    # their Coulomb friction on light joints is beyond RK4 at any affordable step: the
+    # plant takes the joint friction implicitly (sim.implicit_friction), stable at any step,
+    # so one step per period needs no warning and stays near the subdivided run
+    assert result.settings["plant_step"] == IMPLICIT
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DiscretizationWarning)
+        one = simulate(model, nf.NFTSMC(model), reference, q_ref + 0.1, v_ref, 0.3, DT,
+                       substeps=1)
+    assert one.settings["plant_step"] == IMPLICIT and np.isfinite(one.v).all()
+    assert np.abs(one.q - result.q).max() < 2e-3
 
 
 def test_the_batched_engine_chooses_the_same_and_equals_simulate(light):
