@@ -9,6 +9,7 @@ kernel id.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -72,6 +73,35 @@ class NFTSMCTerms:
     tau_eq: np.ndarray  # equivalent control, eq. 13 (with the URDF's friction fed forward)
     tau_sw: np.ndarray  # switching (robustness) term, eq. 16
     tau_c: np.ndarray  # stabilisation term, eq. 17
+
+
+@nb.njit(**layout.OPTIONS)
+def _surface_rates(e, gains):
+    """ė* of :meth:`NFTSMC.surface_rate` for each row of e (N, nv); ``gains`` as the kernel's."""
+    n, nv = e.shape
+    out = np.empty((n, nv))
+    for b in range(n):
+        for i in range(nv):
+            k1, k2, gamma, beta, j = gains[0, i], gains[1, i], gains[2, i], gains[3, i], gains[6, i]
+            x = e[b, i]
+            f = x + k1 * abs(x) ** gamma * smooth_sign(x, j)
+            target = abs(f) / k2
+            rate = target ** (1.0 / beta)  # the exact sign's; with sign_j <= 1, g(rate) <= |f|
+            if j != 0.0 and target > 0.0 and math.isfinite(target):
+                low = high = rate
+                for _ in range(2100):  # widen until g(high) >= |f|
+                    if high ** beta * smooth_sign(high, j) >= target:
+                        break
+                    low, high = high, 2.0 * high
+                for _ in range(60):
+                    middle = 0.5 * (low + high)
+                    if middle ** beta * smooth_sign(middle, j) < target:
+                        low = middle
+                    else:
+                        high = middle
+                rate = 0.5 * (low + high)
+            out[b, i] = -rate if f > 0.0 else (rate if f < 0.0 else f)
+    return out
 
 
 class NFTSMC(base.Controller):
@@ -171,30 +201,11 @@ class NFTSMC(base.Controller):
 
         with sign_j (j >= 2), g(x) = k₂ |x|^β sign_j(x) is odd and increasing for β > 1
         (sign_j(x) = sign_j(1/x) decays like j/|x|, slower than |x|^β grows), and ė* is found
-        by bisection from that closed form, to 2⁻⁶⁰ of its bracket.
+        by bisection from that closed form, to 2⁻⁶⁰ of its bracket (compiled, per joint).
         """
-        g = self.gains
-        f = self.sliding_surface(g, e, 0.0 * e)[0]
-        target = np.abs(f) / g["k2"]
-        guess = target ** (1.0 / g["beta"])
-        if g.get("j") is None:
-            return -np.sign(f) * guess
-        order = order_value(g["j"])
-
-        def part(x):  # |x|^beta sign_j(x) for x >= 0
-            return x ** g["beta"] * smooth_sign(x, order)
-
-        low, high = np.zeros_like(guess), np.maximum(guess, 1e-300)
-        for _ in range(200):  # widen until g(high) >= |f| / k2
-            short = part(high) < target
-            if not short.any():
-                break
-            high = np.where(short, 2.0 * high, high)
-        for _ in range(60):
-            middle = 0.5 * (low + high)
-            below = part(middle) < target
-            low, high = np.where(below, middle, low), np.where(below, high, middle)
-        return -np.sign(f) * 0.5 * (low + high)
+        e = np.asarray(e, dtype=float)
+        rows = np.ascontiguousarray(e.reshape(-1, self.nv))
+        return _surface_rates(rows, self._gains).reshape(e.shape)
 
     def _terms(self, e, ed):
         g = self.gains

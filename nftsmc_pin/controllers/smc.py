@@ -84,6 +84,10 @@ class SMC(base.BoundaryLayerController):
         """(f(e), g(ė)) of :func:`surface` for gains as the constructor takes them."""
         return surface(e, ed, gains["lam"])
 
+    def surface_rate(self, e: np.ndarray) -> np.ndarray:
+        """ė*(e) = −λ e [rad/s] (s = ė + λ e = 0)."""
+        return -self.gains["lam"] * np.asarray(e, dtype=float)
+
     def _terms(self, e, ed):
         f, g = self.sliding_surface(self.gains, e, ed)
         return [("the surface term lam e", f, ("lam",)),

@@ -68,12 +68,26 @@ def designed(model, cls, dt: float = DT, joint_dynamics: bool = True,
     if rule is None or not getattr(cls, "DESIGNED", False):
         return None
     try:
-        return rule(model, cls.key, dt, joint_dynamics, conditions)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            gains = rule(model, cls.key, dt, joint_dynamics, conditions)
     except (NftsmcError, np.linalg.LinAlgError) as exc:
+        _say_again(caught, owner or cls.__name__)
         warnings.warn(f"{owner or cls.__name__}: no gains designed for {model.name} ({exc}); "
                       "using the fixed defaults (the paper's 2-link gains): give gains, or "
                       "design them with nftsmc_pin.design", DefaultGainsWarning, stacklevel=5)
         return None
+    _say_again(caught, owner or cls.__name__)
+    return gains
+
+
+def _say_again(caught: list, owner: str) -> None:
+    """The rule's warnings again: its notes on the gains at the line that built the law."""
+    for found in caught:
+        if issubclass(found.category, DefaultGainsWarning):
+            warnings.warn(f"{owner}: {found.message}", DefaultGainsWarning, stacklevel=6)
+        else:
+            warnings.warn_explicit(found.message, found.category, found.filename, found.lineno)
 
 
 def choose(law, given: dict) -> tuple[dict, str]:

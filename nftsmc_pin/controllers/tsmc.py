@@ -116,6 +116,11 @@ class TSMC(base.BoundaryLayerController):
         """(f(e), g(ė)) of :func:`surface` for gains as the constructor takes them."""
         return surface(e, ed, gains["alpha"], gains["beta"])
 
+    def surface_rate(self, e: np.ndarray) -> np.ndarray:
+        """ė*(e) = −α |e|^β sign(e) [rad/s] (s = ė + α |e|^β sign(e) = 0)."""
+        e = np.asarray(e, dtype=float)
+        return -self.gains["alpha"] * np.abs(e) ** self.gains["beta"] * np.sign(e)
+
     def _terms(self, e, ed):
         g = self.gains
         f, h = self.sliding_surface(g, e, ed)

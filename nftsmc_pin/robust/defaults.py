@@ -119,7 +119,10 @@ def _design(model, law, dt, joint_dynamics, conditions=None):
             if fits(slower) and (not fits(found) or _share(slower) > _share(found)):
                 found = slower
         if not fits(found):  # the nominal plant's design: the robot's own, still
+            found = design(model, law, budget.scaled(0.0), **{**options, "fit_limits": False})
             found.info["beyond_limits"] = peak_ratio(found)
+            found.info["fit"] = {"share": 0.0, "covers": "nothing: even the nominal plant's "
+                                 "design exceeds the effort limits"}
         return found
     except DesignError as exc:
         raise DesignError(f"no default gains for {law} on {model.name}: {exc}") from None
@@ -142,12 +145,12 @@ def suited_gains(model: pin.Model, law: str, dt: float = DT,
 
 def _gains_of(found, model: pin.Model, law: str) -> dict:
     ratio = found.info.get("beyond_limits")
-    if ratio is not None:
+    if ratio is not None:  # a law being built says it again at its own line (.suited)
         warnings.warn(
-            f"{law}: the gains designed for {model.name}'s nominal plant are used, but the "
-            f"peak torque the design states is {ratio:.3g} times its effort limits, so its "
-            "guarantee does not hold (the run's torques may stay within them: check "
-            "them, or clip with torque_limit='urdf')", DefaultGainsWarning, stacklevel=6)
+            f"the {law} gains designed for {model.name}'s nominal plant are used, but the "
+            f"peak torque that design states is {ratio:.3g} times the effort limits, so its "
+            "guarantee does not hold (the run's torques may stay within them: check them, "
+            "or clip with torque_limit='urdf')", DefaultGainsWarning, stacklevel=3)
     return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}
 
 

@@ -118,9 +118,10 @@ def _setups(plant, controller, reference, q0, v0, duration, dt, substeps, distur
 def _share_substeps(setups: list[RunSetup], given: int | None) -> None:
     """One substeps for the batch: the given one, or the largest automatic choice."""
     stiffest = max(setups, key=lambda setup: setup.stiffness.rate)
-    warn = not (given is not None and all(setup.implicit_at(given) for setup in setups))
-    count, reason = choose_substeps(stiffest.stiffness, stiffest.dt, given, warn,
-                                    stacklevel=4)  # at the line that called simulate_batch
+    count = stiffest.stiffness.substeps(stiffest.dt) if given is None else given
+    implicit = stiffest.implicit_at(count)
+    count, reason = choose_substeps(stiffest.stiffness, stiffest.dt, given, stacklevel=4,
+                                    implicit=implicit)  # at the line that called simulate_batch
     for setup in setups:
         setup.substeps, setup.substeps_reason = count, reason
 

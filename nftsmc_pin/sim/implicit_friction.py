@@ -9,8 +9,9 @@ steps per millisecond, and with fewer the stages jump across v = 0 and the joint
 on a velocity the physics does not have (the xArm's last joint was held at 0.34 rad/s
 against a net torque of −2.4 N m, 1.8e4 rad/s² of acceleration).
 
-So when h λ_c exceeds the automatic choice's target (λ_c the stiffest mode of
-M(q)⁻¹ diag(F_c / v_s) over the joint-limit box, computed as the damping's), the plant
+So when h λ exceeds the automatic choice's target (λ the stiffest mode of
+M(q)⁻¹ diag(b + F_c / v_s) over the joint-limit box, computed as the damping's: what RK4
+sees near v = 0), the plant
 takes a semi-implicit Euler step of length h with the whole joint friction implicit
 (as MuJoCo's Euler integrator does with joint damping):
 
@@ -22,11 +23,14 @@ takes a semi-implicit Euler step of length h with the whole joint friction impli
 
 v⁺ is the minimiser of the strictly convex
 ½ (v − v*)ᵀ M (v − v*) + h Σ_i (½ b_i v_i² + F_c,i v_s,i log cosh(v_i / v_s,i)), so it is
-unique, and a damped Newton iteration finds it (Hessian M + h diag(b + F_c / v_s
-sech²(v / v_s))). The step is stable for any h, and on a joint whose friction acts faster
-than h it gives the quasi-static velocity (τ − F_c sign v) / b the physics has; q moves
-with v⁺, so position and velocity stay consistent. It is first order in h (RK4 is fourth):
-the automatic substeps (the damping's) keep h small. A plant whose Coulomb friction RK4
+unique, and a compiled Newton iteration finds it (Hessian M + h diag(b + F_c / v_s
+sech²(v / v_s)); where its step would not lower the cost, the majorisation step of log
+cosh). The step is stable for any h, and on a joint whose friction acts faster than h it
+gives the quasi-static velocity (τ − F_c sign v) / b the physics has; q moves with v⁺, so
+position and velocity stay consistent. It is first order in h (RK4 is fourth), at the
+automatic substeps (the damping's: h λ_b ≤ 2, so h is of the order of the damping's time
+J / b, or dt without damping): a joint whose damping acts on a time near h is off by some
+per cent where it stops. A plant whose Coulomb friction RK4
 resolves (every plant without it, or with a smooth enough one) keeps RK4, bit for bit.
 """
 
@@ -40,20 +44,24 @@ import pinocchio as pin
 
 from .stability import AUTO_TARGET, plant_stiffness
 
-#: Newton iterations before the step gives up (they converge in a few in practice).
-MAX_ITERATIONS = 60
+#: Iterations before the step gives up (3 on average on the xArm and the Z1, 30 at most).
+MAX_ITERATIONS = 500
 #: Stop when the Newton step is below this share of 1 + |v| (per joint) [-].
 TOLERANCE = 1e-13
 #: What ``settings["plant_step"]`` says of each step.
 RK4, IMPLICIT = "rk4", "semi-implicit euler, implicit joint friction"
 
 
-def coulomb_rate(model: pin.Model, coulomb, smoothing) -> float:
-    """λ_c: the stiffest mode of M(q)⁻¹ diag(F_c / v_s) over the joint-limit box [1/s]."""
-    coulomb = np.asarray(coulomb, dtype=float)
-    if not (coulomb > 0).any():
+def friction_rate(model: pin.Model, rows) -> float:
+    """The stiffest mode of M(q)⁻¹ diag(b + F_c / v_s) over the joint-limit box [1/s].
+
+    What RK4 sees near v = 0, where the Coulomb term's slope F_c / v_s adds to the damping;
+    0 without Coulomb friction (then the damping alone, which the substeps resolve).
+    """
+    rows = np.asarray(rows, dtype=float)
+    if not (rows[1] > 0).any():
         return 0.0
-    return plant_stiffness(model, coulomb / np.asarray(smoothing, dtype=float)).rate
+    return plant_stiffness(model, rows[0] + rows[1] / rows[2]).rate
 
 
 class ImplicitFrictionStep:
@@ -151,7 +159,14 @@ def _cholesky_solve(a, b):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _newton(upper, target, hb, hf, vs):
-    """Damped Newton on the step's convex cost; (v⁺, iterations), iterations −1 if it failed."""
+    """Newton on the step's convex cost, with a majorisation step where Newton's overshoots.
+
+    Returns (v⁺, iterations), iterations −1 if it did not converge. Converged: the full
+    Newton step below :data:`TOLERANCE` of 1 + |v|. A Newton step that does not lower the
+    cost (from a saturated tanh it jumps across v = 0) is replaced by the majorisation step
+    of log cosh, whose curvature tanh(x) / x bounds it from above: that step always lowers
+    the cost, so the iteration cannot stall.
+    """
     n = target.shape[0]
     mass = np.empty((n, n))
     for i in range(n):
@@ -163,29 +178,32 @@ def _newton(upper, target, hb, hf, vs):
         t = np.tanh(x / vs)
         gradient = mass @ (x - target) + hb * x + hf * t
         hessian = mass.copy()
-        for i in range(x.shape[0]):
+        for i in range(n):
             hessian[i, i] += hb[i] + hf[i] / vs[i] * (1.0 - t[i] * t[i])
         step = _cholesky_solve(hessian, -gradient)
-        scale, slope = 1.0, gradient @ step
+        if np.all(np.abs(step) <= TOLERANCE * (1.0 + np.abs(x))):
+            return x + step, iteration
         trial = x + step
         trial_value = _cost(mass, target, hb, hf, vs, trial)
-        while trial_value > value + 1e-4 * scale * slope and scale >= 1e-12:
-            scale *= 0.5  # backtracking: the cost is convex, a short enough step decreases it
-            trial = x + scale * step
+        if not trial_value <= value + 1e-4 * (gradient @ step):
+            majorant = mass.copy()  # curvature of h F_c v_s log cosh(x / v_s): tanh / x
+            for i in range(n):
+                u = x[i] / vs[i]
+                curvature = 1.0 / vs[i] if abs(u) < 1e-8 else t[i] / x[i]
+                majorant[i, i] += hb[i] + hf[i] * curvature
+            trial = _cholesky_solve(majorant, mass @ target)
             trial_value = _cost(mass, target, hb, hf, vs, trial)
         x, value = trial, trial_value
-        if np.all(np.abs(scale * step) <= TOLERANCE * (1.0 + np.abs(x))):
-            return x, iteration
     return x, -1
 
 
 def implicit_friction_step(model: pin.Model, rows, h: float) -> ImplicitFrictionStep | None:
     """The implicit step for friction ``rows`` (viscous, Coulomb, smoothing) at step h, or None.
 
-    None when the plant has no Coulomb friction or RK4 resolves it: h λ_c ≤ 2
-    (:data:`~.stability.AUTO_TARGET`, the margin the automatic substeps keep).
+    None when the plant has no Coulomb friction or RK4 resolves it with the damping near
+    v = 0: h λ ≤ 2 (:func:`friction_rate`; :data:`~.stability.AUTO_TARGET`, the margin the
+    automatic substeps keep).
     """
-    rows = np.asarray(rows, dtype=float)
-    if not h * coulomb_rate(model, rows[1], rows[2]) > AUTO_TARGET:
+    if not h * friction_rate(model, rows) > AUTO_TARGET:
         return None
     return ImplicitFrictionStep(model, rows, h)

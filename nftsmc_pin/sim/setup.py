@@ -238,7 +238,7 @@ def diverged_error(model: pin.Model, k: int, dt: float, message: str, q, v, dof=
 
 
 def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bool = True,
-                    stacklevel: int = 2) -> tuple[int, str]:
+                    stacklevel: int = 2, implicit: bool = False) -> tuple[int, str]:
     """RK4 steps per control period and why: ``(n, "automatic")`` or ``(given, "given")``.
 
     None chooses :meth:`~.stability.Stiffness.substeps` (h λ_max <= 2), with one
@@ -246,19 +246,23 @@ def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bo
     with one warning line when it is below the stable count
     (:meth:`~.stability.Stiffness.minimum`, h λ_max < 2.785). ``warn=False``: the caller
     warns (a batch, once). ``stacklevel`` as :func:`warnings.warn`'s, from the caller.
+    ``implicit``: the plant takes the joint friction implicitly at that count
+    (:mod:`.implicit_friction`): said, and no given count is too few for its stability.
     """
     if given is None:
         count = stiffness.substeps(dt)
         if count > 1 and warn:
+            kind = ("semi-implicit Euler step, the joint friction implicit (its Coulomb part "
+                    "is beyond RK4),") if implicit else "RK4 step"
             warnings.warn(
-                f"simulate: the plant's RK4 step is dt/{count} = {dt / count:.3g} s "
+                f"simulate: the plant's {kind} is dt/{count} = {dt / count:.3g} s "
                 f"({count} substeps per control period) for the {stiffness.cause()}; "
                 "substeps=N sets another count, joint_dynamics=False (for the plant and the "
                 "controller) drops the URDF's damping",
                 DiscretizationWarning, stacklevel=stacklevel + 1)
         return count, "automatic"
     needed = stiffness.minimum(dt)
-    if warn and given < needed:
+    if warn and given < needed and not implicit:
         warnings.warn(
             f"simulate: substeps = {given} (h = {dt / given:.3g} s) is below the {needed} RK4 "
             f"steps per control period that keep the plant stable ({stiffness.cause()}): the "
@@ -410,9 +414,10 @@ class RunSetup:
         self._friction(joint_dynamics)
         self.stiffness = plant_stiffness(self.model, self._explicit_damping())
         self._friction_h, self._friction_step = None, None  # friction_step's, per step h
-        warn = warn_sampling and not (given is not None and self.implicit_at(given))
+        implicit = self.implicit_at(self.stiffness.substeps(self.dt) if given is None else given)
         self.substeps, self.substeps_reason = choose_substeps(self.stiffness, self.dt, given,
-                                                              warn, stacklevel=3)
+                                                              warn_sampling, stacklevel=3,
+                                                              implicit=implicit)
         self._draw_noise = noise.sampler(self.nv) if noise is not None else None
         self.limit = effort_limits("simulate", "actuator_limit", self.model, actuator_limit)
         self.floor = None if self.limit is None else -self.limit
@@ -515,8 +520,10 @@ class RunSetup:
         return self._step_for(self.dt / self.substeps)
 
     def implicit_at(self, substeps: int) -> bool:
-        """Whether ``substeps`` steps per period take the implicit-friction step (stable at
-        any count: no count is then too few for the damping)."""
+        """Whether ``substeps`` steps per period take the implicit-friction step.
+
+        That step is stable at any count: no count is then too few for the damping.
+        """
         return self._step_for(self.dt / substeps) is not None
 
     def _step_for(self, h: float) -> ImplicitFrictionStep | None:
@@ -603,7 +610,8 @@ class RunSetup:
             "gains_source": getattr(controller, "gains_source", "given"),
             "dt": self.dt, "substeps": self.substeps, "substeps_reason": self.substeps_reason,
             "damping_rate": self.stiffness.rate,
-            "plant_step": RK4 if self.friction_step() is None else IMPLICIT,
+            "plant_step": (None if self.engine is not None else  # the engine's own
+                           RK4 if self.friction_step() is None else IMPLICIT),
             "duration": self.duration,
             "steps": self.steps, "record_every": self.every,
             "plant": self.model.name, "nq": self.nq, "nv": self.nv,
@@ -645,8 +653,9 @@ class RunSetup:
                  ) -> SimulationDivergedError:
         """The error of the run stopped at instant k, with what was recorded up to it."""
         partial = self.result(recording, recording.recorded(k), q, v, counters={})
-        hint = divergence_hint(self.stiffness, self.dt, self.substeps,
-                               getattr(self.plant, "without_damping",
-                                       "joint_dynamics=False for the plant and the controller"))
+        hint = "" if self.friction_step() is not None else divergence_hint(  # no RK4 limit
+            self.stiffness, self.dt, self.substeps,
+            getattr(self.plant, "without_damping",
+                    "joint_dynamics=False for the plant and the controller"))
         return diverged_error(self.model, k, self.dt, message, np.asarray(q), np.asarray(v),
                               joint, partial, hint)

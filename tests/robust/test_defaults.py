@@ -66,18 +66,22 @@ def test_a_model_the_design_cannot_take_warns_and_uses_the_fixed_defaults():
 
 
 def test_limits_no_design_fits_give_the_nominal_design_with_a_warning(two_link_model):
-    """Effort limits below the nominal plant's own needs: the robot's design, said, not the paper's."""
+    """Limits below the nominal plant's own needs: the robot's design, said; not the paper's."""
     weak = two_link_model.copy()
     weak.effortLimit[:] = 0.5  # [N m]: below what the default run's gravity alone asks
     with pytest.warns(nf.DefaultGainsWarning, match="guarantee does not hold") as caught:
         ctrl = nf.SMC(weak)
     message = str(caught[0].message)
-    assert "nominal plant" in message and "times its effort limits" in message
+    assert message.startswith("SMC: the smc gains designed for") and "nominal plant" in message
+    assert "times the effort limits" in message
+    assert caught[0].filename == __file__  # said at the line that built the law
     assert ctrl.gains_source == suited.DESIGNED
     assert not np.allclose(ctrl.gains["K"], nf.SMC.FIXED_GAINS["K"])
     found = suited_design(weak, "smc")
     assert found.info["beyond_limits"] > 1.0
     assert found.info["fit"]["share"] == 0.0
+    # the nominal plant's own design: its budget is the nominal plant
+    assert found.budget.mass_scale == (1.0, 1.0) and not np.any(found.budget.disturbance)
 
 
 def test_copies_and_pickles_keep_the_source(ur5):

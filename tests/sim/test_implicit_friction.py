@@ -25,7 +25,7 @@ from nftsmc_pin.sim.implicit_friction import (
     IMPLICIT,
     RK4,
     ImplicitFrictionStep,
-    coulomb_rate,
+    friction_rate,
     implicit_friction_step,
 )
 from nftsmc_pin.sim.loop import simulate
@@ -81,14 +81,34 @@ def quasi_static(torque: float) -> float:
     return brentq(lambda v: B * v + FC * np.tanh(v / VS) - torque, -10.0, 10.0, xtol=1e-15)
 
 
-def test_the_coulomb_rate_decides_the_step(wrist):
+def test_the_friction_rate_near_zero_velocity_decides_the_step(wrist):
     rows = np.array([[B], [FC], [VS]])
-    assert coulomb_rate(wrist, [FC], [VS]) == pytest.approx(FC / (VS * J), rel=1e-9)
+    assert friction_rate(wrist, rows) == pytest.approx((B + FC / VS) / J, rel=1e-9)
     assert isinstance(implicit_friction_step(wrist, rows, DT / 8), ImplicitFrictionStep)
     # no Coulomb friction, or one smooth enough for RK4 at this step: RK4 stays
     assert implicit_friction_step(wrist, np.array([[B], [0.0], [VS]]), DT / 8) is None
-    smooth = np.array([[B], [FC], [FC * DT / (2.0 * J)]])  # h F_c / (v_s J) = 2 at h = dt
+    smooth = np.array([[0.0], [FC], [FC * DT / (2.0 * J)]])  # h F_c / (v_s J) = 2 at h = dt
     assert implicit_friction_step(wrist, smooth, DT) is None
+    # each alone within RK4's reach, together not (h (b + F_c / v_s) / J = 3.4 near v = 0):
+    # RK4 had held such a joint at a spurious 0.2 rad/s
+    both = np.array([[0.21], [0.1], [0.376]])
+    assert DT * 0.21 / J < 2 and DT * 0.1 / (0.376 * J) < 2
+    assert isinstance(implicit_friction_step(wrist, both, DT), ImplicitFrictionStep)
+
+
+def test_damping_and_coulomb_together_let_a_free_joint_stop(tmp_path):
+    """The case where each alone is within RK4's reach: the joint stops, it is not held moving."""
+    model = nf.load_model(write_urdf(tmp_path / "w.urdf", [("wrist", 0.21, 0.0, J, 0.0)]))
+    friction = nf.Friction(coulomb=0.1, smoothing=0.376)
+    result = simulate(model, None, None, np.zeros(1), np.ones(1), 0.2, DT, friction=friction)
+    assert result.settings["plant_step"] == IMPLICIT
+    assert abs(result.v_final[0]) < 1e-9
+    # the same with RK4 fine enough for it (h (b + F_c / v_s) / J = 0.17): both stop
+    fine = simulate(model, None, None, np.zeros(1), np.ones(1), 0.2, DT, friction=friction,
+                    substeps=20)
+    assert fine.settings["plant_step"] == RK4 and abs(fine.v_final[0]) < 1e-9
+    # where it stops: the implicit step is first order, here at h = dt = 1.5 J / b
+    assert abs(fine.q_final[0] - result.q_final[0]) < 0.2 * abs(fine.q_final[0])
 
 
 def test_a_light_rubbing_joint_moves_at_the_quasi_static_velocity(wrist):
