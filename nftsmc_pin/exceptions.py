@@ -122,7 +122,11 @@ class StudyLockedError(NftsmcError, RuntimeError):
 
 
 class ResultsWriteError(NftsmcError, OSError):
-    """A study's results file could not be written (e.g. a full disk); what is on disk is whole."""
+    """An output could not be written (e.g. a full disk); the message names the file.
+
+    What is on disk is whole: a study's results file cut back to its last whole line, any
+    other file left as it was before the write.
+    """
 
 
 class EngineUnavailableError(NftsmcError, ConnectionError):

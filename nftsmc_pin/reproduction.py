@@ -126,13 +126,21 @@ def summarise(results: dict[str, Result]) -> dict:
 
     ``{"settings": {...}, "paper": {name: {"iae": [j1, j2], "effort": [u1, u2]}},
     "controllers": {name: {"iae": [...], "effort": [...], ... every metric ...,
-    "ratio_to_paper": {"iae": [...], "effort": [...]}}}}``.
+    "ratio_to_paper": {"iae": [...], "effort": [...]}}}}``. The settings name the plant
+    that simulated the arm, ``plant_engine`` (``pinocchio``: our RK4; ``mujoco``: MuJoCo,
+    its options under ``mujoco``), and its ``integrator``.
     """
     first = next(iter(results.values()))
     settings = {key: first.settings[key] for key in ("dt", "substeps", "duration", "q0", "v0",
                                                      "arm")}
-    settings.update(urdf=paper_urdf().name, reference="eq. 25", integrator="RK4",
+    engine = first.settings.get("plant_engine", "pinocchio")
+    mujoco = first.settings.get("mujoco") or {}
+    settings.update(urdf=paper_urdf().name, reference="eq. 25", plant_engine=engine,
+                    integrator=(f"MuJoCo {mujoco.get('integrator', 'RK4')}"
+                                if engine == "mujoco" else "RK4"),
                     control="zero-order hold at dt")
+    if mujoco:
+        settings["mujoco"] = mujoco
     controllers = {}
     for name, result in results.items():
         row = metrics(result).to_dict()

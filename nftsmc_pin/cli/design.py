@@ -25,8 +25,8 @@ from ..robust.designer import design
 from ..robust.laws import LAWS
 from ..study.samples import Study
 from ..study.scenario import Scenario
-from .options import URDF_HELP, key_values, urdf_path
-from .output import output_file
+from .options import URDF_HELP, add_overwrite, key_values, urdf_path
+from .output import output_file, write_json
 
 
 def _pair(text: str) -> tuple[float, float]:
@@ -123,12 +123,13 @@ def _add_design_options(p) -> None:
                    help="fail (exit 2) instead of returning a design whose guarantee is lost")
     p.add_argument("--out", default="results/design/design.json",
                    help="where to write the design as JSON (default results/design/design.json)")
+    add_overwrite(p)
     p.add_argument("--json", action="store_true", help="print only the JSON on stdout")
 
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``nftsmc-pin design``; exit 1 when the verification fails."""
-    out = output_file(args.out, "--out")  # checked before the work, as every command's
+    out = output_file(args.out, "--out", overwrite=args.overwrite)  # before the work
     args.urdf = urdf_path(args.urdf)
     model = load_model(args.urdf, lock_joints=tuple(args.lock))
     budget = Uncertainty(mass_scale=args.mass_scale, payload=args.payload,
@@ -146,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     report = result.verify(args.verify, args.seed, workers=args.workers) if args.verify else None
     data = result.to_dict(report)
     data.update(_carried(args, model, result, report))
-    out.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+    write_json(out, data, indent=1)
     if args.json:
         print(json.dumps(data, allow_nan=False))
     else:

@@ -10,7 +10,7 @@ from ..study.engines import ENGINES
 from ..study.montecarlo import DEFAULT_CONTROLLERS, monte_carlo
 from ..study.samples import Study
 from .design import study_with_gains
-from .options import add_plant_engine, add_study_engine, law_help, positive_int, seed
+from .options import add_overwrite, add_plant_engine, add_study_engine, law_help, positive_int, seed
 from .output import cell, output_folder, tqdm_progress, write_json, written_line
 
 
@@ -33,8 +33,10 @@ def add(commands) -> None:
     mc.add_argument("--batch-size", type=positive_int, default=128,
                     help="runs advanced together by the batched engine (default 128)")
     add_plant_engine(mc, None)
-    mc.add_argument("--resume", action="store_true",
-                    help="continue the study in --out, running only its missing runs")
+    again = mc.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="continue the study in --out, running only its missing runs")
+    add_overwrite(again)
     mc.add_argument("--gains-from", metavar="DESIGN_JSON",
                     help="the design's controller runs with its gains (nftsmc-pin design "
                          "--out); default: the study file's gains")
@@ -51,7 +53,7 @@ def add(commands) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study; print its summary; write the table, the figure and the results file."""
-    out = output_folder(args.out)
+    out = output_folder(args.out, overwrite=args.overwrite or args.resume, resumable=True)
     study = _study(args)
     bar = tqdm_progress(f"{args.engine} runs", args.quiet)
     if bar is not None:  # on screen from the start, so that warnings print above it
@@ -60,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
         table = monte_carlo(study, controllers=args.controllers, n=args.runs,
                             seed=args.seed, engine=args.engine, workers=args.workers,
                             address=args.address, batch_size=args.batch_size, out=out,
-                            resume=args.resume, progress=bar, gains=_gains(args))
+                            resume=args.resume, progress=bar, gains=_gains(args),
+                            overwrite=args.overwrite)
     finally:
         if bar is not None:
             bar.close()

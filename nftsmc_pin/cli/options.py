@@ -117,6 +117,15 @@ def add_run_outputs(parser: argparse.ArgumentParser, out: str, runs: str, html_n
     parser.add_argument("--meshcat", action="store_true",
                         help=f"then replay {runs} live in a meshcat viewer on 127.0.0.1 until "
                              "Ctrl-C (needs nftsmc-pin[viz])")
+    add_overwrite(parser, "--out (and --html)")
+
+
+def add_overwrite(parser, where: str = "--out"):
+    """``--overwrite``: write over a finished result; without it such an output is refused."""
+    return parser.add_argument(
+        "--overwrite", action="store_true",
+        help=f"replace the finished result in {where} (by default a second run into an "
+             "output holding one is refused: give another --out, or this)")
 
 
 def add_study_engine(parser: argparse.ArgumentParser, engines, default: str, what: str) -> None:

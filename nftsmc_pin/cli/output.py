@@ -18,27 +18,90 @@ from pathlib import Path
 import pinocchio as pin
 
 from ..exceptions import InvalidInputError, RunFailedError, SimulationDivergedError
+from ..files import write_text
 from ..model.dynamics import dof_names
 from ..viz.meshcat_server import import_meshcat
 
+#: The files that mark a folder as holding a finished result: the summaries of ``paper``,
+#: ``simulate`` and ``montecarlo``, ``tune``'s report and a study's results file.
+RESULT_FILES = ("summary.json", "tune.json", "runs.jsonl")
 
-def output_folder(text: str, option: str = "--out") -> Path:
+
+def output_folder(text: str, option: str = "--out", *, overwrite: bool = False,
+                  resumable: bool = False) -> Path:
     """Create (if needed) and check the output folder before any work is done.
 
+    Args:
+        text: the folder, as typed.
+        option: the option that gave it, for messages.
+        overwrite: ``--overwrite``: a folder holding a finished result (one of
+            :data:`RESULT_FILES`) is written over; without it such a folder is refused.
+        resumable: the command can continue a study there (``montecarlo --resume``): the
+            refusal says so.
+
     Raises:
-        InvalidInputError: it is a file, or it cannot be created or written to.
+        InvalidInputError: an empty path, a dangling symbolic link, a file, a folder that
+            cannot be created or written to, or one holding a finished result.
     """
-    path = Path(text)
+    path = _checked_path(text, option)
     if path.exists() and not path.is_dir():
         raise InvalidInputError(f"{option} {text}: is a file, not a folder; give a folder "
                                 "for the results")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InvalidInputError(f"{option} {text}: cannot create the folder: "
-                                f"{exc.strerror or exc}") from exc
+    _make_folder(path, option, text, "the folder")
     check_writable(path, option, text)
+    if not overwrite:
+        _refuse_finished(path, option, text, resumable)
     return path
+
+
+def _checked_path(text: str, option: str, file: bool = False) -> Path:
+    """``text`` as a path, unless it is empty or a symbolic link to nothing (or under one).
+
+    ``file``: the path is a file to write, which may be a link to a file still to be made
+    (its target is written); its folders may not be dangling links.
+
+    Raises:
+        InvalidInputError: naming the option, and the link's target.
+    """
+    if not text.strip():
+        raise InvalidInputError(f"{option} {text!r}: an empty path (it would write into the "
+                                f"current folder); give one, e.g. {option} results/run")
+    path = Path(text)
+    for link in (*([] if file else [path]), *path.parents):
+        if link.is_symlink() and not link.exists():
+            raise InvalidInputError(
+                f"{option} {text}: {link} is a dangling symbolic link (to {os.readlink(link)}, "
+                "which does not exist); create its target, or give another path")
+    return path
+
+
+def _make_folder(folder: Path, option: str, text: str, what: str) -> None:
+    """``mkdir -p folder``, or one line naming the option and the system's reason."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidInputError(f"{option} {text}: cannot create {what}: "
+                                f"{exc.strerror or exc}") from exc
+
+
+def _refuse_finished(folder: Path, option: str, text: str, resumable: bool) -> None:
+    """Refuse a folder that holds a finished result: name it and the ways out.
+
+    Raises:
+        InvalidInputError: one of :data:`RESULT_FILES` is in ``folder``.
+    """
+    found = [name for name in RESULT_FILES if (folder / name).exists()]
+    if not found:
+        return
+    if (folder / "runs.jsonl").is_dir():
+        raise InvalidInputError(f"{option} {text}: {folder / 'runs.jsonl'} is a folder, not a "
+                                f"study's results file; move it away, or give another "
+                                f"{option}")
+    resume = (", or continue its study with --resume" if resumable and "runs.jsonl" in found
+              else "")
+    raise InvalidInputError(f"{option} {text} holds a finished result ({', '.join(found)}); "
+                            f"give another folder with {option} OTHER, or replace it with "
+                            f"--overwrite{resume}")
 
 
 def check_writable(folder: Path, option: str, text: str) -> None:
@@ -56,26 +119,37 @@ def check_writable(folder: Path, option: str, text: str) -> None:
                                 f"{exc.strerror or exc}") from exc
 
 
-def output_file(text: str, option: str, given: str | None = None) -> Path:
-    """Check a file to be written (``--html``) before the work: its folder made, writable.
+def output_file(text: str, option: str, given: str | None = None, *,
+                overwrite: bool = False) -> Path:
+    """Check a file to be written (``--html``, ``design --out``) before the work.
 
-    ``given`` is what the user typed when ``text`` is derived from it (``FILE_<name>.html``).
+    Its folder is made and must be writable; a file already there is refused unless
+    ``overwrite`` (``--overwrite``). ``given`` is what the user typed when ``text`` is
+    derived from it (``FILE_<name>.html``).
+
+    Raises:
+        InvalidInputError: an empty path, a dangling symbolic link, a folder, a file under
+            a file, an existing file (without ``overwrite``), an unwritable folder.
     """
-    path, text = Path(text), text if given is None else given
-    if Path(text).is_dir():
-        raise InvalidInputError(f"{option} {text}: is a folder; give a file name (e.g. "
-                                f"{Path(text) / 'run.html'})")
+    given = text if given is None else given
+    _checked_path(given, option, file=True)
+    path = _checked_path(text, option, file=True)
+    if path.is_symlink():  # a link to the file to write: its target is written
+        path = Path(os.path.realpath(path))
+    if Path(given).is_dir() or path.is_dir():
+        raise InvalidInputError(f"{option} {given}: is a folder; give a file name (e.g. "
+                                f"{Path(given) / 'run.html'})")
     folder = path.parent
     if folder.exists() and not folder.is_dir():
-        raise InvalidInputError(f"{option} {text}: {folder} is a file, not a folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InvalidInputError(f"{option} {text}: cannot create {folder}: "
-                                f"{exc.strerror or exc}") from exc
+        raise InvalidInputError(f"{option} {given}: {folder} is a file, not a folder")
+    _make_folder(folder, option, given, str(folder))
+    if path.exists() and not overwrite:
+        raise InvalidInputError(f"{option} {given}: {path} exists (a finished result); give "
+                                f"another file with {option} OTHER, or replace it with "
+                                "--overwrite")
     if path.exists() and not os.access(path, os.W_OK):
-        raise InvalidInputError(f"{option} {text}: the file exists and is not writable")
-    check_writable(folder, option, text)
+        raise InvalidInputError(f"{option} {given}: the file exists and is not writable")
+    check_writable(folder, option, given)
     return path
 
 
@@ -94,10 +168,14 @@ def html_path(path: str, name: str, count: int) -> Path:
     return path.with_name(f"{path.stem}_{name.lower()}{path.suffix or '.html'}")
 
 
-def write_json(path: Path, value) -> Path:
-    """Write ``value`` as indented JSON (no NaN) to ``path``; return it."""
-    path.write_text(json.dumps(value, indent=2, allow_nan=False) + "\n")
-    return path
+def write_json(path: Path, value, indent: int = 2) -> Path:
+    """Write ``value`` as indented JSON (no NaN) to ``path``, whole; return it.
+
+    Raises:
+        ResultsWriteError: the file could not be written (a full disk), ``path`` named; no
+            truncated file is left (:func:`nftsmc_pin.files.written_whole`).
+    """
+    return write_text(path, json.dumps(value, indent=indent, allow_nan=False) + "\n")
 
 
 class Progress:

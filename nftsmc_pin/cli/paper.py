@@ -64,10 +64,10 @@ def add(commands) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the paper's controllers, print the table, write the data and figures."""
     gains = paper_gains(args.gain)
-    out = output_folder(args.out)
-    html = ([] if not args.html else
+    out = output_folder(args.out, overwrite=args.overwrite)
+    html = ([] if args.html is None else
             [output_file(str(html_path(args.html, name, len(args.controllers))), "--html",
-                         args.html) for name in args.controllers])
+                         args.html, overwrite=args.overwrite) for name in args.controllers])
     check_viewer_outputs(args, html)
     results = _simulate(args, gains, out)
     summary = summarise(results)
@@ -110,16 +110,17 @@ def paper_gains(items: list[str]) -> dict[str, dict]:
 
 def _simulate(args: argparse.Namespace, gains: dict, out) -> dict:
     """The paper's runs, in parallel processes unless asked otherwise."""
+    plant = _paper_plant(args)
     if not args.quiet:
         print(f"nftsmc-pin paper: {', '.join(args.controllers)} on the paper's arm, "
-              f"{args.duration:g} s at dt = {args.dt:g} s ({args.substeps} RK4 step(s) per "
-              "period)", file=sys.stderr)
+              f"{args.duration:g} s at dt = {args.dt:g} s ({_plant_line(args, plant)})",
+              file=sys.stderr)
     try:
         processes = args.processes or default_processes(len(args.controllers))
         return run_paper(dt=args.dt, substeps=args.substeps, duration=args.duration,
                          arm=args.arm, gains=gains, controllers=tuple(args.controllers),
                          progress=Progress(enabled=not args.quiet), processes=processes,
-                         **_paper_plant(args))
+                         **plant)
     except SimulationDivergedError as exc:
         name = exc.result.settings.get("controller", "run") if exc.result else "run"
         raise diverged(exc, out, f"{name.lower()}_diverged") from exc
@@ -140,6 +141,14 @@ def _write(args: argparse.Namespace, results: dict, summary: dict, out, html) ->
         for path, result in zip(html, results.values(), strict=True):
             written.append(export_html(result, path, paper_urdf()))
     return written
+
+
+def _plant_line(args: argparse.Namespace, plant: dict) -> str:
+    """Who simulates the arm: our RK4 on Pinocchio, or MuJoCo with its integrator."""
+    if "plant" not in plant:
+        return f"plant: our RK4 on Pinocchio, {args.substeps} step(s) per period"
+    return (f"plant: MuJoCo, its {plant['plant'].integrator} integrator, {args.substeps} "
+            "step(s) per period")
 
 
 def _paper_plant(args: argparse.Namespace) -> dict:

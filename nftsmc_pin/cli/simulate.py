@@ -97,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
     """Simulate the scenario; print its metrics; write its data and figures."""
     scenario = Scenario.from_dict(scenario_values(args))
     label = law_label(scenario.controller)  # an unknown law or module: one line, before any work
-    out = output_folder(args.out)
-    html = [output_file(args.html, "--html")] if args.html else []
+    out = output_folder(args.out, overwrite=args.overwrite)
+    html = ([] if args.html is None else
+            [output_file(args.html, "--html", overwrite=args.overwrite)])
     check_viewer_outputs(args, html)
     nominal = scenario.nominal_model()
     progress = Progress(enabled=not args.quiet)

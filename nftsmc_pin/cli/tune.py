@@ -8,7 +8,7 @@ import json
 from ..checks import jsonable
 from ..exceptions import InvalidInputError
 from ..study.engines import ENGINES
-from .options import add_study_engine, law_help, positive_int, seed, weight
+from .options import add_overwrite, add_study_engine, law_help, positive_int, seed, weight
 from .output import output_folder, tqdm_progress, write_json, written_line
 
 
@@ -50,6 +50,7 @@ def add(commands) -> None:
     add_study_engine(tn, ENGINES, "serial",
                      "where each generation's runs are computed (default serial)")
     tn.add_argument("--out", default="results/tune", help="output folder (default results/tune)")
+    add_overwrite(tn)
     tn.add_argument("--json", action="store_true", help="print only a JSON object on stdout")
     tn.add_argument("--no-figures", action="store_true",
                     help="skip the PNG figure of the cost history")
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     bounds = bounds_of(args.bound)
     ratio = SAMPLING_RATIO if args.sampling_ratio is None else args.sampling_ratio
     cost = Cost(iae=1.0, effort=args.weight_effort, chattering=args.weight_chattering)
-    out = output_folder(args.out)
+    out = output_folder(args.out, overwrite=args.overwrite)
     bar = tqdm_progress("generations", args.quiet)
     if bar is not None:
         bar(0, args.maxiter)

@@ -31,7 +31,7 @@ def add(commands) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Serve the robot's scene until Ctrl-C."""
+    """Serve the robot's scene until Ctrl-C (then :func:`nftsmc_pin.cli.main` exits 130)."""
     from ..viz.viewer import show
 
     q = None if args.q is None else np.atleast_1d(args.q)  # show() checks size and type
@@ -43,27 +43,29 @@ def run(args: argparse.Namespace) -> int:
 
 
 def serve_until_interrupted() -> None:
-    """Sleep until Ctrl-C (the viewer's server runs in its own process)."""
-    try:
-        while True:
-            time.sleep(3600)
-    except KeyboardInterrupt:
-        pass
+    """Sleep until Ctrl-C (the viewer's server runs in its own process).
+
+    The KeyboardInterrupt goes on, so that the viewer is closed and the command exits 130
+    (interrupted), as every command stopped by Ctrl-C does.
+    """
+    while True:
+        time.sleep(3600)
 
 
 def replay_live(results: dict, urdf, lock_joints=()) -> None:
-    """``--meshcat``: replay the runs in a live viewer once a browser connects; serve to Ctrl-C."""
+    """``--meshcat``: replay the runs in a live viewer once a browser connects; serve to Ctrl-C.
+
+    Ctrl-C, while waiting for the browser, replaying or serving, closes the viewer and goes
+    on as a KeyboardInterrupt (the command exits 130; its results are already written).
+    """
     from ..viz.viewer import replay, show
 
     with show(urdf, lock_joints=lock_joints) as view:
         print(f"meshcat viewer at {view.url} : the replay starts when a browser opens it "
               "(Ctrl-C to stop)", file=sys.stderr, flush=True)
-        try:
-            view.wait_for_browser()
-            for name, result in results.items():
-                print(f"  replaying {name}", file=sys.stderr, flush=True)
-                replay(result, None, viewer=view)
-        except KeyboardInterrupt:
-            return
+        view.wait_for_browser()
+        for name, result in results.items():
+            print(f"  replaying {name}", file=sys.stderr, flush=True)
+            replay(result, None, viewer=view)
         print("replay done; Ctrl-C to stop the viewer", file=sys.stderr, flush=True)
         serve_until_interrupted()

@@ -1,21 +1,20 @@
 """One closed-loop run as data: :class:`Result`, its arrays on the control grid and its settings.
 
 A Result is what every loop returns (ours, the batched one, MuJoCo's) and what metrics,
-figures, the viewer and studies read. :meth:`Result.save` writes it as an ``.npz`` file,
-atomically; :meth:`Result.load` reads it back. :meth:`Result.to_csv` writes its arrays as
-one table whose columns name the URDF's joints (``q.shoulder_pan_joint``); :func:`read_csv`
-reads such a table back, and the numbered tables (``q_0``) of earlier versions.
+figures, the viewer and studies read. :meth:`Result.save` writes it as an ``.npz`` file;
+:meth:`Result.load` reads it back. :meth:`Result.to_csv` writes its arrays as one table
+whose columns name the URDF's joints (``q.shoulder_pan_joint``); :func:`read_csv` reads
+such a table back, and the numbered tables (``q_0``) of earlier versions. Both files are
+written whole (a temporary file renamed when complete: never a truncated file).
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
 import json
 import os
 import re
-import secrets
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InvalidInputError
+from ..files import written_whole
 from ..model.dynamics import joint_labels
 
 _ARRAYS = ("t", "q", "v", "tau", "q_ref", "v_ref", "e", "s")
@@ -139,6 +139,9 @@ class Result:
 
         Returns:
             The path written.
+
+        Raises:
+            ResultsWriteError: the file could not be written (a full disk), ``path`` named.
         """
         path = Path(path)
         if path.suffix != ".npz":
@@ -185,7 +188,12 @@ class Result:
         ``v.<joint>``, ``tau.<joint>``, ``v_ref.<joint>``, ``e.<joint>``, ``s.<joint>`` for
         each velocity coordinate (:attr:`dof_names`), e.g. ``q.shoulder_pan_joint``;
         ``q.joint1.0`` and ``q.joint1.1`` for a continuous joint's (cos, sin). Values are
-        written in full precision (:func:`read_csv` gets the same floats back).
+        written in full precision (:func:`read_csv` gets the same floats back). The file
+        is written whole (:func:`nftsmc_pin.files.written_whole`), as :meth:`save`'s.
+
+        Raises:
+            ResultsWriteError: the file could not be written (a full disk), ``path`` named;
+                a file already at ``path`` is then left as it was.
         """
         path = Path(path)
         columns, blocks = ["t"], [self.t[:, None]]
@@ -195,7 +203,7 @@ class Result:
                       else self.dof_names)
             columns += [f"{name}.{label}" for label in labels]
             blocks.append(block)
-        with path.open("w", newline="") as stream:
+        with written_whole(path, newline="") as stream:  # whole, or the old file kept
             writer = csv.writer(stream)
             writer.writerow(columns)
             writer.writerows(np.hstack(blocks).tolist())
@@ -260,23 +268,19 @@ def _column_owner(path, column: str) -> tuple[str, str]:
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray], compress: bool) -> None:
-    """Write ``arrays`` as ``path`` (the ``.npz`` layout of ``numpy.savez``), atomically.
+    """Write ``arrays`` as ``path`` (the ``.npz`` layout of ``numpy.savez``), whole.
 
-    ZIP_STORED without ``compress``; ZIP_DEFLATED at zlib level 1 with it. Written to a
-    new temporary file in the same folder (with the usual permissions), then renamed over
-    ``path``.
+    ZIP_STORED without ``compress``; ZIP_DEFLATED at zlib level 1 with it. Written by
+    :func:`nftsmc_pin.files.written_whole`: a temporary file in the same folder, renamed
+    over ``path`` when complete.
+
+    Raises:
+        ResultsWriteError: the file could not be written (a full disk), ``path`` named.
     """
     compression = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.part")
-    try:
-        with temporary.open("xb") as stream, zipfile.ZipFile(
-                stream, "w", compression=compression, compresslevel=1 if compress else None,
-                allowZip64=True) as archive:
-            for name, value in arrays.items():
-                with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
-                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
-        os.replace(temporary, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            temporary.unlink()
-        raise
+    with written_whole(path, binary=True) as stream, zipfile.ZipFile(
+            stream, "w", compression=compression, compresslevel=1 if compress else None,
+            allowZip64=True) as archive:
+        for name, value in arrays.items():
+            with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)

@@ -66,6 +66,7 @@ def monte_carlo(
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
     gains: str | None = None,
+    overwrite: bool = False,
 ) -> StudyTable:
     """Run every controller on ``n`` sampled conditions; one row per run.
 
@@ -98,13 +99,18 @@ def monte_carlo(
         progress: called as ``progress(done, total)`` after each finished run.
         gains: None (above), or ``"paper"``: the laws without the study's gains take their
             fixed defaults, the paper's 2-link gains (the paper's reproduction).
+        overwrite: start anew in an ``out`` that holds a study's results (without it or
+            ``resume`` such a folder is refused); the old results are replaced once the
+            engine is up.
 
     Returns:
         The table (failed runs included, with their status and error).
 
     Raises:
         InvalidInputError: bad arguments (an unknown or repeated controller, a law that
-            cannot be found again by the engine's workers), or ``out`` holds another study.
+            cannot be found again by the engine's workers), ``out`` holds another study's
+            results (without ``resume`` or ``overwrite``: any study's), or its
+            ``runs.jsonl`` is a folder.
         StudyLockedError: another study is running in ``out``.
         ResultsWriteError: the results file could not be written (what is on disk is whole).
         EngineUnavailableError: the engine could not start (no Dask scheduler at ``address``).
@@ -119,7 +125,8 @@ def monte_carlo(
     store = None
     if out is not None:  # the folder is taken (or refused) before any design work
         store = ResultsFile(Path(out) / "runs.jsonl", study_header(study, n, seed, laws, gains),
-                            resume=resume, expected={task.key: task.sample for task in tasks})
+                            resume=resume, expected={task.key: task.sample for task in tasks},
+                            overwrite=overwrite)
     try:
         rows: dict = {} if store is None else store.rows
         chosen, sources = law_gains(study, laws, gains, nominal)  # designed once, folder held

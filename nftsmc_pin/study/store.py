@@ -32,6 +32,7 @@ from pathlib import Path
 
 from ..checks import jsonable
 from ..exceptions import InvalidInputError, ResultsFileWarning, ResultsWriteError, StudyLockedError
+from ..files import written_whole
 
 try:
     import fcntl
@@ -139,6 +140,7 @@ class ResultsFile:
         path: the results file (``OUT/runs.jsonl``).
         header: the study's definition (see the module's docstring).
         resume: continue the file if it exists.
+        overwrite: without ``resume``, replace a file that exists (else it is refused).
         expected: the study's runs, ``{(sample, controller): sample values}``; rows of a
             resumed file are checked against it.
 
@@ -148,7 +150,7 @@ class ResultsFile:
     """
 
     def __init__(self, path: str | os.PathLike, header: dict, *, resume: bool,
-                 expected: dict[tuple[int, str], dict] | None = None):
+                 expected: dict[tuple[int, str], dict] | None = None, overwrite: bool = False):
         self.path = Path(path)
         self.header = jsonable(header)
         self.rows: dict[tuple[int, str], dict] = {}
@@ -161,12 +163,16 @@ class ResultsFile:
                                     f"{exc.strerror or exc}") from exc
         self._lock = StudyLock(self.path.with_name(self.path.name + ".lock"))
         try:
+            if self.path.is_dir():
+                raise InvalidInputError(f"{self.path} is a folder, not a study's results file: "
+                                        "move it away, or choose another output folder")
             exists = self.path.exists()
             if exists and resume:
                 self._read()
-            elif exists and self.path.stat().st_size:
-                raise InvalidInputError(f"{self.path} exists: pass resume=True (--resume) to "
-                                        "continue that study, or choose another output folder")
+            elif exists and self.path.stat().st_size and not overwrite:
+                raise InvalidInputError(f"{self.path} holds a study's results: pass resume=True "
+                                        "to continue it, overwrite=True to start anew, or "
+                                        "choose another output folder")
             self._new = not (exists and resume)
         except BaseException:
             self._lock.release()
@@ -209,15 +215,11 @@ class ResultsFile:
             warnings.warn(f"{self.path}: {len(rejected)} line(s) are not rows of this study "
                           f"({detail}); set aside in {aside.name}, their runs are redone",
                           ResultsFileWarning, stacklevel=4)
-        # Rewrite the file with the valid rows only, atomically, before appending to it.
-        temporary = self.path.with_name(self.path.name + ".tmp")
-        with temporary.open("w") as stream:
+        # Rewrite the file with the valid rows only, whole, before appending to it.
+        with written_whole(self.path, encoding="utf-8") as stream:
             stream.write(lines[0] + "\n")
             for row in self.rows.values():
                 stream.write(json.dumps(row, allow_nan=False) + "\n")
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, self.path)
 
     def _check(self, line: str) -> str | None:
         """None if ``line`` is a new row of this study (kept), else why it is set aside."""

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import written_whole
 from ..sim.metrics import PER_JOINT
 
 #: A per-joint metric's column in a row: ``iae_0``.
@@ -113,11 +114,15 @@ class StudyTable:
         """Write the table as CSV (lists such as per-joint initial errors as 'a;b').
 
         Per-joint metrics are headed ``<metric>.<joint>`` (:meth:`named`) when the table
-        knows its joints, ``<metric>_<i>`` otherwise.
+        knows its joints, ``<metric>_<i>`` otherwise. Written whole
+        (:func:`nftsmc_pin.files.written_whole`): a failed write leaves no truncated table.
+
+        Raises:
+            ResultsWriteError: the file could not be written (a full disk), ``path`` named.
         """
         path = Path(path)
         columns = self.columns
-        with path.open("w", newline="") as stream:
+        with written_whole(path, newline="") as stream:
             writer = csv.writer(stream)
             writer.writerow([self.named(c) for c in columns])
             for row in self.rows:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import write_text
 from .meshcat_server import DEFAULT_HOST, MeshcatServer, connect, disconnect, import_meshcat
 from .scene import (
     DEFAULT_PATH_FRAME,
@@ -127,6 +128,8 @@ def export_html(
             ``path_frame``.
         UnsafeMeshPathError: a mesh path outside the robot's package folders.
         NftsmcError: the meshcat server did not start.
+        ResultsWriteError: the file could not be written (a full disk), ``path`` named; it
+            is written whole (a temporary file renamed), so no truncated page is left.
     """
     meshcat = import_meshcat()
     model, collision_model, visual_model = load_visual(urdf_path, lock_joints=lock_joints,
@@ -160,8 +163,7 @@ def export_html(
     page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(_add_page_script(page), encoding="utf-8")
-    return path
+    return write_text(path, _add_page_script(page))  # whole, or the old page kept
 
 
 def _animation(meshcat, vis, shown, t, frames, fps: float):

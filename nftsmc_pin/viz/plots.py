@@ -5,7 +5,8 @@ controllers; :func:`paper_figures` draws those and a fourth, the sliding variabl
 any set of runs on the same robot (one panel per joint, labelled with the URDF's joint name;
 runs saved without names number their joints from 0).
 
-Every curve is drawn from the samples its pixels can show (:mod:`nftsmc_pin.viz.decimation`:
+Every figure is written whole (a temporary file renamed when complete). Every curve is
+drawn from the samples its pixels can show (:mod:`nftsmc_pin.viz.decimation`:
 per pixel column, the first, last, smallest and largest sample), so a 10 kHz run draws in
 a fraction of a second and a chattering band keeps its full height. A run whose curve
 chatters (switches faster than a pixel column can show) is drawn as a shaded band, from
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InvalidInputError
+from ..files import written_whole
 from ..sim.result import Result
 from .decimation import column_envelope, decimate
 
@@ -177,8 +179,17 @@ def _joint_panels(results: dict[str, Result], path, title: str, ylabel: str, ser
 
 
 def _save(figure, path: Path) -> Path:
-    figure.savefig(path, dpi=DPI)
-    _pyplot().close(figure)
+    """Write ``figure`` as ``path`` (the format its suffix names, PNG without one), whole.
+
+    Raises:
+        ResultsWriteError: the file could not be written (a full disk), ``path`` named; no
+            truncated figure is left (:func:`nftsmc_pin.files.written_whole`).
+    """
+    try:
+        with written_whole(path, binary=True) as stream:
+            figure.savefig(stream, dpi=DPI, format=path.suffix[1:].lower() or "png")
+    finally:
+        _pyplot().close(figure)
     return path
 
 
