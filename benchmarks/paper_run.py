@@ -83,7 +83,9 @@ def process(args: list[str], env: dict | None = None) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def paper_command(out: str, *options: str) -> list[str]:
+def paper_command(scratch: str, *options: str) -> list[str]:
+    """``nftsmc-pin paper`` into a new folder in ``scratch`` (a rerun into one is refused)."""
+    out = tempfile.mkdtemp(dir=scratch)
     return [sys.executable, "-m", "nftsmc_pin.cli", "paper", "--quiet", "--out", out, *options]
 
 

@@ -6,7 +6,8 @@ renames it over the destination (``os.replace``, atomic on POSIX). So a reader, 
 full disk sees the old file or the new one, never a truncated one; a failed write removes
 its temporary file and raises :class:`~nftsmc_pin.exceptions.ResultsWriteError` naming the
 destination and the system's reason ("No space left on device"). A destination that is a
-symbolic link is written through: its target is replaced, the link stays.
+symbolic link is written through: its target is replaced, the link stays. A destination
+that is not a regular file (a device such as ``/dev/stdout``, a FIFO) is written in place.
 """
 
 from __future__ import annotations
@@ -45,16 +46,21 @@ def written_whole(path: str | os.PathLike, binary: bool = False, **options) -> I
     """
     path = Path(path)
     target = Path(os.path.realpath(path)) if path.is_symlink() else path
-    temporary = temporary_name(target)
+    device = target.exists() and not target.is_file()  # /dev/stdout, a FIFO: never replaced
+    temporary = None if device else temporary_name(target)
     try:
-        with _open(temporary, "xb" if binary else "x", **options) as stream:
+        with _open(target if device else temporary, ("w" if device else "x")
+                   + ("b" if binary else ""), **options) as stream:
             yield stream
             stream.flush()
-            _sync(stream.fileno())
-        os.replace(temporary, target)
+            if not device:
+                _sync(stream.fileno())
+        if not device:
+            os.replace(temporary, target)
     except BaseException as exc:
-        with contextlib.suppress(OSError):
-            temporary.unlink()
+        if temporary is not None:
+            with contextlib.suppress(OSError):
+                temporary.unlink()
         if isinstance(exc, OSError) and not isinstance(exc, NftsmcError):
             raise ResultsWriteError(f"could not write {path}: {exc.strerror or exc}") from exc
         raise

@@ -3,8 +3,10 @@
 Every error is one line on stderr, ``nftsmc-pin COMMAND: error: ...``, and an exit code:
 0 done; 1 the work failed (a run diverged: its record up to then is written to ``--out``;
 every run of a study or of a tuning failed); 2 invalid input, or an output that cannot be
-written (``--out`` and ``--html`` are checked before the work starts); 130 Ctrl-C. Warnings
-print as one line each, once per cause.
+written or that holds a finished result (``--out`` and ``--html`` are checked before the
+work starts; ``--overwrite`` replaces a finished result); 130 Ctrl-C (also in the live
+viewer of ``view`` and ``--meshcat``). Warnings print as one line each, once per cause.
+Every file is written whole (:mod:`nftsmc_pin.files`): a failed write names the file.
 
 Each command is a module of this package with ``add(commands)``, which registers its
 parser, and ``run(args)``, its handler (docs/architecture.md, "add a command").

@@ -64,8 +64,9 @@ def _checked_path(text: str, option: str, file: bool = False) -> Path:
         InvalidInputError: naming the option, and the link's target.
     """
     if not text.strip():
+        example = "a file name" if file else f"a folder, e.g. {option} results/run"
         raise InvalidInputError(f"{option} {text!r}: an empty path (it would write into the "
-                                f"current folder); give one, e.g. {option} results/run")
+                                f"current folder); give {example}")
     path = Path(text)
     for link in (*([] if file else [path]), *path.parents):
         if link.is_symlink() and not link.exists():
@@ -143,7 +144,7 @@ def output_file(text: str, option: str, given: str | None = None, *,
     if folder.exists() and not folder.is_dir():
         raise InvalidInputError(f"{option} {given}: {folder} is a file, not a folder")
     _make_folder(folder, option, given, str(folder))
-    if path.exists() and not overwrite:
+    if path.is_file() and not overwrite:  # a device (/dev/stdout) is not a result
         raise InvalidInputError(f"{option} {given}: {path} exists (a finished result); give "
                                 f"another file with {option} OTHER, or replace it with "
                                 "--overwrite")

@@ -172,7 +172,7 @@ def test_paper_and_simulate_write_html_animations(capsys, tmp_path):
     capsys.readouterr()
     urdf = str(nf.example_robot_urdf("double_pendulum"))
     summary, _ = run_json(capsys, ["simulate", "--urdf", urdf, "--duration", "0.2", "--json",
-                                   "--quiet", "--no-figures", "--out", str(tmp_path),
+                                   "--quiet", "--no-figures", "--out", str(tmp_path / "sim"),
                                    "--html", str(tmp_path / "pendulum.html")])
     assert summary["metrics"]["iae"] and (tmp_path / "pendulum.html").stat().st_size > 100_000
 
@@ -181,7 +181,7 @@ def test_view_serves_until_interrupted(capsys, monkeypatch):
     pytest.importorskip("meshcat")
     import nftsmc_pin.cli.view as cli_view
 
-    monkeypatch.setattr(cli_view, "serve_until_interrupted", lambda: None)  # as after Ctrl-C
+    monkeypatch.setattr(cli_view, "serve_until_interrupted", lambda: None)  # returns at once
     assert main(["view", str(nf.paper_urdf()), "--q", "0.5,-0.5"]) == 0
     assert "meshcat viewer at http://127.0.0.1:" in capsys.readouterr().out
     assert main(["view", str(nf.paper_urdf()), "--q", "1,2,3"]) == 2

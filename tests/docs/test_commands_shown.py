@@ -165,6 +165,33 @@ def test_every_example_shown_is_smoke_tested():
             assert script in REDUCED, f"{page}: {command} is not in tests/docs/test_examples.py"
 
 
+def written_by(command: str) -> list[str]:
+    """The outputs a command shown writes: its --out (or the default) and its --html files;
+    none for commands that write nothing or that say --overwrite or --resume."""
+    tokens = shlex.split(environment(command)[1])
+    if tokens[0] != "nftsmc-pin" or "|" in tokens or {"--overwrite", "--resume"} & set(tokens):
+        return []
+    args = cli.build_parser().parse_args(tokens[1:])
+    if getattr(args, "out", None) is None:
+        return []
+    return [str(Path(args.out)), *([args.html] if getattr(args, "html", None) else [])]
+
+
+def test_commands_shown_write_into_outputs_of_their_own():
+    """Followed in any order, no command shown runs into the finished result of another
+    (it would be refused: a second run into a result needs --out OTHER or --overwrite). The
+    same command shown on two pages writes the same result: run once, it is there."""
+    writers: dict[str, tuple[str, str]] = {}
+    clashes = []
+    for page, command in SHOWN:
+        for output in written_by(command):
+            first = writers.setdefault(output, (page, command))
+            if shlex.split(first[1]) != shlex.split(command):
+                clashes.append(f"{page}: `{command}` writes {output}, as {first[0]}: "
+                               f"`{first[1]}`")
+    assert not clashes, "give each command its own --out:\n" + "\n".join(clashes)
+
+
 # ----------------------------------------------------------------- reductions
 
 def _set(tokens: list[str], option: str, value: str) -> list[str]:
@@ -290,7 +317,7 @@ def test_cli_command_shown_runs(command, tmp_path, monkeypatch, capsys):
             monkeypatch.syspath_prepend(str(CHECKOUT / folder))
     monkeypatch.chdir(tmp_path)
     replays = []
-    monkeypatch.setattr(cli_view, "serve_until_interrupted", lambda: None)  # as after Ctrl-C
+    monkeypatch.setattr(cli_view, "serve_until_interrupted", lambda: None)  # returns at once
     monkeypatch.setattr(cli_view, "replay_live", lambda results, *a, **k: replays.append(results))
     args = reduced(command, tmp_path)
     code = cli.main(args)

@@ -458,3 +458,248 @@ def test_a_reader_that_goes_away_is_not_an_error():
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 0, err
     assert err == ""
+
+
+# ----------------------------------------------------------------- files written whole
+
+def _parts(folder: Path) -> list[str]:
+    """The temporary files a write left behind (none may be)."""
+    return [p.name for p in folder.rglob("*.part")]
+
+
+def _full_disk_cases():
+    """(args of a command writing into folder d, the file whose write fills the disk)."""
+    study = ["--scenario", str(CHECKOUT / "tests" / "data" / "study_small.toml")]
+    return [
+        pytest.param(lambda d: ["simulate", "--urdf", URDF, *FAST, "--out", str(d)],
+                     "result.csv", id="simulate-result.csv"),
+        pytest.param(lambda d: ["simulate", "--urdf", URDF, *FAST, "--out", str(d)],
+                     "summary.json", id="simulate-summary.json"),
+        pytest.param(lambda d: ["simulate", "--urdf", URDF, "--duration", "0.05", "--quiet",
+                                "--out", str(d)], "fig3_torques.png", id="simulate-figure"),
+        pytest.param(lambda d: ["paper", "--controllers", "SMC", "--dt", "1e-3", *FAST,
+                                "--out", str(d)], "smc.npz", id="paper-npz"),
+        pytest.param(lambda d: ["design", "--urdf", URDF, "--controller", "smc", "--duration",
+                                "0.5", "--out", str(d / "design.json")], "design.json",
+                     id="design-json"),
+        pytest.param(lambda d: ["tune", *study, "--controller", "smc", "--bound", "K=1,3",
+                                "--maxiter", "1", "--popsize", "2", "--scenarios", "1",
+                                "--quiet", "--no-figures", "--out", str(d)], "tune.json",
+                     id="tune-json"),
+        pytest.param(lambda d: ["montecarlo", *study, "--runs", "1", "--controllers", "smc",
+                                "--engine", "serial", "--quiet", "--no-figures",
+                                "--out", str(d)], "table.csv", id="montecarlo-table.csv"),
+    ]
+
+
+@pytest.mark.parametrize(("command", "name"), _full_disk_cases())
+def test_a_full_disk_names_the_file_and_leaves_no_part_of_it(capsys, tmp_path, full_disk,
+                                                             command, name):
+    full_disk(name)
+    out = tmp_path / "out"
+    args = command(out)
+    err = one_line_error(capsys, args)
+    assert err == (f"nftsmc-pin {args[0]}: error: could not write {out / name}: "
+                   "No space left on device")
+    assert not (out / name).exists() and _parts(tmp_path) == []
+
+
+def test_a_full_disk_for_the_html_page_names_it(capsys, tmp_path, full_disk):
+    pytest.importorskip("meshcat")
+    full_disk("arm.html")
+    page = tmp_path / "arm.html"
+    err = one_line_error(capsys, ["paper", "--controllers", "SMC", "--dt", "1e-3", *FAST,
+                                  "--out", str(tmp_path / "out"), "--html", str(page)])
+    assert err == f"nftsmc-pin paper: error: could not write {page}: No space left on device"
+    assert not page.exists() and _parts(tmp_path) == []
+    assert (tmp_path / "out" / "smc.npz").exists()  # the run itself was kept
+
+
+# ----------------------------------------------------------------- outputs refused by name
+
+@pytest.mark.parametrize("command", [
+    ["simulate", "--urdf", URDF, *FAST], ["paper", *FAST],
+    ["montecarlo", "--scenario", "study.toml", "--quiet"],
+    ["tune", "--scenario", "study.toml", "--controller", "smc", "--bound", "K=1,3", "--quiet"]])
+def test_an_empty_out_is_refused(capsys, tmp_path, monkeypatch, no_work, command):
+    monkeypatch.chdir(tmp_path)
+    small_study(tmp_path)
+    err = one_line_error(capsys, [*command, "--out", ""])
+    assert "--out '': an empty path (it would write into the current folder)" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study.toml"]  # nothing written
+
+
+@pytest.mark.parametrize("args", [["design", "--urdf", URDF, "--out", ""],
+                                  ["simulate", "--urdf", URDF, *FAST, "--html", ""]])
+def test_an_empty_file_name_is_refused(capsys, tmp_path, monkeypatch, no_work, args):
+    monkeypatch.chdir(tmp_path)
+    option = args[-2]
+    err = one_line_error(capsys, [*args, *([] if option == "--out" else ["--out", "o"])])
+    assert f"{option} '': an empty path (it would write into the current folder); give a " \
+           "file name" in err
+    assert [p for p in tmp_path.rglob("*") if p.is_file()] == []
+
+
+def test_a_dangling_link_as_out_names_its_target(capsys, tmp_path, no_work):
+    link = tmp_path / "results"
+    link.symlink_to(tmp_path / "gone")
+    for out in (link, link / "run"):
+        err = one_line_error(capsys, ["simulate", "--urdf", URDF, *FAST, "--out", str(out)])
+        assert err == (f"nftsmc-pin simulate: error: --out {out}: {link} is a dangling "
+                       f"symbolic link (to {tmp_path / 'gone'}, which does not exist); create "
+                       "its target, or give another path")
+    err = one_line_error(capsys, ["design", "--urdf", URDF, "--out", str(link / "d.json")])
+    assert "is a dangling symbolic link" in err
+
+
+@pytest.mark.parametrize("resume", [[], ["--resume"]])
+def test_runs_jsonl_that_is_a_folder_is_named_so(capsys, tmp_path, resume):
+    (tmp_path / "out" / "runs.jsonl").mkdir(parents=True)
+    err = one_line_error(capsys, ["montecarlo", "--scenario", str(small_study(tmp_path)),
+                                  "--runs", "1", "--quiet", "--out", str(tmp_path / "out"),
+                                  *resume])
+    assert "runs.jsonl is a folder, not a study's results file" in err
+    assert "resume=True" not in err and "exists" not in err
+
+
+# ----------------------------------------------------------------- results never replaced
+
+@pytest.mark.parametrize(("command", "marker"), [
+    (["simulate", "--urdf", URDF, *FAST], "summary.json"),
+    (["paper", "--dt", "1e-3", *FAST], "summary.json"),
+    (["paper", "--dt", "1e-3", "--html", "arm.html", *FAST], "summary.json"),
+    (["tune", "--scenario", "study.toml", "--controller", "smc", "--bound", "K=1,3",
+      "--quiet"], "tune.json"),
+])
+def test_a_folder_holding_a_finished_result_is_refused(capsys, tmp_path, monkeypatch, no_work,
+                                                       command, marker):
+    monkeypatch.chdir(tmp_path)
+    small_study(tmp_path)
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / marker).write_text("{}\n")
+    err = one_line_error(capsys, [*command, "--out", str(out)])
+    assert err == (f"nftsmc-pin {command[0]}: error: --out {out} holds a finished result "
+                   f"({marker}); give another folder with --out OTHER, or replace it with "
+                   "--overwrite")
+    assert sorted(p.name for p in out.iterdir()) == [marker]
+    assert (out / marker).read_text() == "{}\n"
+
+
+def test_a_second_run_is_refused_and_overwrite_replaces_it(capsys, tmp_path):
+    out = str(tmp_path / "out")
+    assert main(["simulate", "--urdf", URDF, *FAST, "--out", out]) == 0
+    first = {p.name: p.read_bytes() for p in Path(out).iterdir()}
+    err = one_line_error(capsys, ["simulate", "--urdf", URDF, "--duration", "0.1", "--quiet",
+                                  "--no-figures", "--out", out])
+    assert f"--out {out} holds a finished result" in err
+    assert {p.name: p.read_bytes() for p in Path(out).iterdir()} == first  # untouched
+    assert main(["simulate", "--urdf", URDF, "--duration", "0.1", "--quiet", "--no-figures",
+                 "--out", out, "--overwrite"]) == 0
+    assert len(Result.load(Path(out) / "result.npz").t) == 100  # the second run's
+
+
+def test_an_existing_file_is_refused_for_design_and_html(capsys, tmp_path, no_work):
+    taken = tmp_path / "taken.json"
+    taken.write_text("{}")
+    for args, option in ((["design", "--urdf", URDF, "--out", str(taken)], "--out"),
+                         (["simulate", "--urdf", URDF, *FAST, "--out", str(tmp_path / "o"),
+                           "--html", str(taken)], "--html")):
+        err = one_line_error(capsys, args)
+        assert err.endswith(f"{option} {taken}: {taken} exists (a finished result); give another "
+                            f"file with {option} OTHER, or replace it with --overwrite")
+    assert taken.read_text() == "{}"
+
+
+def test_a_second_study_names_the_three_ways_out(capsys, tmp_path):
+    study = str(small_study(tmp_path))
+    args = ["montecarlo", "--scenario", study, "--controllers", "smc", "--engine", "serial",
+            "--quiet", "--no-figures", "--out", str(tmp_path / "out")]
+    assert main([*args, "--runs", "2"]) == 0
+    err = one_line_error(capsys, [*args, "--runs", "1"])
+    assert err.endswith("holds a finished result (summary.json, runs.jsonl); give another "
+                        "folder with --out OTHER, or replace it with --overwrite, or continue "
+                        "its study with --resume")
+    assert "resume=True" not in err
+    assert main([*args, "--runs", "1", "--overwrite"]) == 0  # the study starts anew
+    assert len((tmp_path / "out" / "runs.jsonl").read_text().splitlines()) == 1 + 1
+    with pytest.raises(SystemExit) as caught:  # one or the other
+        main([*args, "--resume", "--overwrite"])
+    assert caught.value.code == 2
+    assert "--overwrite: not allowed with argument --resume" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- the plant named
+
+@pytest.mark.parametrize(("engine", "line", "integrator"), [
+    ("pinocchio", "plant: our RK4 on Pinocchio, 1 step(s) per period", "RK4"),
+    ("mujoco", "plant: MuJoCo, its RK4 integrator, 1 step(s) per period", "MuJoCo RK4")])
+def test_paper_names_the_plant_it_ran(capsys, tmp_path, engine, line, integrator):
+    if engine == "mujoco":
+        pytest.importorskip("mujoco")
+    assert main(["paper", "--plant-engine", engine, "--controllers", "SMC", "--dt", "1e-3",
+                 "--duration", "0.02", "--no-figures", "--out", str(tmp_path)]) == 0
+    first = capsys.readouterr().err.splitlines()[0]
+    assert first.endswith(f"({line})"), first
+    settings = json.loads((tmp_path / "summary.json").read_text())["settings"]
+    assert settings["plant_engine"] == engine and settings["integrator"] == integrator
+    assert ("mujoco" in settings) == (engine == "mujoco")
+
+
+# ----------------------------------------------------------------- Ctrl-C in the viewer
+
+def test_ctrl_c_stops_the_viewer_with_exit_130(tmp_path):
+    pytest.importorskip("meshcat")
+    env = {**os.environ, "PYTHONPATH": str(CHECKOUT)}
+    process = subprocess.Popen([sys.executable, "-m", "nftsmc_pin.cli", "view", URDF],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env=env)
+    try:
+        first = process.stdout.readline()  # the viewer is up
+        assert "meshcat viewer at" in first, process.stderr.read()
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "nftsmc-pin view: interrupted (Ctrl-C)"
+
+
+class _Viewer:
+    """A stand-in for the live viewer: ``wait`` is what waiting for a browser does."""
+
+    url = "http://127.0.0.1:7000/static/"
+
+    def __init__(self, wait):
+        self.wait_for_browser = wait
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *_exc):
+        return False
+
+
+@pytest.mark.parametrize("stop", ["waiting for a browser", "serving after the replay"])
+@pytest.mark.parametrize("command", [["paper", "--controllers", "SMC", "--dt", "1e-3"],
+                                     ["simulate", "--urdf", URDF]])
+def test_ctrl_c_in_a_live_replay_exits_130_with_the_results_kept(capsys, tmp_path, monkeypatch,
+                                                                 command, stop):
+    pytest.importorskip("meshcat")
+    import types
+
+    import nftsmc_pin.cli.view as cli_view
+    import nftsmc_pin.viz.viewer as viewer
+
+    def interrupted(*_args):
+        raise KeyboardInterrupt
+
+    wait = interrupted if stop == "waiting for a browser" else (lambda: None)
+    monkeypatch.setattr(viewer, "show", lambda *a, **k: _Viewer(wait))
+    monkeypatch.setattr(viewer, "replay", lambda *a, **k: None)
+    monkeypatch.setattr(cli_view, "time", types.SimpleNamespace(sleep=interrupted))
+    assert main([*command, *FAST, "--meshcat", "--out", str(tmp_path)]) == 130
+    assert capsys.readouterr().err.strip().endswith(f"nftsmc-pin {command[0]}: interrupted "
+                                                    "(Ctrl-C)")
+    assert (tmp_path / "summary.json").exists()

@@ -1,4 +1,5 @@
-"""A run's joints by their URDF names: the CSV table, its reader, and runs saved without names."""
+"""A run's joints by their URDF names: the CSV table, its reader, and runs saved without names;
+both files written whole (a full disk leaves the old file)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 import nftsmc_pin as nf
-from nftsmc_pin.exceptions import InvalidInputError
+from nftsmc_pin.exceptions import InvalidInputError, ResultsWriteError
 from nftsmc_pin.model.dynamics import configuration_names, dof_names
 from nftsmc_pin.sim.result import Result, read_csv
 
@@ -128,3 +129,41 @@ def test_names_of_the_wrong_robot_are_refused_or_ignored(pendulum):
         stored.with_joint_names(pendulum)
     stored.settings["dof_names"] = ["only_one"]  # not one per column: not used
     assert stored.dof_names == ["0", "1"] and not stored.has_joint_names
+
+
+# ----------------------------------------------------------------- written whole
+
+@pytest.mark.parametrize("at", ["write", "sync"])
+@pytest.mark.parametrize("write", [
+    lambda run, path: run.save(path), lambda run, path: run.save(path, compress=True),
+    lambda run, path: run.to_csv(path)], ids=["npz", "npz-compressed", "csv"])
+def test_a_full_disk_leaves_the_old_file_and_names_the_path(tmp_path, full_disk, two_link_model,
+                                                            write, at):
+    """A write that fails part-way (ENOSPC) leaves no truncated file and no temporary one;
+    a run already at the path stays as it was; the error names the path."""
+    path = tmp_path / "result.npz"
+    old = write(_run(two_link_model, n=3, seed=1), path)
+    before = old.read_bytes()
+    full_disk(at=at)
+    with pytest.raises(ResultsWriteError, match="No space left on device") as caught:
+        write(_run(two_link_model, n=500), path)
+    assert str(old) in str(caught.value) and len(str(caught.value).splitlines()) == 1
+    assert old.read_bytes() == before  # the finished file, not half of the new one
+    assert sorted(p.name for p in tmp_path.iterdir()) == [old.name]  # no .part left
+
+
+def test_a_full_disk_on_a_new_file_leaves_nothing(tmp_path, full_disk, two_link_model):
+    full_disk()
+    for write in (Result.save, Result.to_csv):
+        with pytest.raises(ResultsWriteError, match=r"result\.x"):
+            write(_run(two_link_model, n=50), tmp_path / "result.x")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_link_is_written_through_and_kept(tmp_path, two_link_model):
+    """Renaming over a symbolic link would replace the link: its target is written."""
+    (tmp_path / "data").mkdir()
+    link = tmp_path / "result.csv"
+    link.symlink_to(tmp_path / "data" / "run.csv")
+    _run(two_link_model).to_csv(link)
+    assert link.is_symlink() and read_csv(tmp_path / "data" / "run.csv")["t"].size == 7

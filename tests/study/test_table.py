@@ -1,9 +1,12 @@
-"""A study's table: per-joint metric columns under the URDF's joint names."""
+"""A study's table: per-joint metric columns under the URDF's joint names; written whole."""
 
 from __future__ import annotations
 
 import csv
 
+import pytest
+
+from nftsmc_pin.exceptions import ResultsWriteError
 from nftsmc_pin.study.table import StudyTable
 
 ROWS = [
@@ -39,3 +42,13 @@ def test_a_table_without_joint_names_keeps_the_numbered_columns(tmp_path):
     assert "iae_0" in header and "peak_torque_1" in header
     assert not any("." in column for column in header)
     assert table.column("iae.shoulder") == [None, None, None]  # no such column
+
+
+def test_a_full_disk_leaves_the_old_table_and_names_the_path(tmp_path, full_disk):
+    path = StudyTable(ROWS[:1], ("smc",)).to_csv(tmp_path / "table.csv")
+    before = path.read_text()
+    full_disk()
+    with pytest.raises(ResultsWriteError, match="No space left on device") as caught:
+        StudyTable(ROWS, ("smc", "nftsmc")).to_csv(path)
+    assert str(path) in str(caught.value)
+    assert path.read_text() == before and [p.name for p in tmp_path.iterdir()] == ["table.csv"]

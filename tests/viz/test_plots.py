@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PolyCollection
 from PIL import Image
 
-from nftsmc_pin.exceptions import InvalidInputError
+from nftsmc_pin.exceptions import InvalidInputError, ResultsWriteError
 from nftsmc_pin.sim.result import Result
 from nftsmc_pin.viz import plots
 from nftsmc_pin.viz.decimation import column_envelope, decimate, decimation_indices
@@ -271,3 +271,26 @@ def test_a_run_with_non_finite_values_is_still_drawn(tmp_path):
 def test_no_runs_is_an_error(tmp_path):
     with pytest.raises(InvalidInputError, match="at least one run"):
         plots.paper_figures({}, tmp_path)
+
+
+# --------------------------------------------------------------------------- written whole
+
+@pytest.mark.parametrize("at", ["write", "sync"])
+def test_a_figure_on_a_full_disk_leaves_the_old_one_and_names_the_path(tmp_path, full_disk, at):
+    path = tmp_path / "q.png"
+    runs = {"SMC": _result("SMC", 2, 201, False)}
+    plots.plot_joint_angles(runs, path)
+    before = path.read_bytes()
+    open_figures = len(plt.get_fignums())
+    full_disk("q.png", at=at)
+    with pytest.raises(ResultsWriteError, match="No space left on device") as caught:
+        plots.plot_joint_angles({"NFTSMC": _result("NFTSMC", 2, 201, True)}, path)
+    assert str(path) in str(caught.value)
+    assert path.read_bytes() == before and Image.open(path).size[0] > 100  # still a whole PNG
+    assert [p.name for p in tmp_path.iterdir()] == ["q.png"]  # no .part left
+    assert len(plt.get_fignums()) == open_figures  # the figure was closed all the same
+
+
+def test_a_figure_is_written_in_the_format_its_name_gives(tmp_path):
+    path = plots.plot_joint_angles({"SMC": _result("SMC", 2, 201, False)}, tmp_path / "q.svg")
+    assert path.read_text().lstrip().startswith("<?xml")
