@@ -167,7 +167,8 @@ exec "$REAL_PYTHON" "$@"
 
 @pytest.mark.slow
 def test_readme_commands_twice_from_a_path_with_spaces(tmp_path):
-    """Both README commands, each twice in a row, in a copy of the repo under 'with spaces'."""
+    """Both README commands, each twice in a row, in a copy of the repo under 'with spaces'
+    (the main job's second run installs again and keeps the first one's results)."""
     if shutil.which("bash") is None:
         pytest.skip("the README's commands are bash")
     home = tmp_path / "a folder with spaces" / "nftsmc pin"
@@ -188,15 +189,24 @@ def test_readme_commands_twice_from_a_path_with_spaces(tmp_path):
     env = _clean_env(PATH=os.pathsep.join([str(shims), os.environ["PATH"]]),
                      REAL_PYTHON=sys.executable, SITE_LITERAL=repr(str(site)),
                      PIP_DISABLE_PIP_VERSION_CHECK="1", PYTHONDONTWRITEBYTECODE="1")
-    for name, command in (("main job", main_job), ("main job", main_job),
+    figure = home / "results" / "paper" / "fig3_torques.png"
+    finished = None  # when the first main job wrote its figure
+    for name, command in (("main job", main_job), ("main job again", main_job),
                           ("test suite", test_suite), ("test suite", test_suite)):
         run = subprocess.run(["bash", "-c", command], cwd=home, env=env, capture_output=True,
                              text=True, timeout=600)
+        if name == "main job again":  # installed again; the finished results are kept
+            assert run.returncode == 2 and run.stderr.strip().splitlines()[-1] == (
+                "nftsmc-pin paper: error: --out results/paper holds a finished result "
+                "(summary.json); give another folder with --out OTHER, or replace it with "
+                "--overwrite"), run.stderr[-3000:]
+            assert figure.stat().st_mtime_ns == finished
+            continue
         assert run.returncode == 0, (f"{name}: {command}\n{run.stdout[-3000:]}\n"
                                      f"{run.stderr[-3000:]}")
         if name == "main job":
-            assert "Table II" in run.stdout
-            assert (home / "results" / "paper" / "fig3_torques.png").is_file()
+            assert "Table II" in run.stdout and figure.is_file()
+            finished = figure.stat().st_mtime_ns
         else:
             assert re.search(r"\b\d+ passed\b", run.stdout), run.stdout[-2000:]
     where = subprocess.run([str(home / ".venv" / "bin" / "python"), "-c",
