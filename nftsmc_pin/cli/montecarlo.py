@@ -36,7 +36,7 @@ def add(commands) -> None:
     again = mc.add_mutually_exclusive_group()
     again.add_argument("--resume", action="store_true",
                        help="continue the study in --out, running only its missing runs")
-    add_overwrite(again)
+    add_overwrite(again, "--out, starting the study anew")
     mc.add_argument("--gains-from", metavar="DESIGN_JSON",
                     help="the design's controller runs with its gains (nftsmc-pin design "
                          "--out); default: the study file's gains")
