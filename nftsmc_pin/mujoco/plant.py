@@ -12,9 +12,14 @@ sides; a continuous joint is one angle θ in MuJoCo and the pair (cos θ, sin θ
 Pinocchio. Velocities are the joint rates on both sides, in Pinocchio's order.
 
 The physics MuJoCo adds to the rigid-body dynamics is off unless asked for: contacts
-(``contacts``), joint-limit stops (``joint_limits``) and actuator models (the torque is
-applied as a generalised force, ``qfrc_applied``; MJCF actuators are disabled). Armature
-is whatever the file says (a URDF has none). With ``damping=True`` the URDF's
+(``contacts``), joint-limit stops (``joint_limits``), actuator models (the torque is
+applied as a generalised force, ``qfrc_applied``; MJCF actuators are disabled), and the
+MJCF physics the Pinocchio model has not (springs, MuJoCo's frictionloss constraint,
+gravity compensation, fluid forces, equality constraints, tendons: :mod:`.physics`),
+each kept on request (``keep``) with one warning line. A force MuJoCo would still apply
+that the Pinocchio model does not predict is refused when the plant is built. Armature
+is whatever the file says (Pinocchio's MJCF parser reads it too; a URDF has none); the
+file's gravity is given to the Pinocchio model. With ``damping=True`` the URDF's
 ``<dynamics damping>`` is MuJoCo's joint damping, τ = −b v, and its ``friction`` a smooth
 Coulomb torque −F_c tanh(v / v_s) applied through ``qfrc_passive`` in every integrator
 stage with the run's friction, one law with one smoothing v_s as on our plant (the run's
@@ -42,6 +47,7 @@ from ..model.cache import cached
 from ..model.dynamics import mass_matrix
 from .extra import import_mujoco
 from .loop import run_mujoco
+from .physics import check_rigid, file_options, keep_names, present, turn_off, warn_kept
 
 #: MuJoCo's integrators by the names :class:`MujocoPlant` accepts.
 INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
@@ -75,6 +81,11 @@ class MujocoPlant:
             principal moment (MuJoCo's ``boundinertia``), kept.
         edit: called as ``edit(spec)`` with the ``mujoco.MjSpec`` before compiling, to add
             what the robot file has not (a table, a light); it must not move or add joints.
+        keep: MJCF physics the Pinocchio model has not, kept on request (names of
+            :data:`.physics.KEEPABLE`: ``"stiffness"``, ``"frictionloss"``, ``"gravcomp"``,
+            ``"fluid"``, ``"equality"``, ``"tendons"``); off by default, as contacts and
+            limits are. A kept element the file has is said in one
+            :class:`~nftsmc_pin.exceptions.ModelWarning` line.
 
     Attributes:
         model: the Pinocchio model of the same robot, for the controllers.
@@ -85,7 +96,9 @@ class MujocoPlant:
         MissingExtraError: the mujoco package is not installed.
         URDFNotFoundError, URDFParseError, URDFModelError: as :func:`load_model`.
         UnsupportedModelError: a joint MuJoCo and Pinocchio do not share, a MuJoCo
-            compile error, or models that disagree (mass matrix or bias forces).
+            compile error, or models that disagree (mass matrix or bias forces), or a
+            force MuJoCo applies that the Pinocchio model does not predict
+            (:func:`.physics.check_rigid`, naming MuJoCo's field).
         InvalidInputError: a bad option.
     """
 
@@ -107,6 +120,7 @@ class MujocoPlant:
         integrator: str = "RK4",
         point_mass_inertia: float | None = None,
         edit: Callable | None = None,
+        keep: Iterable[str] = (),
     ):
         mujoco = import_mujoco()
         for name, value in (("contacts", contacts), ("joint_limits", joint_limits),
@@ -122,6 +136,7 @@ class MujocoPlant:
                 and np.isfinite(point_mass_inertia)):
             raise InvalidInputError("MujocoPlant: point_mass_inertia must be None or a number "
                                     f"> 1e-15 [kg m^2]; got {point_mass_inertia!r}")
+        self.keep = keep_names(keep)
         self.path = Path(path)
         self.contacts, self.joint_limits, self.damping = bool(contacts), bool(joint_limits), \
             bool(damping)
@@ -140,6 +155,8 @@ class MujocoPlant:
         self._map_joints(mujoco)
         self._configure(mujoco)
         self._check_agreement(mujoco)
+        check_rigid(self, mujoco)
+        warn_kept(self.path, [name for name in self.keep if name in self.file_physics])
 
     # ----------------------------------------------------------------- building
 
@@ -226,13 +243,21 @@ class MujocoPlant:
             and np.array_equal(self._idx_q, np.arange(model.nq)))
 
     def _configure(self, mujoco) -> None:
-        """Options: integrator, disabled constraint kinds and actuators, damping, inertias."""
+        """Options: integrator, disabled constraint kinds and actuators, damping, inertias.
+
+        The file's gravity and physics switches first (:func:`.physics.file_options`,
+        into both models), then what the Pinocchio model has not is turned off but what
+        ``keep`` names (:func:`.physics.turn_off`).
+        """
         m = self.mj_model
         opt = m.opt
         opt.integrator = {"RK4": mujoco.mjtIntegrator.mjINT_RK4,
                           "Euler": mujoco.mjtIntegrator.mjINT_EULER,
                           "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
                           "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[self.integrator]
+        self.model = file_options(mujoco, m, self.model)
+        #: The elements of :data:`.physics.KEEPABLE` the file has (kept or turned off).
+        self.file_physics = present(m)
         bits = mujoco.mjtDisableBit
         flags = int(opt.disableflags) | int(bits.mjDSBL_ACTUATION)
         if not self.contacts:
@@ -244,11 +269,13 @@ class MujocoPlant:
             opt.timestep = self.timestep
         # The smooth Coulomb friction our plant applies, instead of MuJoCo's constraint.
         self.coulomb = np.zeros(self.model.nv)
-        if self.damping:
+        if self.damping and "frictionloss" not in self.keep:
             self.coulomb[:] = m.dof_frictionloss[self.mj_dofs]
-        else:
+        damping = (None if self.damping and "stiffness" in self.keep  # + a springdamper's
+                   else np.array(self.model.damping) if self.damping else np.zeros(self.nv))
+        turn_off(mujoco, m, self.keep, damping, self.mj_dofs)
+        if not self.damping:
             m.dof_damping[:] = 0.0
-        m.dof_frictionloss[:] = 0.0
         if self.format == "urdf" and self.point_mass_inertia is None:
             self._restore_point_masses(mujoco)
 
@@ -289,7 +316,7 @@ class MujocoPlant:
                 raise UnsupportedModelError(
                     f"{self.path}: MuJoCo's and Pinocchio's dynamics of this robot differ by "
                     f"{gap:.3g} (mass matrix or bias forces, at q = {q.tolist()}); a joint "
-                    "axis, frame or inertia is read differently by the two engines")
+                    "axis, frame, inertia or armature is read differently by the two engines")
 
     # ----------------------------------------------------------------- runs
 
@@ -438,12 +465,14 @@ class MujocoPlant:
                 "integrator": self.integrator, "contacts": self.contacts,
                 "joint_limits": self.joint_limits, "damping": self.damping,
                 "timestep": self.timestep, "point_mass_inertia": self.point_mass_inertia,
-                "lock_joints": self.lock_joints}
+                "lock_joints": self.lock_joints, "keep": list(self.keep),
+                "turned_off": [n for n in self.file_physics if n not in self.keep]}
 
     def __repr__(self) -> str:
         return (f"MujocoPlant({str(self.path)!r}, contacts={self.contacts}, "
                 f"joint_limits={self.joint_limits}, damping={self.damping}, "
-                f"integrator={self.integrator!r})")
+                f"integrator={self.integrator!r}"
+                + (f", keep={list(self.keep)!r})" if self.keep else ")"))
 
 
 def _write_inertia(m, body: int, inertia: pin.Inertia) -> None:
@@ -513,7 +542,7 @@ def _pinocchio_from_mjcf(path: Path) -> pin.Model:
 
 #: Options a scenario's ``[mujoco]`` table may set (the keywords of :class:`MujocoPlant`).
 SCENARIO_OPTIONS = ("contacts", "joint_limits", "damping", "timestep", "integrator",
-                    "point_mass_inertia")
+                    "point_mass_inertia", "keep")
 
 def cached_plant(path: str | os.PathLike, lock_joints=(), options: Mapping | None = None,
                  ) -> MujocoPlant:
