@@ -138,8 +138,8 @@ def turn_off(mujoco, m, keep: tuple[str, ...], damping: np.ndarray | None,
     if "fluid" not in keep:
         m.opt.density, m.opt.viscosity, m.opt.wind = 0.0, 0.0, np.zeros(3)
     flags = int(m.opt.disableflags) & ~int(bits.mjDSBL_EULERDAMP) & ~int(bits.mjDSBL_AUTORESET)
-    if "equality" not in keep:
-        flags |= int(bits.mjDSBL_EQUALITY)
+    flags = (flags & ~int(bits.mjDSBL_EQUALITY) if "equality" in keep
+             else flags | int(bits.mjDSBL_EQUALITY))
     m.opt.disableflags = flags
     if "tendons" not in keep:
         m.tendon_stiffness[:] = m.tendon_stiffnesspoly[:] = 0.0

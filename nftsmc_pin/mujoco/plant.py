@@ -259,11 +259,12 @@ class MujocoPlant:
         #: The elements of :data:`.physics.KEEPABLE` the file has (kept or turned off).
         self.file_physics = present(m)
         bits = mujoco.mjtDisableBit
-        flags = int(opt.disableflags) | int(bits.mjDSBL_ACTUATION)
-        if not self.contacts:
-            flags |= int(bits.mjDSBL_CONTACT)
-        if not self.joint_limits:
-            flags |= int(bits.mjDSBL_LIMIT)
+        # what the options ask for acts even if the file disables it (or all constraints)
+        flags = (int(opt.disableflags) | int(bits.mjDSBL_ACTUATION)) & ~int(
+            bits.mjDSBL_CONSTRAINT)
+        for on, bit in ((self.contacts, bits.mjDSBL_CONTACT),
+                        (self.joint_limits, bits.mjDSBL_LIMIT)):
+            flags = flags & ~int(bit) if on else flags | int(bit)
         opt.disableflags = flags
         if self.timestep is not None:
             opt.timestep = self.timestep

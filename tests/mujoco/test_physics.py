@@ -245,3 +245,34 @@ def test_the_build_check_names_the_actuators_damping(tmp_path, monkeypatch):
     monkeypatch.setattr(mujoco_plant, "turn_off", lambda *args: None)
     with pytest.raises(UnsupportedModelError, match="qfrc_damper"):
         MujocoPlant(arm(tmp_path, **ALWAYS["actuator damping"]))
+
+
+def test_the_files_switches_the_run_relies_on_are_restored(tmp_path):
+    """Euler's implicit damping (the step choice counts on it) and MuJoCo's reset on
+    instability (the divergence check reads it) stay on; sleeping bodies stay awake."""
+    path = arm(tmp_path, flag='<flag eulerdamp="disable" autoreset="disable" sleep="enable"/>')
+    plant = quiet_plant(path, integrator="Euler")
+    bits = mujoco.mjtDisableBit
+    assert not int(plant.mj_model.opt.disableflags) & int(bits.mjDSBL_EULERDAMP
+                                                          | bits.mjDSBL_AUTORESET)
+    assert not int(plant.mj_model.opt.enableflags) & int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    raw = mujoco.MjModel.from_xml_path(str(path))  # the file did set them
+    assert int(raw.opt.disableflags) & int(bits.mjDSBL_EULERDAMP)
+    assert int(raw.opt.enableflags) & int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+
+
+def test_what_the_options_ask_for_acts_even_if_the_file_disables_it(tmp_path):
+    """contacts, joint_limits and keep are the caller's word: a file's <flag> disabling the
+    limits, the equality constraints or all constraints does not silently overrule it."""
+    flag = '<flag limit="disable" equality="disable" constraint="disable"/>'
+    path = arm(tmp_path, flag=flag, joint2='range="-0.3 0.3"')
+    q0 = np.array([0.0, 0.0])  # link 2 falls about j2 from horizontal
+    swings = {}
+    for limits in (False, True):
+        plant = quiet_plant(path, joint_limits=limits)
+        run = simulate(plant, None, None, q0, np.zeros(2), 0.5, 1e-3, allow_outside_limits=True)
+        swings[limits] = np.abs(run.q[:, 1]).max()
+    assert swings[False] > 0.6 and swings[True] < 0.36  # MuJoCo's soft limit: 0.338 rad
+    coupled = arm(tmp_path, "coupled.xml", flag=flag, extra=ELEMENTS["equality"][0]["extra"])
+    with pytest.warns(ModelWarning):
+        assert gap(MujocoPlant(coupled, keep="equality")) > 0.1
