@@ -135,6 +135,8 @@ def turn_off(mujoco, m, keep: tuple[str, ...], damping: np.ndarray | None,
         m.dof_frictionloss[:] = m.tendon_frictionloss[:] = 0.0
     if "gravcomp" not in keep:
         m.body_gravcomp[:] = 0.0
+    else:  # as a passive force: the actuators' route (actuatorgravcomp) is disabled with them
+        m.jnt_actgravcomp[:] = 0
     if "fluid" not in keep:
         m.opt.density, m.opt.viscosity, m.opt.wind = 0.0, 0.0, np.zeros(3)
     flags = int(m.opt.disableflags) & ~int(bits.mjDSBL_EULERDAMP) & ~int(bits.mjDSBL_AUTORESET)

@@ -276,3 +276,13 @@ def test_what_the_options_ask_for_acts_even_if_the_file_disables_it(tmp_path):
     coupled = arm(tmp_path, "coupled.xml", flag=flag, extra=ELEMENTS["equality"][0]["extra"])
     with pytest.warns(ModelWarning):
         assert gap(MujocoPlant(coupled, keep="equality")) > 0.1
+
+
+def test_kept_gravity_compensation_acts_even_when_routed_through_the_actuators(tmp_path):
+    """MuJoCo applies gravcomp of a joint with actuatorgravcomp="true" through the actuators,
+    which the plant disables: kept, it is applied as a passive force instead."""
+    joint = 'actuatorgravcomp="true"'
+    path = arm(tmp_path, body='gravcomp="1"', joint1=joint, joint2=joint)
+    assert gap(quiet_plant(path)) <= 1e-9
+    with pytest.warns(ModelWarning, match="gravcomp"):
+        assert gap(MujocoPlant(path, keep="gravcomp")) > 0.1
