@@ -98,7 +98,8 @@ class Metrics:
             end of the run (the first sample of that final run) [s]; the window's first
             instant (0 for the whole run) if it holds throughout, ``inf`` if the last sample
             is not below the tolerance.
-        duration: T = N_w dt, the window's length [s].
+        duration: T = N_w dt, the window's length [s] (up to the run's end when the last
+            recorded sample stands for fewer than r periods, see the module docstring).
         t_start: the requested start of the window [s].
         tolerance: the convergence tolerance on |e| [rad].
         cutoff_hz: the frequency above which torque power counts as chattering [Hz].
@@ -136,8 +137,12 @@ class Metrics:
         return jsonable({item.name: getattr(self, item.name) for item in fields(self)})
 
 
-def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """t, e, tau as float64 arrays and their spacing (dt r), with their shapes checked."""
+def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """t, e, tau as float64 arrays, their spacing (dt r) and the last sample's span, checked.
+
+    The span is r dt, or the m dt (m < r) left of the run after the last recorded instant
+    (``settings["steps"]`` N, see the module docstring).
+    """
     if not isinstance(result, Result):
         raise InvalidInputError(f"result must be a Result (nftsmc_pin.Result, what simulate "
                                 f"returns); got {type(result).__name__}")
@@ -151,7 +156,7 @@ def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     if isinstance(every, bool) or not isinstance(every, int | np.integer) or every < 1:
         raise InvalidInputError(f"result.settings['record_every'] must be an integer >= 1; "
                                 f"got {every!r}")
-    dt *= int(every)  # the spacing of the recorded samples
+    period, dt = dt, dt * int(every)  # the control period, the recorded samples' spacing
     t, e, tau = (_real(f"result.{name}", getattr(result, name)) for name in ("t", "e", "tau"))
     if t.ndim != 1 or t.size == 0:
         raise InvalidInputError(f"result.t must hold at least one sample (shape (N,), N >= 1); "
@@ -163,7 +168,15 @@ def _arrays(result: Result) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     if tau.shape != e.shape:
         raise InvalidInputError(f"result.tau must have the shape of result.e {e.shape}; "
                                 f"got shape {tau.shape}")
-    return t, e, tau, dt
+    return t, e, tau, dt, _last_span(result.settings.get("steps"), t[-1], period, int(every))
+
+
+def _last_span(steps, t_last: float, period: float, every: int) -> float:
+    """The time the last recorded sample stands for [s]: r dt, clipped at the run's end N dt."""
+    if every == 1 or isinstance(steps, bool) or not isinstance(steps, int | np.integer):
+        return every * period
+    left = int(steps) - round(t_last / period)  # control periods from t_last to the end
+    return (left if 1 <= left < every else every) * period
 
 
 def _real(name: str, value) -> np.ndarray:
@@ -249,8 +262,16 @@ def metrics(
         return _metrics(result, tolerance, cutoff_hz, t_start)
 
 
+def _integral(dt: float, last: float):
+    """The left Riemann sum Σ_k f_k w_k of rows (nv, N): w_k = dt, the last one ``last``."""
+    def integral(f: np.ndarray) -> np.ndarray:
+        total = f.sum(axis=1) * dt
+        return total if last == dt else total - f[:, -1] * (dt - last)
+    return integral
+
+
 def _metrics(result, tolerance, cutoff_hz, t_start) -> Metrics:
-    t, e, tau, dt = _arrays(result)
+    t, e, tau, dt, last = _arrays(result)
     tolerance = positive_number("", "tolerance", tolerance, "rad")
     cutoff_hz = positive_number("", "cutoff_hz", cutoff_hz, "Hz")
     if isinstance(t_start, bool) or not isinstance(t_start, int | float | np.integer
@@ -265,19 +286,20 @@ def _metrics(result, tolerance, cutoff_hz, t_start) -> Metrics:
         first = int(np.searchsorted(t, t_start - 1e-9 * dt, side="left"))
         t, e, tau = t[first:], e[first:], tau[first:]
 
-    n = t.size
-    duration = n * dt  # [s]
     e = np.ascontiguousarray(e.T)  # (nv, N): NumPy reduces along the last axis far faster
     tau = np.ascontiguousarray(tau.T)
     abs_e = np.abs(e)
     tau_sq = tau * tau
+    integral = _integral(dt, last)
+    duration = t.size * dt - (dt - last)  # [s], the window up to the run's end
+    effort = integral(tau_sq)
     values = {
-        "iae": abs_e.sum(axis=1) * dt,  # [rad s]
-        "ise": (e * e).sum(axis=1) * dt,  # [rad^2 s]
-        "itae": (abs_e @ t) * dt,  # [rad s^2]
-        "effort": tau_sq.sum(axis=1) * dt,  # [N^2 m^2 s]
+        "iae": integral(abs_e),  # [rad s]
+        "ise": integral(e * e),  # [rad^2 s]
+        "itae": integral(abs_e * t) if last != dt else (abs_e @ t) * dt,  # [rad s^2]
+        "effort": effort,  # [N^2 m^2 s]
         "peak_torque": np.abs(tau).max(axis=1),  # [N m]
-        "rms_torque": np.sqrt(tau_sq.mean(axis=1)),  # [N m]
+        "rms_torque": np.sqrt(tau_sq.mean(axis=1) if last == dt else effort / duration),
         "torque_variation": np.abs(np.diff(tau, axis=1)).sum(axis=1) / duration,  # [N m / s]
         "high_frequency_share": _high_frequency_share(tau, dt, cutoff_hz),  # [-]
         "convergence_time": _convergence_time(t, e, tolerance),  # [s]

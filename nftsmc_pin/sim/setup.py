@@ -393,6 +393,10 @@ class RunSetup:
         self.steps, self.dt, self.duration, given = check_grid(duration, dt, substeps)
         self.velocity_bound = check_velocity_bound(velocity_bound)
         self.every = integer("simulate", "record_every", record_every, 1)
+        if self.every > self.steps:
+            raise InvalidInputError(
+                f"simulate: record_every must be at most the run's {self.steps} control "
+                f"periods (duration / dt); got {self.every}, which would record t = 0 alone")
         self.progress, self.report_every = progress, max(1, self.steps // 100)
         self.plant, self.model, self.engine = self._plant(plant)
         check_kinds(reference, disturbance, friction, noise)

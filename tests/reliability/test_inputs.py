@@ -24,6 +24,7 @@ from nftsmc_pin.exceptions import InsufficientMemoryError, SimulationDivergedErr
 from nftsmc_pin.paper import NFTSMC_GAINS, Q0, SMC_GAINS, TSMC_GAINS
 from nftsmc_pin.sim import memory as _memory
 from nftsmc_pin.sim import setup as simulate_module
+from nftsmc_pin.sim.batched import simulate_batch
 from nftsmc_pin.sim.disturbance import (
     ConstantTorque,
     ExternalTorque,
@@ -370,6 +371,40 @@ def test_metrics_of_a_thinned_run_use_its_grid(arm):
     bad = Result(**{**by_hand.__dict__, "settings": {"dt": 1e-3, "record_every": 2.5}})
     with pytest.raises(nf.InvalidInputError, match=r"record_every'\] must be an integer >= 1"):
         metrics(bad)
+
+
+@pytest.mark.parametrize("every", [7, 999, 1000])
+def test_metrics_of_a_thinned_run_cover_exactly_the_run(arm, every):
+    """A record_every that does not divide the run: the last sample stands for what is left.
+
+    The reference is the full run (record_every = 1). Each recorded sample stands for at
+    most r - 1 unrecorded ones, each within the integrand's total variation on the block of
+    it, so every integral is within (r - 1) dt TV(f) of the full run's (the module docstring
+    of metrics); the duration is the run's to rounding.
+    """
+    reference, dt = SinusoidReference(**EQ25), 1e-3
+    full = simulate(arm, nf.SMC(arm, **SMC_GAINS), reference, Q0, [0.0, 0.0], 1.0, dt)
+    thin = simulate(arm, nf.SMC(arm, **SMC_GAINS), reference, Q0, [0.0, 0.0], 1.0, dt,
+                    record_every=every)
+    m_full, m_thin = metrics(full), metrics(thin)
+    assert m_thin.duration == pytest.approx(1.0, rel=1e-12) == m_full.duration
+    for name, integrand in (("iae", np.abs(full.e)), ("ise", full.e**2),
+                            ("itae", full.t[:, None] * np.abs(full.e)), ("effort", full.tau**2)):
+        variation = np.abs(np.diff(integrand, axis=0)).sum(axis=0)
+        bound = (every - 1) * dt * variation * (1 + 1e-9) + 1e-15
+        assert np.all(np.abs(getattr(m_thin, name) - getattr(m_full, name)) <= bound), name
+    # the rms torque is the weighted mean's: sqrt(effort / T)
+    np.testing.assert_allclose(m_thin.rms_torque, np.sqrt(m_thin.effort / 1.0), rtol=1e-12)
+
+
+def test_a_record_every_beyond_the_run_is_refused(arm):
+    with pytest.raises(nf.InvalidInputError, match=r"record_every must be at most the run's "
+                       r"1000 control periods \(duration / dt\); got 1000000, which would "
+                       r"record t = 0 alone"):
+        simulate(arm, None, None, Q0, [0.0, 0.0], 1.0, 1e-3, record_every=10**6)
+    with pytest.raises(nf.InvalidInputError, match=r"at most the run's 10 control periods"):
+        simulate_batch(arm, nf.SMC(arm, **SMC_GAINS), None, [Q0], [[0.0, 0.0]], 0.01, 1e-3,
+                          record_every=11)
 
 
 def test_a_diverged_thinned_run_keeps_its_grid(arm):
