@@ -59,6 +59,7 @@ from .exceptions import (
     URDFNotFoundError,
     URDFParseError,
     WorkerDiedError,
+    WorkNotice,
 )
 from .model.dynamics import coriolis_matrix, gravity, mass_matrix, nonlinear_effects
 from .model.loader import load_model
@@ -189,6 +190,7 @@ __all__ = [
     "UnsafeMeshPathError",
     "UnsupportedModelError",
     "VerifyReport",
+    "WorkNotice",
     "WorkerDiedError",
     "__version__",
     "add_payload",

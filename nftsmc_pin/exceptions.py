@@ -139,3 +139,7 @@ class ResultsFileWarning(UserWarning):
 
 class EngineNotice(UserWarning):
     """Which engine a study runs on, when it is not the one named (``auto``, a fallback)."""
+
+
+class WorkNotice(UserWarning):
+    """How long a study's work will take, said once before it starts when over a minute."""

@@ -63,7 +63,7 @@ from .forces import combined_friction_rows, disturbance_grid, friction_rows, joi
 from .limits import JointLimits
 from .memory import check_log_memory
 from .result import Result
-from .stability import AUTO_TARGET, Stiffness, plant_stiffness
+from .stability import AUTO_TARGET, MAX_SUBSTEPS, RK4_REAL_LIMIT, Stiffness, plant_stiffness
 
 #: Control periods per chunk: the reference, the external torque and the noise are sampled
 #: this many periods at a time, so that a long run holds only its log in memory.
@@ -129,6 +129,12 @@ def check_grid(duration, dt, substeps) -> tuple[int, float, float, int | None]:
     dt = positive_number("", "dt", dt, "s")
     duration = positive_number("", "duration", duration, "s")
     substeps = None if substeps is None else integer("", "substeps", substeps, 1)
+    if substeps is not None and substeps > MAX_SUBSTEPS:
+        raise InvalidInputError(
+            f"substeps must be at most {MAX_SUBSTEPS} RK4 steps per control period (h = dt / "
+            f"{MAX_SUBSTEPS} = {dt / MAX_SUBSTEPS:.3g} s is stable for damping rates up to "
+            f"{RK4_REAL_LIMIT * MAX_SUBSTEPS / dt:.2g} 1/s); got {substeps}, a run that would "
+            "not end: leave substeps unset (automatic, --substeps omitted)")
     steps = round(duration / dt)
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
         raise InvalidInputError(f"duration ({duration} s) must be a whole number of control "
@@ -248,6 +254,11 @@ def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bo
     """
     if given is None:
         count = stiffness.substeps(dt)
+        if count > MAX_SUBSTEPS:
+            raise InvalidInputError(
+                f"simulate: the plant's damping needs {count} RK4 steps per control period "
+                f"({stiffness.cause()}), more than the {MAX_SUBSTEPS} a run may take: "
+                "shorten dt, or pass joint_dynamics=False (for the plant and the controller)")
         if count > 1 and warn:
             warnings.warn(
                 f"simulate: the plant's RK4 step is dt/{count} = {dt / count:.3g} s "

@@ -42,6 +42,12 @@ from .limits import limited_range
 RK4_REAL_LIMIT = 2.785293563405282
 #: The h λ_max the automatic choice of substeps aims at (below RK4_REAL_LIMIT, a margin).
 AUTO_TARGET = 2.0
+#: The most RK4 steps per control period a run may take, given or automatic. 10 000 steps
+#: of dt / 10 000 are stable up to a damping rate of 2.8e7 1/s at dt = 1 ms (the stiffest
+#: arm of example-robot-data, the xArm 7, needs 8), and cost about 0.12 s of computing per
+#: control period on the paper's 2-link arm (12 us per RK4 step, 2026): a 1 s run at 1 kHz
+#: takes 2 minutes there, more on larger arms. Beyond it a run would not end in useful time.
+MAX_SUBSTEPS = 10_000
 #: Seeded configurations drawn in the joint-limit box, besides the neutral one and its middle.
 SAMPLES = 64
 #: How many plants' stiffness are kept (the oldest is forgotten first).

@@ -47,6 +47,7 @@ from .runs import Task
 from .samples import Study, draw_samples
 from .store import ResultsFile, result_versions
 from .table import StudyTable
+from .workload import check_study_memory, say_duration
 
 #: The controllers a study runs by default.
 DEFAULT_CONTROLLERS = ("nftsmc", "tsmc", "smc")
@@ -95,7 +96,9 @@ def monte_carlo(
         out: a folder for ``runs.jsonl`` (each run appended as it finishes; the folder is
             locked for this study); None keeps the rows in memory only.
         resume: continue the study already in ``out``, running only the missing runs.
-        progress: called as ``progress(done, total)`` after each finished run.
+        progress: called as ``progress(done, total)`` after each finished run. A study
+            estimated (from one timed run, :mod:`.workload`) to take over a minute says
+            how long in one :class:`~nftsmc_pin.exceptions.WorkNotice` line first.
         gains: None (above), or ``"paper"``: the laws without the study's gains take their
             fixed defaults, the paper's 2-link gains (the paper's reproduction).
 
@@ -105,6 +108,8 @@ def monte_carlo(
     Raises:
         InvalidInputError: bad arguments (an unknown or repeated controller, a law that
             cannot be found again by the engine's workers), or ``out`` holds another study.
+        InsufficientMemoryError: the study's samples and rows would not fit in memory
+            (:mod:`.workload`; checked before they are drawn).
         StudyLockedError: another study is running in ``out``.
         ResultsWriteError: the results file could not be written (what is on disk is whole).
         EngineUnavailableError: the engine could not start (no Dask scheduler at ``address``).
@@ -115,6 +120,7 @@ def monte_carlo(
     if isinstance(engine, str) and engine not in ENGINES:
         raise InvalidInputError(f"unknown engine {engine!r}; choose from {ENGINES}")
     nominal = study.scenario.nominal_model()
+    check_study_memory(n, len(laws), nominal.nv)  # before the samples are drawn
     tasks = study_tasks(study, laws, n, seed, nominal.nv, gains)  # the runs, gains not designed
     store = None
     if out is not None:  # the folder is taken (or refused) before any design work
@@ -128,6 +134,7 @@ def monte_carlo(
         plan = BatchPlan.of(study, nominal, laws)
         runner = _engine_for(engine, pending, plan, workers=workers, address=address,
                              batch_size=batch_size)
+        say_duration(pending, runner.workers or 1, nominal, store is not None)
         _run(runner, pending, nominal, batch_size, plan, rows, store, progress, len(tasks))
     finally:
         if store is not None:

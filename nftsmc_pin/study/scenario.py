@@ -68,6 +68,7 @@ from ..sim.disturbance import (
 from ..sim.loop import simulate
 from ..sim.reference import QuinticReference, SinusoidReference, default_reference
 from ..sim.result import Result
+from ..sim.stability import MAX_SUBSTEPS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -135,8 +136,9 @@ def check_scenario_values(values: dict) -> None:
                                   and values[key] > 0):
             fail(f"'{key}'", "a positive number [s]", values[key])
     substeps = values.get("substeps")
-    if substeps is not None and not (_integral(substeps) and substeps >= 1):
-        fail("'substeps'", "an integer >= 1 (or absent: automatic)", substeps)
+    if substeps is not None and not (_integral(substeps) and 1 <= substeps <= MAX_SUBSTEPS):
+        fail("'substeps'", f"an integer from 1 to {MAX_SUBSTEPS} (or absent: automatic)",
+             substeps)
     if not isinstance(values.get("allow_outside_limits", False), bool):
         fail("'allow_outside_limits'", "true or false", values["allow_outside_limits"])
     if "initial_error" in values and not _is_numbers(values["initial_error"]):

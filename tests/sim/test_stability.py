@@ -230,3 +230,47 @@ def test_sampled_configurations_are_seeded_and_inside_the_limits(arm_with_wrist)
     assert np.array_equal(np.array(first), np.array(second))
     assert len(first) == stability.SAMPLES + 2
     assert (np.abs(np.array(first)) <= 3.0).all()  # the joints' limits
+
+
+def test_a_count_beyond_the_cap_is_refused_before_the_run(light, tmp_path):
+    """substeps=10**9 used to run forever; the cap is MAX_SUBSTEPS (10 000) per period."""
+    from nftsmc_pin.sim.setup import check_grid
+
+    assert stability.MAX_SUBSTEPS == 10_000
+    assert check_grid(1.0, DT, 10_000)[3] == 10_000  # the cap itself is accepted
+    for given in (10_001, 10**9):
+        with pytest.raises(nf.InvalidInputError,
+                           match=rf"substeps must be at most 10000 RK4 steps per control "
+                                 rf"period .*; got {given}, a run that would not end"):
+            simulate(light, None, None, [0.0], [1.0], 1.0, DT, substeps=given)
+        with pytest.raises(nf.InvalidInputError, match=r"substeps must be at most 10000"):
+            simulate_batch(light, nf.ComputedTorque(light, kp=1.0, kd=1.0), None, [[0.0]],
+                           [[1.0]], 1.0, DT, substeps=given)
+
+
+def test_an_automatic_count_beyond_the_cap_is_refused_naming_the_joint(tmp_path):
+    """b / J = 2e10 1/s would need 1e7 steps per 1 ms period: refused with its cause."""
+    path = write_urdf(tmp_path / "stiff.urdf", [("wrist", 2.0, 0.1, 1e-10, 0.0)])
+    model = nf.load_model(path)
+    with pytest.raises(nf.InvalidInputError,
+                       match=r"the plant's damping needs \d+ RK4 steps per control period "
+                             r"\(stiff joint damping on joint 'wrist'.*more than the 10000 a "
+                             r"run may take: shorten dt, or pass joint_dynamics=False"):
+        simulate(model, None, None, [0.0], [1.0], 0.01, DT)
+    # without the damping it runs
+    simulate(model, None, None, [0.0], [1.0], 0.01, DT, joint_dynamics=False)
+
+
+def test_a_scenario_and_the_command_line_refuse_a_count_beyond_the_cap(tmp_path, capsys):
+    from nftsmc_pin.cli.app import main
+    from nftsmc_pin.study.scenario import Scenario
+
+    with pytest.raises(nf.InvalidInputError,
+                       match=r"scenario 'substeps' must be an integer from 1 to 10000"):
+        Scenario.from_dict({"urdf": nf.paper_urdf(), "substeps": 10**9})
+    code = main(["simulate", "--urdf", str(nf.paper_urdf()), "--duration", "0.01",
+                 "--substeps", str(10**9), "--out", str(tmp_path / "out"), "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "'substeps' must be an integer from 1 to 10000" in err
+    assert not (tmp_path / "out" / "result.npz").exists()
