@@ -8,13 +8,13 @@
   The lock file stays on disk (unlinking it would let two studies lock two different files).
 * **The right study.** The first line records the study by content: the scenario's values,
   the SHA-256 of the URDF's bytes, the ranges, the number of samples, the seed, the
-  controllers, and the versions of the packages that change results (nftsmc-pin,
+  controllers (as a set: the same ones in another order are the same study), and the versions of the packages that change results (nftsmc-pin,
   Pinocchio, NumPy). Resuming compares everything but the URDF's path, so the same study
   reached by another path is accepted and a changed robot file is refused.
 * **Only its rows.** On resume each line must be whole JSON and a row of this study: a
   (sample, controller) it runs, a known status, the sample's own drawn values. Any other
   line (cut short by a crash, a stray sample, an unknown controller, a duplicate, valid
-  JSON that is not a row) is set aside in ``OUT/runs.rejected.jsonl``, counted in one
+  JSON that is not a row, a NaN or Infinity token, which JSON does not have) is set aside in ``OUT/runs.rejected.jsonl``, counted in one
   warning, and its run is redone: it never reaches the table or the summary.
 * **Whole lines.** Each row is written with one unbuffered write and ``fsync``; a write that
   fails (a full disk) is cut back to the last whole line before the error is raised, so
@@ -109,6 +109,14 @@ class StudyLock:
             self.fd = None
 
 
+class _NonFiniteNumber(ValueError):
+    """A results line holds NaN or Infinity, which JSON does not have (and rows never do)."""
+
+
+def _not_a_number(token: str):
+    raise _NonFiniteNumber(token)
+
+
 def _differences(stored: dict, header: dict) -> list[str]:
     """What differs between two headers, the URDF's path aside (its bytes are compared)."""
     if "urdf_sha256" not in stored or "versions" not in stored:
@@ -121,6 +129,9 @@ def _differences(stored: dict, header: dict) -> list[str]:
     scenario_b.pop("urdf", None)
     names = [f"scenario.{key}" for key in sorted(set(scenario_a) | set(scenario_b))
              if scenario_a.get(key) != scenario_b.get(key)]
+    for key in ("controllers",):  # the same controllers in another order: the same study
+        if isinstance(stored.get(key), list) and isinstance(header.get(key), list):
+            stored[key], header[key] = sorted(map(str, stored[key])), sorted(header[key])
     for key in sorted(set(stored) | set(header)):
         if stored.get(key) != header.get(key):
             if key == "urdf_sha256":
@@ -211,20 +222,29 @@ class ResultsFile:
                           ResultsFileWarning, stacklevel=4)
         # Rewrite the file with the valid rows only, atomically, before appending to it.
         temporary = self.path.with_name(self.path.name + ".tmp")
-        with temporary.open("w") as stream:
-            stream.write(lines[0] + "\n")
-            for row in self.rows.values():
-                stream.write(json.dumps(row, allow_nan=False) + "\n")
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, self.path)
+        try:
+            with temporary.open("w") as stream:
+                stream.write(lines[0] + "\n")
+                for row in self.rows.values():
+                    stream.write(json.dumps(row, allow_nan=False) + "\n")
+                stream.flush()
+                os.fsync(stream.fileno())
+            os.replace(temporary, self.path)
+        except BaseException as exc:  # the file stays as it was; no half copy beside it
+            temporary.unlink(missing_ok=True)
+            if isinstance(exc, OSError):
+                raise ResultsWriteError(f"cannot rewrite {self.path}: {exc.strerror or exc}; "
+                                        "it is as it was") from exc
+            raise
 
     def _check(self, line: str) -> str | None:
         """None if ``line`` is a new row of this study (kept), else why it is set aside."""
         if not line.strip():
             return "empty"
         try:
-            row = json.loads(line)
+            row = json.loads(line, parse_constant=_not_a_number)
+        except _NonFiniteNumber:
+            return "with NaN or Infinity (not JSON)"
         except ValueError:
             return "not JSON (cut short?)"
         if not isinstance(row, dict):

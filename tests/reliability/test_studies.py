@@ -259,6 +259,79 @@ def test_lines_that_are_not_rows_of_the_study_are_set_aside_and_redone(tmp_path)
     assert len(aside) == 12 and json.loads(aside[0]) == stray  # kept, not destroyed
 
 
+def test_a_nan_token_is_set_aside_like_any_bad_row(tmp_path):
+    """json reads NaN, Infinity, -Infinity (rows never hold them): such a line is set aside."""
+    study = small_study()
+    full = monte_carlo(study, CONTROLLERS, n=2, seed=2, out=tmp_path)
+    path = tmp_path / "runs.jsonl"
+    lines = path.read_text().splitlines()
+    tokens = [lines[1].replace('"iae_0": ', '"iae_0": NaN, "x": ', 1),
+              lines[2].replace('"iae_0": ', '"iae_0": Infinity, "x": ', 1),
+              lines[3].replace('"iae_0": ', '"iae_0": -Infinity, "x": ', 1)]
+    assert all(a != b for a, b in zip(tokens, lines[1:4], strict=True))
+    path.write_text("\n".join([lines[0], *tokens, lines[4]]) + "\n")
+    with pytest.warns(ResultsFileWarning, match=r"3 line\(s\) are not rows of this study "
+                      r"\(3 with NaN or Infinity \(not JSON\)\)"):
+        resumed = monte_carlo(study, CONTROLLERS, n=2, seed=2, out=tmp_path, resume=True)
+    assert resumed.rows == full.rows
+    again = monte_carlo(study, CONTROLLERS, n=2, seed=2, out=tmp_path, resume=True)
+    assert again.rows == full.rows  # and every later resume goes on
+    assert not (tmp_path / "runs.jsonl.tmp").exists()
+    assert (tmp_path / "runs.rejected.jsonl").read_text().splitlines() == tokens
+    for line in path.read_text().splitlines():
+        json.loads(line, parse_constant=lambda token: pytest.fail(f"{token} left in the file"))
+
+
+def test_a_failed_rewrite_leaves_no_temporary_file(tmp_path, monkeypatch):
+    study = small_study()
+    monte_carlo(study, CONTROLLERS, n=1, seed=2, out=tmp_path)
+    before = (tmp_path / "runs.jsonl").read_bytes()
+
+    def failing_fsync(_fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(store_module.os, "fsync", failing_fsync)
+    with pytest.raises(ResultsWriteError, match=r"cannot rewrite .*runs.jsonl: No space left "
+                       r"on device; it is as it was"):
+        monte_carlo(study, CONTROLLERS, n=1, seed=2, out=tmp_path, resume=True)
+    assert not (tmp_path / "runs.jsonl.tmp").exists()
+    assert (tmp_path / "runs.jsonl").read_bytes() == before
+
+
+def test_the_same_controllers_in_another_order_resume_the_study(tmp_path):
+    """smc tsmc, then tsmc smc: the same study, resumed (nothing redone, nothing refused)."""
+    study = small_study()
+    monte_carlo(study, ["smc", "tsmc"], n=2, seed=1, out=tmp_path)
+    path = tmp_path / "runs.jsonl"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:-1]) + "\n")  # one run to redo
+    done = []
+    resumed = monte_carlo(study, ["tsmc", "smc"], n=2, seed=1, out=tmp_path, resume=True,
+                          progress=lambda k, n: done.append(k))
+    assert done == [4]  # only the missing run
+    assert [(r["sample"], r["controller"]) for r in resumed.rows] == [
+        (0, "tsmc"), (0, "smc"), (1, "tsmc"), (1, "smc")]
+    _, rows = file_rows(path)
+    assert sorted((r["sample"], r["controller"]) for r in rows) == sorted(
+        (i, c) for i in range(2) for c in ("smc", "tsmc"))
+    with pytest.raises(InvalidInputError, match=r"differs in: controllers"):  # not any set
+        monte_carlo(study, ["tsmc"], n=2, seed=1, out=tmp_path, resume=True)
+
+
+def test_a_controller_named_twice_is_refused_before_the_study(tmp_path, capsys):
+    from nftsmc_pin.cli.app import main
+
+    study = tmp_path / "study.toml"
+    study.write_text(f'urdf = "{URDF}"\nduration = 0.05\n[sample]\ninitial_error = [0, 0.1]\n')
+    for twice in (["smc", "smc"], ["smc", "tsmc", "nftsmc_pin.controllers.smc:SMC"]):
+        code = main(["montecarlo", "--scenario", str(study), "--runs", "2", "--controllers",
+                     *twice, "--out", str(tmp_path / "out"), "--quiet", "--no-figures"])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1, err
+        assert "controller(s) ['smc'] given twice" in err
+        assert not (tmp_path / "out" / "runs.jsonl").exists()
+
+
 def test_a_results_file_of_valid_json_that_is_no_study_is_refused(tmp_path):
     study = small_study()
     for first in ('{"study": 5}', '[{"study": {}}]', '{"study": {"n": 2}}'):
