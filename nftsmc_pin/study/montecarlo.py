@@ -21,6 +21,7 @@ import numpy as np
 
 from ..checks import jsonable
 from ..controllers.registry import (
+    check_gain_names,
     default_gains,
     is_library_law,
     law_class,
@@ -117,6 +118,7 @@ def monte_carlo(
     if not isinstance(study, Study):
         study = Study.from_toml(study)
     laws = study_laws(controllers, engine)
+    check_sampled_gains(study, laws)
     if isinstance(engine, str) and engine not in ENGINES:
         raise InvalidInputError(f"unknown engine {engine!r}; choose from {ENGINES}")
     nominal = study.scenario.nominal_model()
@@ -174,6 +176,25 @@ def study_laws(controllers, engine=None) -> list[tuple[str, str]]:
                                     "cannot import it; put it in a module of its own on "
                                     "PYTHONPATH")
     return laws
+
+
+def check_sampled_gains(study: Study, laws: list[tuple[str, str]]) -> None:
+    """Refuse ``[sample.gains]`` naming a gain one of the laws does not take.
+
+    A sampled gain goes to every controller of the study, so each must have it; else
+    every run of that controller would be an error row.
+
+    Raises:
+        InvalidInputError: naming the gain, the controller and its gains.
+    """
+    sampled = sorted(name.split(".", 1)[1] for name in study.ranges
+                     if name.startswith("gains."))
+    if not sampled:
+        return
+    for label, spec in laws:
+        check_gain_names(law_class(spec), dict.fromkeys(sampled),
+                         owner=f"[sample.gains] goes to every controller of the study, "
+                               f"{label} too")
 
 
 def study_tasks(study: Study, laws: list[tuple[str, str]], n: int, seed: int,
@@ -415,5 +436,5 @@ def _why_alone(alone: list[Task], engine: BatchedEngine, plan: BatchPlan) -> str
             "and reference" + (f" ({keys} sampled)" if keys else ""))
 
 
-__all__ = ["DEFAULT_CONTROLLERS", "BatchPlan", "monte_carlo", "study_header", "study_laws",
-           "study_tasks"]
+__all__ = ["DEFAULT_CONTROLLERS", "BatchPlan", "check_sampled_gains", "monte_carlo",
+           "study_header", "study_laws", "study_tasks"]

@@ -8,14 +8,16 @@
   The lock file stays on disk (unlinking it would let two studies lock two different files).
 * **The right study.** The first line records the study by content: the scenario's values,
   the SHA-256 of the URDF's bytes, the ranges, the number of samples, the seed, the
-  controllers (as a set: the same ones in another order are the same study), and the versions of the packages that change results (nftsmc-pin,
-  Pinocchio, NumPy). Resuming compares everything but the URDF's path, so the same study
-  reached by another path is accepted and a changed robot file is refused.
+  controllers (as a set: the same ones in another order are the same study), and the
+  versions of the packages that change results (nftsmc-pin, Pinocchio, NumPy). Resuming
+  compares everything but the URDF's path, so the same study reached by another path is
+  accepted and a changed robot file is refused.
 * **Only its rows.** On resume each line must be whole JSON and a row of this study: a
   (sample, controller) it runs, a known status, the sample's own drawn values. Any other
   line (cut short by a crash, a stray sample, an unknown controller, a duplicate, valid
-  JSON that is not a row, a NaN or Infinity token, which JSON does not have) is set aside in ``OUT/runs.rejected.jsonl``, counted in one
-  warning, and its run is redone: it never reaches the table or the summary.
+  JSON that is not a row, a NaN or Infinity token, which JSON does not have) is set aside
+  in ``OUT/runs.rejected.jsonl``, counted in one warning, and its run is redone: it never
+  reaches the table or the summary.
 * **Whole lines.** Each row is written with one unbuffered write and ``fsync``; a write that
   fails (a full disk) is cut back to the last whole line before the error is raised, so
   ``--resume`` continues the file.

@@ -332,6 +332,30 @@ def test_a_controller_named_twice_is_refused_before_the_study(tmp_path, capsys):
         assert not (tmp_path / "out" / "runs.jsonl").exists()
 
 
+def test_a_sampled_gain_a_controller_does_not_have_is_refused_before_the_first_run(
+        tmp_path, capsys):
+    """[sample.gains] K goes to every controller: computed torque has none (was exit 0)."""
+    from nftsmc_pin.cli.app import main
+
+    study = Study(Scenario(urdf=URDF, duration=0.05), {"gains.K": (1.0, 2.0)})
+    with pytest.raises(InvalidInputError, match=r"\[sample.gains\] goes to every controller "
+                       r"of the study, computed_torque too: unknown gain\(s\) \['K'\] for "
+                       r"ComputedTorque; its gains: kp, kd, torque_limit"):
+        monte_carlo(study, ["smc", "computed_torque"], n=2, out=tmp_path / "api")
+    assert not (tmp_path / "api" / "runs.jsonl").exists()
+    path = tmp_path / "study.toml"
+    path.write_text(f'urdf = "{URDF}"\nduration = 0.05\n[sample.gains]\nbogus = [1, 2]\n')
+    code = main(["montecarlo", "--scenario", str(path), "--runs", "2", "--controllers", "smc",
+                 "--out", str(tmp_path / "out"), "--quiet", "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "unknown gain(s) ['bogus'] for SMC; its gains: lam, K, phi, torque_limit" in err
+    assert not (tmp_path / "out" / "runs.jsonl").exists()
+    # a gain every controller has runs
+    table = monte_carlo(study, ["smc", "tsmc"], n=1)
+    assert [row["status"] for row in table.rows] == ["ok", "ok"]
+
+
 def test_a_results_file_of_valid_json_that_is_no_study_is_refused(tmp_path):
     study = small_study()
     for first in ('{"study": 5}', '[{"study": {}}]', '{"study": {"n": 2}}'):
