@@ -24,6 +24,7 @@ plant). docs/architecture.md maps the modules behind these names.
 import importlib as _importlib
 
 from . import _moved
+from . import processes as _processes  # noqa: F401 - first: a folder numba can cache in
 from .controllers import suited as _suited
 from .controllers.base import Controller
 from .controllers.computed_torque import ComputedTorque
@@ -34,6 +35,7 @@ from .controllers.smc import SMC
 from .controllers.tsmc import TSMC
 from .exceptions import (
     BudgetError,
+    CacheWarning,
     DefaultGainsWarning,
     DesignError,
     DiscretizationWarning,
@@ -140,6 +142,7 @@ __all__ = [
     "SMC",
     "TSMC",
     "BudgetError",
+    "CacheWarning",
     "ComputedTorque",
     "ConstantTorque",
     "Controller",

@@ -143,3 +143,7 @@ class EngineNotice(UserWarning):
 
 class WorkNotice(UserWarning):
     """How long a study's work will take, said once before it starts when over a minute."""
+
+
+class CacheWarning(UserWarning):
+    """numba could not write its cache where it looks: the kernels are cached elsewhere."""

@@ -5,6 +5,8 @@
   paper's parallel runs, studies' worker processes, the robust design's verification).
 * :func:`run_jobs`: a few independent, long jobs in child processes, with their progress
   and warnings relayed.
+* :func:`numba_cache`: a cache folder numba can write for the compiled kernels, chosen
+  once when this module is imported (the package imports it before any compiled module).
 
 :func:`run_jobs` is made for :func:`nftsmc_pin.reproduction.run_paper`, whose three runs
 share nothing: each job runs in a child process exactly as it would in this one (the same
@@ -32,12 +34,18 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import stat
 import sys
+import tempfile
 import threading
 import warnings
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import wait
 from typing import Any
+
+from numba.core import caching, config
+
+from .exceptions import CacheWarning
 
 #: A job: its name, a picklable module-level function and its positional arguments. It is
 #: called as ``function(*args, progress=report)``, ``report(k, n)`` telling its progress.
@@ -190,3 +198,66 @@ def _child(writer, share: list[Job], relay_progress: bool) -> None:
             continue
         writer.send(("done", name, value, [_Caught(record) for record in caught]))
     writer.close()
+
+
+# -- the compiled kernels' cache ----------------------------------------------------------
+
+#: Modules with compiled kernels cached on disk, one per folder (numba looks per folder).
+_COMPILED = (("controllers", "kernels.py"), ("sim", "integrator.py"))
+
+
+def numba_cache() -> str | None:
+    """Make sure numba can write its cache for this package's kernels; the folder it uses.
+
+    numba keeps a compiled kernel in the ``__pycache__`` beside its source, else in the
+    user's cache folder (``~/.cache/numba``), and fails to import the module when it can
+    write neither (a read-only installation with no writable HOME). Then, unless
+    ``NUMBA_CACHE_DIR`` is set (numba's own setting, left to numba), the kernels are cached
+    in a folder of the temporary directory owned by this user (mode 0700; a fresh one if
+    that is taken by someone else), and one :class:`~nftsmc_pin.exceptions.CacheWarning`
+    says so. Returns that folder, or None when numba's own places do.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return None
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    locators = getattr(impl, "_locator_classes", None)
+    if locators is None:  # another numba: leave it to numba
+        return None
+    package = os.path.dirname(os.path.abspath(__file__))
+    sources = [os.path.join(package, *parts) for parts in _COMPILED]
+    if all(any(_locates(cls, source) for cls in locators) for source in sources):
+        return None
+    folder = _private_folder()
+    os.environ["NUMBA_CACHE_DIR"] = folder
+    config.CACHE_DIR = folder
+    warnings.warn(f"numba cannot write its cache beside nftsmc_pin nor in the user's cache "
+                  f"folder (HOME = {os.environ.get('HOME', 'unset')!r}): the compiled kernels "
+                  f"are cached in {folder}; set NUMBA_CACHE_DIR to choose the folder",
+                  CacheWarning, stacklevel=4)  # the line that imported nftsmc_pin
+    return folder
+
+
+def _locates(cls, source: str) -> bool:
+    """Whether numba's locator ``cls`` finds a writable cache folder for ``source``."""
+    try:
+        return cls.from_function(_locates, source) is not None
+    except Exception:  # a locator that does not work so: not one for us
+        return False
+
+
+def _private_folder() -> str:
+    """``<tmp>/nftsmc-pin-numba-<uid>``, this user's alone (mode 0700), else a fresh one."""
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    folder = os.path.join(tempfile.gettempdir(), f"nftsmc-pin-numba-{uid}")
+    try:
+        os.makedirs(folder, mode=0o700, exist_ok=True)
+        info = os.lstat(folder)
+        if (stat.S_ISDIR(info.st_mode) and info.st_uid == uid
+                and not info.st_mode & (stat.S_IWGRP | stat.S_IWOTH)):
+            return folder
+    except OSError:
+        pass
+    return tempfile.mkdtemp(prefix="nftsmc-pin-numba-")
+
+
+numba_cache()  # before the first compiled module is imported (nftsmc_pin/__init__.py)
