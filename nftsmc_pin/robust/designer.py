@@ -19,11 +19,16 @@ import pinocchio as pin
 from ..checks import positive_number
 from ..controllers import layout
 from ..exceptions import DesignError, InvalidInputError
+from ..model.dynamics import joint_of_dof
 from ..sim.reference import Reference, SinusoidReference
 from . import fit, laws
 from .bound import DeltaBound, compute_bound, local_ascent
 from .budget import Uncertainty
 from .guarantee import Design, Guarantee
+
+#: The iterations of the switching gain's fixed point, and the gain past which it stops
+#: [rad/s^2] (a joint asked for 1e9 rad/s^2 within one period is beyond any actuator).
+MAX_ITERATIONS, MAX_GAIN = 1000, 1e9
 
 
 def default_reference(model: pin.Model, budget: Uncertainty) -> SinusoidReference:
@@ -277,23 +282,47 @@ class _Designing:
             raise DesignError("design: on some sampled plant (M⁻¹M̂)_ii <= 0: the plant "
                               "turns a joint's own command around, no sliding-mode gain "
                               "can help; narrow the budget")
-        switching = np.zeros(self.nv)
-        for _ in range(1000):
+        switching = new = np.zeros(self.nv)
+        for _ in range(MAX_ITERATIONS):
             a_law = a_fixed + switching
-            delta = bound.value(ref_a + a_law)  # the bound on |Δu|
-            extra = self._sampled(a_law, delta, e_region, ed_region)
-            effective = bound.effective(ref_a + a_fixed, switching, extra)
-            new = (1 + margin) * effective
-            if not np.isfinite(new).all() or new.max() > 1e9:
+            with np.errstate(over="ignore", invalid="ignore"):  # a gain running away: below
+                delta = bound.value(ref_a + a_law)  # the bound on |Δu|
+                extra = self._sampled(a_law, delta, e_region, ed_region)
+                effective = bound.effective(ref_a + a_fixed, switching, extra)
+                new = (1 + margin) * effective
+            if not np.isfinite(new).all() or new.max() > MAX_GAIN:
                 break
             if np.abs(new - switching).max() <= 1e-8 * (1 + new.max()):
                 return new, delta, effective
             switching = new
-        raise DesignError(
-            "design: no switching gain dominates this budget: the coupling of the joints' "
-            "switching terms through M⁻¹M̂ − I grows faster than the gains (spectral "
-            f"radius {_coupling_radius(bound, margin):.3g}, needs < 1); narrow the mass or "
-            "payload range, lower margin, or use a nominal model nearer the plant")
+        raise self._no_fixed_point(switching, new)
+
+    def _no_fixed_point(self, last, new) -> DesignError:
+        """Why σ = (1 + m) Δ_eff(σ) has no solution, as its iteration found it.
+
+        The coupling (spectral radius >= 1), else the sampled-data term outgrowing the gain
+        (past :data:`MAX_GAIN`), else no settling; each named with its figure.
+        """
+        radius = _coupling_radius(self.bound, self.margin)
+        if radius >= 1:
+            return DesignError(
+                "design: no switching gain dominates this budget: the coupling of the joints' "
+                f"switching terms through M⁻¹M̂ − I grows faster than the gains (spectral "
+                f"radius {radius:.3g}, needs < 1); narrow the mass or payload range, lower "
+                "margin, or use a nominal model nearer the plant")
+        if not np.isfinite(new).all() or new.max() > MAX_GAIN:
+            dof = int(np.argmax(np.where(np.isfinite(new), new, np.inf)))
+            joint = self.model.names[joint_of_dof(self.model, dof)]
+            return DesignError(
+                f"design: no switching gain dominates this budget: the gain it needs runs past "
+                f"{MAX_GAIN:.0e} rad/s^2 on joint {joint!r} (the "
+                f"perturbation of one sampling period dt = {self.dt:g} s grows with the gain "
+                f"faster than the gain; the joints' coupling, spectral radius {radius:.3g}, "
+                f"is not the cause); shorten dt, narrow the budget, or lower margin")
+        return DesignError(
+            f"design: the switching gain did not settle in {MAX_ITERATIONS} iterations (last "
+            f"change {np.abs(new - last).max():.3g} rad/s^2 on {new.max():.3g}); lower margin "
+            "or narrow the budget")
 
     # -- the laws' ultimate bounds ------------------------------------------------------------
     def _nftsmc_bounds(self, switching, effective, ed_region, kappa_hi) -> dict:

@@ -5,8 +5,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -357,3 +359,19 @@ def test_an_nftsmc_rho_below_the_bound_is_caught_by_verify(arm, arm_budget):
     report = weak.verify(4, seed=0, engine="serial")
     assert not report.passed
     assert any("|s| after reaching" in f for f in report.failures), report.failures
+
+
+def test_a_gain_running_away_says_so_not_the_coupling():
+    """NFTSMC at dt = 50 ms: the sampled-data term outgrows the gain; the coupling is ~1e-15."""
+    arm = nf.load_model(nf.paper_urdf())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # the run-away leaks no overflow
+        with pytest.raises(DesignError) as info:
+            design(arm, "nftsmc", Uncertainty(), dt=0.05)
+    message = str(info.value)
+    assert re.search(r"the gain it needs runs past 1e\+09 rad/s\^2 on joint 'joint\d' \(the "
+                     r"perturbation of one sampling period dt = 0.05 s grows with the gain",
+                     message)
+    radius = float(re.search(r"spectral radius ([-+.\de]+), is not the cause", message)[1])
+    assert radius < 1e-6
+    assert "needs < 1" not in message and "shorten dt" in message
