@@ -106,7 +106,7 @@ def test_integral_values_are_accepted(capsys, tmp_path):
      "scenario [disturbance] random_seed must be a non-negative integer"),
     ('urdf = "URDF"\nduration = "long"', "scenario 'duration' must be a positive number [s]"),
     ('urdf = "URDF"\ndt = -1e-3', "scenario 'dt' must be a positive number [s]"),
-    ('urdf = "URDF"\nsubsteps = 2.5', "scenario 'substeps' must be an integer >= 1"),
+    ('urdf = "URDF"\nsubsteps = 2.5', "scenario 'substeps' must be an integer from 1 to 10000"),
     ('urdf = "URDF"\nlock_joints = 3', "scenario 'lock_joints' must be a list of joint names"),
     ('urdf = "URDF"\ncontroller = 1', "scenario 'controller' must be one of"),
     ('urdf = "URDF"\ninitial_error = "big"', "scenario 'initial_error' must be a number"),
