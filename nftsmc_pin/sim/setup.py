@@ -421,7 +421,6 @@ class RunSetup:
         self.v0 = as_vector("v0", v0, self.nv).copy()
         self.n_rec = (self.steps + self.every - 1) // self.every
         self.chunk = min(self.steps, CHUNK if chunk is None else chunk)
-        self.t_rec = np.arange(0, self.steps, self.every) * self.dt
         self._friction(joint_dynamics)
         self.stiffness = plant_stiffness(self.model, self._explicit_damping())
         self.substeps, self.substeps_reason = choose_substeps(self.stiffness, self.dt, given,
@@ -617,7 +616,8 @@ class RunSetup:
             counters = {name: int(getattr(self.law, name)) - before
                         for name, before in self.counters.items()}
         settings.update(counters)
-        return Result(t=self.t_rec[:n], q=q_log, v=v_log, tau=tau_log, q_ref=q_ref, v_ref=v_ref,
+        t = (np.arange(n) * self.every) * self.dt  # the recorded instants k r dt
+        return Result(t=t, q=q_log, v=v_log, tau=tau_log, q_ref=q_ref, v_ref=v_ref,
                       e=e, s=s_log, q_final=np.array(q, dtype=float),
                       v_final=np.array(v, dtype=float), settings=settings)
 
