@@ -24,6 +24,7 @@ plant). docs/architecture.md maps the modules behind these names.
 import importlib as _importlib
 
 from . import _moved
+from . import processes as _processes  # noqa: F401 - first: a folder numba can cache in
 from .controllers import suited as _suited
 from .controllers.base import Controller
 from .controllers.computed_torque import ComputedTorque
@@ -34,6 +35,7 @@ from .controllers.smc import SMC
 from .controllers.tsmc import TSMC
 from .exceptions import (
     BudgetError,
+    CacheWarning,
     DefaultGainsWarning,
     DesignError,
     DiscretizationWarning,
@@ -59,6 +61,7 @@ from .exceptions import (
     URDFNotFoundError,
     URDFParseError,
     WorkerDiedError,
+    WorkNotice,
 )
 from .model.dynamics import coriolis_matrix, gravity, mass_matrix, nonlinear_effects
 from .model.loader import load_model
@@ -139,6 +142,7 @@ __all__ = [
     "SMC",
     "TSMC",
     "BudgetError",
+    "CacheWarning",
     "ComputedTorque",
     "ConstantTorque",
     "Controller",
@@ -189,6 +193,7 @@ __all__ = [
     "UnsafeMeshPathError",
     "UnsupportedModelError",
     "VerifyReport",
+    "WorkNotice",
     "WorkerDiedError",
     "__version__",
     "add_payload",

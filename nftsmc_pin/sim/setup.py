@@ -64,7 +64,7 @@ from .implicit_friction import IMPLICIT, RK4, ImplicitFrictionStep, implicit_fri
 from .limits import JointLimits
 from .memory import check_log_memory
 from .result import Result
-from .stability import AUTO_TARGET, Stiffness, plant_stiffness
+from .stability import AUTO_TARGET, MAX_SUBSTEPS, RK4_REAL_LIMIT, Stiffness, plant_stiffness
 
 #: Control periods per chunk: the reference, the external torque and the noise are sampled
 #: this many periods at a time, so that a long run holds only its log in memory.
@@ -130,6 +130,12 @@ def check_grid(duration, dt, substeps) -> tuple[int, float, float, int | None]:
     dt = positive_number("", "dt", dt, "s")
     duration = positive_number("", "duration", duration, "s")
     substeps = None if substeps is None else integer("", "substeps", substeps, 1)
+    if substeps is not None and substeps > MAX_SUBSTEPS:
+        raise InvalidInputError(
+            f"substeps must be at most {MAX_SUBSTEPS} RK4 steps per control period (h = dt / "
+            f"{MAX_SUBSTEPS} = {dt / MAX_SUBSTEPS:.3g} s is stable for damping rates up to "
+            f"{RK4_REAL_LIMIT * MAX_SUBSTEPS / dt:.2g} 1/s); got {substeps}, a run that would "
+            "not end: leave substeps unset (automatic, --substeps omitted)")
     steps = round(duration / dt)
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
         raise InvalidInputError(f"duration ({duration} s) must be a whole number of control "
@@ -251,6 +257,11 @@ def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bo
     """
     if given is None:
         count = stiffness.substeps(dt)
+        if count > MAX_SUBSTEPS:
+            raise InvalidInputError(
+                f"simulate: the plant's damping needs {count} RK4 steps per control period "
+                f"({stiffness.cause()}), more than the {MAX_SUBSTEPS} a run may take: "
+                "shorten dt, or pass joint_dynamics=False (for the plant and the controller)")
         if count > 1 and warn:
             kind = ("semi-implicit Euler step, the joint friction implicit (its Coulomb part "
                     "is beyond RK4),") if implicit else "RK4 step"
@@ -398,6 +409,10 @@ class RunSetup:
         self.steps, self.dt, self.duration, given = check_grid(duration, dt, substeps)
         self.velocity_bound = check_velocity_bound(velocity_bound)
         self.every = integer("simulate", "record_every", record_every, 1)
+        if self.every > self.steps:
+            raise InvalidInputError(
+                f"simulate: record_every must be at most the run's {self.steps} control "
+                f"periods (duration / dt); got {self.every}, which would record t = 0 alone")
         self.progress, self.report_every = progress, max(1, self.steps // 100)
         self.plant, self.model, self.engine = self._plant(plant)
         check_kinds(reference, disturbance, friction, noise)
@@ -644,7 +659,7 @@ class RunSetup:
             counters = {name: int(getattr(self.law, name)) - before
                         for name, before in self.counters.items()}
         settings.update(counters)
-        t = (np.arange(n) * self.every) * self.dt  # made here: a refused run allocates none
+        t = (np.arange(n) * self.every) * self.dt  # made here, after the memory check
         return Result(t=t, q=q_log, v=v_log, tau=tau_log, q_ref=q_ref, v_ref=v_ref,
                       e=e, s=s_log, q_final=np.array(q, dtype=float),
                       v_final=np.array(v, dtype=float), settings=settings)

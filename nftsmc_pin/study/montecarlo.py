@@ -21,6 +21,7 @@ import numpy as np
 
 from ..checks import jsonable
 from ..controllers.registry import (
+    check_gain_names,
     default_gains,
     is_library_law,
     law_class,
@@ -47,6 +48,7 @@ from .runs import Task
 from .samples import Study, draw_samples
 from .store import ResultsFile, result_versions
 from .table import StudyTable
+from .workload import check_study_memory, say_duration
 
 #: The controllers a study runs by default.
 DEFAULT_CONTROLLERS = ("nftsmc", "tsmc", "smc")
@@ -96,7 +98,9 @@ def monte_carlo(
         out: a folder for ``runs.jsonl`` (each run appended as it finishes; the folder is
             locked for this study); None keeps the rows in memory only.
         resume: continue the study already in ``out``, running only the missing runs.
-        progress: called as ``progress(done, total)`` after each finished run.
+        progress: called as ``progress(done, total)`` after each finished run. A study
+            estimated (from one timed run, :mod:`.workload`) to take over a minute says
+            how long in one :class:`~nftsmc_pin.exceptions.WorkNotice` line first.
         gains: None (above), or ``"paper"``: the laws without the study's gains take their
             fixed defaults, the paper's 2-link gains (the paper's reproduction).
         overwrite: start anew in an ``out`` that holds a study's results (without it or
@@ -111,6 +115,8 @@ def monte_carlo(
             cannot be found again by the engine's workers), ``out`` holds another study's
             results (without ``resume`` or ``overwrite``: any study's), or its
             ``runs.jsonl`` is a folder.
+        InsufficientMemoryError: the study's samples and rows would not fit in memory
+            (:mod:`.workload`; checked before they are drawn).
         StudyLockedError: another study is running in ``out``.
         ResultsWriteError: the results file could not be written (what is on disk is whole).
         EngineUnavailableError: the engine could not start (no Dask scheduler at ``address``).
@@ -118,9 +124,11 @@ def monte_carlo(
     if not isinstance(study, Study):
         study = Study.from_toml(study)
     laws = study_laws(controllers, engine)
+    check_sampled_gains(study, laws)
     if isinstance(engine, str) and engine not in ENGINES:
         raise InvalidInputError(f"unknown engine {engine!r}; choose from {ENGINES}")
     nominal = study.scenario.nominal_model()
+    check_study_memory(n, len(laws), nominal.nv)  # before the samples are drawn
     tasks = study_tasks(study, laws, n, seed, nominal.nv, gains)  # the runs, gains not designed
     store = None
     if out is not None:  # the folder is taken (or refused) before any design work
@@ -135,6 +143,7 @@ def monte_carlo(
         plan = BatchPlan.of(study, nominal, laws)
         runner = _engine_for(engine, pending, plan, workers=workers, address=address,
                              batch_size=batch_size)
+        say_duration(pending, runner.workers or 1, nominal, store is not None)
         _run(runner, pending, nominal, batch_size, plan, rows, store, progress, len(tasks))
     finally:
         if store is not None:
@@ -174,6 +183,25 @@ def study_laws(controllers, engine=None) -> list[tuple[str, str]]:
                                     "cannot import it; put it in a module of its own on "
                                     "PYTHONPATH")
     return laws
+
+
+def check_sampled_gains(study: Study, laws: list[tuple[str, str]]) -> None:
+    """Refuse ``[sample.gains]`` naming a gain one of the laws does not take.
+
+    A sampled gain goes to every controller of the study, so each must have it; else
+    every run of that controller would be an error row.
+
+    Raises:
+        InvalidInputError: naming the gain, the controller and its gains.
+    """
+    sampled = sorted(name.split(".", 1)[1] for name in study.ranges
+                     if name.startswith("gains."))
+    if not sampled:
+        return
+    for label, spec in laws:
+        check_gain_names(law_class(spec), dict.fromkeys(sampled),
+                         owner=f"[sample.gains] goes to every controller of the study, "
+                               f"{label} too")
 
 
 def study_tasks(study: Study, laws: list[tuple[str, str]], n: int, seed: int,
@@ -415,5 +443,5 @@ def _why_alone(alone: list[Task], engine: BatchedEngine, plan: BatchPlan) -> str
             "and reference" + (f" ({keys} sampled)" if keys else ""))
 
 
-__all__ = ["DEFAULT_CONTROLLERS", "BatchPlan", "monte_carlo", "study_header", "study_laws",
-           "study_tasks"]
+__all__ = ["DEFAULT_CONTROLLERS", "BatchPlan", "check_sampled_gains", "monte_carlo",
+           "study_header", "study_laws", "study_tasks"]
