@@ -1,4 +1,7 @@
-"""Argument checks shared by the library (sizes, finiteness, gains).
+"""Argument checks shared by the library (sizes, finiteness, gains); its input files' reader.
+
+:func:`read_text` is the one reader of the library's text inputs: regular files only, of a
+bounded size.
 
 These run on the slow paths only: constructors, and the diagnosis after a fast path
 found something wrong.
@@ -6,9 +9,12 @@ found something wrong.
 
 from __future__ import annotations
 
+import errno
 import math
 import numbers
 import os
+import stat
+from decimal import Decimal
 
 import numpy as np
 
@@ -30,8 +36,15 @@ def _kind(value) -> str:
             "V": "raw records"}.get(kind, "not real numbers")
 
 
+def _huge_integer(value) -> bool:
+    """Whether ``value`` is a Python integer of more than 20 digits (shown as ``%.3g``)."""
+    return isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**20
+
+
 def _got(value) -> str:
     """``repr(value)`` (shortened) and what it is: ``'ab' (text, not real numbers)``."""
+    if _huge_integer(value) and not math.isfinite(float(Decimal(value))):
+        return f"{_short(value)}, beyond the range of a double (1.8e308)"
     kind = _kind(value)
     suffix = "" if kind == "None" else f" ({kind}, not real numbers)"
     return f"{_short(value)}{suffix}"
@@ -102,6 +115,9 @@ def as_vector(name: str, value, size: int) -> np.ndarray:
 
 
 def _short(value, limit: int = 120) -> str:
+    """``repr(value)`` on one line, cut at ``limit`` characters; a huge integer as ``%.3g``."""
+    if _huge_integer(value):  # never hundreds of digits in a message
+        return f"{Decimal(value):.3g} (an integer of {Decimal(value).adjusted() + 1} digits)"
     text = " ".join(repr(value.item() if isinstance(value, np.generic) else value).split())
     return text if len(text) <= limit else text[:limit] + "..."
 
@@ -311,3 +327,116 @@ def effort_limits(owner: str, name: str, model, value, error=InvalidInputError):
             raise error(str(exc)) from None
         require(owner, name, limit, limit > 0.0, f"{name} > 0", error=error)  # NaN fails
     return None if np.isinf(limit).all() else limit
+
+
+# -- text inputs ------------------------------------------------------------------------------
+
+#: The largest scenario, study or design file read [bytes] (they are a few kB).
+TEXT_FILE_LIMIT = 16 * 2**20
+#: The largest robot file (URDF, MJCF) read [bytes]: published ones are at most a few MB.
+ROBOT_FILE_LIMIT = 256 * 2**20
+#: The largest results file a resumed study reads [bytes]: two million rows of about 1 kB
+#: (read whole, it takes about three times that in memory).
+RUNS_FILE_LIMIT = 2 * 2**30
+
+_NOT_REGULAR = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+                (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def _size_text(size: int) -> str:
+    """``size`` bytes in the largest binary unit that keeps it >= 1: ``16 MiB``."""
+    for unit, power in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if size >= 2**power:
+            return f"{size / 2**power:.3g} {unit}"
+    return f"{size} bytes"
+
+
+def open_regular(path, what: str, kind: str = "file", error=InvalidInputError):
+    """``path`` opened for reading (binary) if it is a regular file; anything else refused at once.
+
+    A FIFO, a device (``/dev/zero``, ``/dev/urandom``), a socket or a folder is refused
+    before any byte is read: the file is opened without blocking (``O_NONBLOCK``: a FIFO
+    without a writer would block ``open`` forever) and checked with ``fstat`` on the
+    open descriptor (so no other file can be swapped in between the check and the read).
+
+    Args:
+        path: the file.
+        what: what the file is, for messages ("scenario", "URDF", ...).
+        kind: what a file of that kind is ("TOML file"), for messages.
+        error: the exception class raised.
+
+    Raises:
+        error: the file is missing, a loop of symbolic links, a folder or not a regular
+            file, or cannot be opened (its reason).
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise error(f"{what} file not found: {path}") from None
+    except (TypeError, ValueError):  # not a path, or a NUL character in it
+        raise error(f"{what} file {_short(path)} is not a path ({type(path).__name__})"
+                    ) from None
+    except OSError as exc:
+        reason = ("a loop of symbolic links" if exc.errno == errno.ELOOP
+                  else exc.strerror or str(exc))
+        raise error(f"{what} file {path} cannot be read: {reason}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise error(f"{what} file {path} is a folder, not a {kind}")
+        for test, name in _NOT_REGULAR:
+            if test(mode):
+                raise error(f"{what} file {path} is {name}, not a regular file: refused, "
+                            "as reading it could block or never end")
+        os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_bytes(path, what: str, kind: str = "file", limit: int = TEXT_FILE_LIMIT,
+               error=InvalidInputError) -> bytes:
+    """The bytes of the regular file ``path``, of at most ``limit`` bytes, read whole.
+
+    :func:`open_regular` refuses what is not a regular file at once; a file larger than
+    ``limit`` is refused before it is read, and at most ``limit`` + 1 bytes are read (a
+    file growing meanwhile is caught too).
+
+    Raises:
+        error: as :func:`open_regular`, or the file is larger than ``limit`` (both sizes
+            in the message).
+    """
+    with open_regular(path, what, kind, error) as stream:
+        try:
+            size = os.fstat(stream.fileno()).st_size
+            raw = b"" if size > limit else stream.read(limit + 1)
+        except OSError as exc:
+            raise error(f"{what} file {path} cannot be read: {exc.strerror or exc}") from None
+    if size > limit or len(raw) > limit:
+        raise error(f"{what} file {path} is {_size_text(max(size, len(raw)))}, more than the "
+                    f"{_size_text(limit)} a {kind} may have here: is it the right file?")
+    return raw
+
+
+def read_text(path, what: str, kind: str = "file", limit: int = TEXT_FILE_LIMIT,
+              error=InvalidInputError, decode_error=None) -> str:
+    """The UTF-8 text of the regular file ``path``, of at most ``limit`` bytes, read whole.
+
+    The one reader of the library's text inputs (scenarios, studies, designs, robot files;
+    results files through :func:`read_bytes`): a FIFO or a device is refused at once, a
+    file over ``limit`` unread, and a leading byte-order mark (EF BB BF, which some
+    Windows editors write) is dropped.
+
+    Raises:
+        error: as :func:`read_bytes`.
+        decode_error: (default ``error``) the bytes are not UTF-8 (the first bad byte and
+            its offset in the message).
+    """
+    raw = read_bytes(path, what, kind, limit, error)
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        bad = exc.object[exc.start:exc.start + 1]
+        raise (decode_error or error)(f"{what} file {path} is not a text (UTF-8) {kind}: "
+                                      f"byte {exc.start} is {bad!r}; save it as UTF-8") from None

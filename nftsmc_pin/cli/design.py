@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import read_text
 from ..exceptions import InvalidInputError
 from ..model.cache import file_sha256
 from ..model.loader import load_model
@@ -179,14 +180,14 @@ def read_design(path) -> dict:
     """The ``controller`` and ``gains`` of a design JSON file (``design --out``).
 
     Raises:
-        InvalidInputError: the file is missing, not JSON, or not a design.
+        InvalidInputError: the file is missing, not a regular file, too large
+            (:data:`~nftsmc_pin.checks.TEXT_FILE_LIMIT`), not JSON, or not a design.
     """
     path = Path(path)
+    text = read_text(path, "--gains-from: design", "JSON file")  # regular and bounded
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InvalidInputError(f"--gains-from: no file {path}") from None
-    except (OSError, ValueError) as exc:
+        data = json.loads(text)
+    except ValueError as exc:
         raise InvalidInputError(f"--gains-from: {path} is not a JSON file: {exc}") from None
     if (not isinstance(data, dict) or data.get("controller") not in LAWS
             or not isinstance(data.get("gains"), dict)):

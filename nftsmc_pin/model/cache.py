@@ -17,6 +17,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
+from ..checks import ROBOT_FILE_LIMIT, read_bytes
+from ..exceptions import InvalidInputError
+
 T = TypeVar("T")
 
 #: How many objects the cache keeps (the oldest is forgotten first).
@@ -57,10 +60,14 @@ _CACHE = Memo(SIZE)
 
 
 def file_sha256(path: str | os.PathLike) -> str | None:
-    """SHA-256 of a file's bytes (hex), or None if it cannot be read (its user will say why)."""
+    """SHA-256 of a file's bytes (hex), or None if it cannot be read (its user will say why).
+
+    None too for what is not a regular file (a FIFO, a device: never read) or is larger
+    than :data:`~nftsmc_pin.checks.ROBOT_FILE_LIMIT`.
+    """
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError:
+        return hashlib.sha256(read_bytes(path, "robot", limit=ROBOT_FILE_LIMIT)).hexdigest()
+    except InvalidInputError:
         return None
 
 

@@ -28,7 +28,7 @@ from xml.parsers import expat
 import numpy as np
 import pinocchio as pin
 
-from ..checks import as_vector
+from ..checks import ROBOT_FILE_LIMIT, _short, as_vector, flag, read_text
 from ..exceptions import (
     InvalidInputError,
     UnsupportedModelError,
@@ -76,7 +76,9 @@ def load_model(
         The model, with ``nv >= 1`` actuated degrees of freedom.
 
     Raises:
-        URDFNotFoundError: ``path`` does not exist or is not a file.
+        URDFNotFoundError: ``path`` does not exist, is not a regular file (a folder, a
+            FIFO, a device), is a loop of symbolic links, is larger than
+            :data:`~nftsmc_pin.checks.ROBOT_FILE_LIMIT`, or is URDF text, not a path.
         URDFParseError: the file is not well-formed XML, or declares a DTD or entities
             (refused so that an untrusted URDF cannot pull in other files).
         URDFModelError: urdfdom/Pinocchio rejects the robot description, or urdfdom
@@ -87,11 +89,12 @@ def load_model(
             effort, velocity, damping or friction; a joint that moves no mass (a singular
             mass matrix at the neutral configuration); a mimic joint left unlocked.
         UnsupportedModelError: a floating or planar base, or no actuated joint left.
-        InvalidInputError: a ``path`` that is not a str or os.PathLike, a bad
+        InvalidInputError: ``floating_base`` or ``allow_nonphysical_inertia`` not True or
+            False (``'no'`` would read as on), a ``path`` that is not a str or os.PathLike, a bad
             ``lock_joints`` (type, unknown or fixed joint, the universe, a value outside
             the limits), or a bad gravity vector.
     """
-    if floating_base:
+    if flag("load_model", "floating_base", floating_base):
         raise UnsupportedModelError(
             "floating-base models are not supported: nftsmc-pin controls fixed-base "
             "manipulators whose every joint is actuated; load the URDF with its base "
@@ -138,6 +141,8 @@ def read_unlocked(path: str | os.PathLike, allow_nonphysical_inertia: bool = Fal
     For the viewer's geometry, so that the model and the meshes come from one reading of
     the file.
     """
+    allow_nonphysical_inertia = flag("load_model", "allow_nonphysical_inertia",
+                                     allow_nonphysical_inertia)
     path = _as_path(path)
     xml_text = _read_urdf_text(path)
     description = urdf_checks.read_description(xml_text)
@@ -157,23 +162,27 @@ def _as_path(path) -> Path:
     if isinstance(path, bytes):
         path = os.fsdecode(path)
     if not isinstance(path, str | os.PathLike):
-        raise InvalidInputError(f"the URDF path must be a str or os.PathLike; got {path!r} "
-                                f"({type(path).__name__})")
+        raise InvalidInputError(f"the URDF path must be a str or os.PathLike; got "
+                                f"{_short(path)} ({type(path).__name__})")
+    _refuse_text_as_path(os.fspath(path))
     return Path(path)
 
 
 def _read_urdf_text(path: Path) -> str:
-    if not path.exists():
-        raise URDFNotFoundError(f"URDF file not found: {path}")
-    if not path.is_file():
-        raise URDFNotFoundError(f"URDF path is not a file: {path}")
-    raw = path.read_bytes()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise URDFParseError(f"{path}: not UTF-8 text ({exc})") from exc
+    """The URDF's text: a regular file of at most :data:`~nftsmc_pin.checks.ROBOT_FILE_LIMIT`."""
+    text = read_text(path, "URDF", limit=ROBOT_FILE_LIMIT, error=URDFNotFoundError,
+                     decode_error=URDFParseError)
     check_xml(text, path)
     return text
+
+
+def _refuse_text_as_path(path: str) -> None:
+    """Refuse URDF text given where a path is expected, with the first characters only."""
+    head = path.lstrip()
+    if head.startswith("<") and (">" in head) and not os.path.lexists(path):
+        raise URDFNotFoundError(
+            f"the URDF path {' '.join(head[:40].split())!r}... looks like URDF text, not a "
+            "path: load_model reads a file; write the text to a .urdf file and pass its path")
 
 
 def check_xml(text: str, source: str | os.PathLike = "<string>") -> None:

@@ -227,6 +227,39 @@ def check_description(description: Description, source: str | os.PathLike, *,
             value = getattr(spec, key)
             if value is not None and value < 0:
                 raise URDFModelError(f"{where}: its {key} must be >= 0 [{unit}]; got {value:g}")
+    check_tree(description, source)
+
+
+def check_tree(description: Description, source: str | os.PathLike) -> None:
+    """Refuse joints that do not make a tree: a link with two parents, a kinematic loop.
+
+    A URDF describes a tree (each link the child of at most one joint); Pinocchio reports
+    a loop only as a body it cannot find.
+
+    Raises:
+        URDFModelError: naming the link and its joints, or the links of the loop.
+    """
+    parent_of: dict[str, str] = {}
+    for spec in description.joints.values():
+        if spec.child is None:
+            continue
+        if spec.child in parent_of:
+            raise URDFModelError(
+                f"{source}: link {spec.child!r} is the child of joints "
+                f"{parent_of[spec.child]!r} and {spec.name!r}: a kinematic loop, which a URDF "
+                "(a tree) cannot describe; remove one of the joints")
+        parent_of[spec.child] = spec.name
+    parents = {spec.child: spec.parent for spec in description.joints.values()
+               if spec.child is not None}
+    for start in parents:
+        seen, link = [start], parents[start]
+        while link in parents and link not in seen:
+            seen.append(link)
+            link = parents[link]
+        if link in seen:
+            loop = " -> ".join([*seen[seen.index(link):], link])
+            raise URDFModelError(f"{source}: the joints make a loop ({loop}) with no root "
+                                 "link; a URDF is a tree hanging from one root link")
 
 
 def check_mimic(description: Description, model: pin.Model, source: str | os.PathLike) -> None:
@@ -268,6 +301,8 @@ def check_mass_matrix(model: pin.Model, source: str | os.PathLike) -> None:
     for dof, value in enumerate(diagonal):
         if value <= tolerance:
             name = model.names[_joint_of_dof(model, dof)]
+            if value > 0:
+                _refuse_mass_spread(model, source, name, dof, value, diagonal)
             raise URDFModelError(
                 f"{source}: joint {name!r} has no inertia behind it: the links it moves have "
                 f"zero mass and zero inertia about its axis (M[{dof},{dof}] = {value:g} at the "
@@ -284,3 +319,37 @@ def check_mass_matrix(model: pin.Model, source: str | os.PathLike) -> None:
             f"direction moves joint {name!r} most: some motion of the joints moves no mass")
 
 
+
+
+def _link_name(model: pin.Model, joint_id: int) -> str:
+    """The URDF link a Pinocchio body is (the child link of its joint)."""
+    for frame in model.frames:
+        if frame.type == pin.FrameType.BODY and frame.parentJoint == joint_id:
+            return frame.name
+    return model.names[joint_id]
+
+
+def _refuse_mass_spread(model: pin.Model, source, name: str, dof: int, value: float,
+                        diagonal: np.ndarray) -> None:
+    r"""Refuse masses too far apart for double precision (1e300 kg and 1 kg), if that is why.
+
+    A joint whose :math:`M_{ii} > 0` is still below :data:`MASS_MATRIX_RTOL` times the
+    largest diagonal entry moves mass, but too little beside the heaviest body for the
+    dynamics (:math:`M^{-1}`) to be computed in double precision: the message names the
+    heaviest and the lightest body and their ratio. Returns when the masses are not that
+    far apart (the caller's "no inertia behind it" is then the reason).
+    """
+    masses = {j: model.inertias[j].mass for j in range(1, model.njoints)}
+    heavy = max(masses, key=masses.get)
+    light = min((j for j in masses if masses[j] > 0), key=masses.get, default=None)
+    if light is None or masses[heavy] * MASS_MATRIX_RTOL <= masses[light]:
+        return
+    top = int(np.argmax(diagonal))
+    raise URDFModelError(
+        f"{source}: link {_link_name(model, heavy)!r} ({masses[heavy]:.3g} kg) is "
+        f"{masses[heavy] / masses[light]:.3g} times heavier than link "
+        f"{_link_name(model, light)!r} ({masses[light]:.3g} kg), beyond what double "
+        f"precision can hold in one mass matrix: joint {name!r}'s M[{dof},{dof}] = "
+        f"{value:.3g} is {value / diagonal[top]:.3g} of M[{top},{top}] = {diagonal[top]:.3g} "
+        f"(under {MASS_MATRIX_RTOL:g}), so its acceleration cannot be computed; check the "
+        "<mass> values (and their units)")

@@ -36,8 +36,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..checks import flag, positive_number
-from ..exceptions import InvalidInputError, UnsupportedModelError
+from ..checks import ROBOT_FILE_LIMIT, flag, positive_number, read_text
+from ..exceptions import (
+    InvalidInputError,
+    UnsupportedModelError,
+    URDFNotFoundError,
+    URDFParseError,
+)
 from ..model.cache import cached
 from ..model.dynamics import mass_matrix
 from .extra import import_mujoco
@@ -83,7 +88,8 @@ class MujocoPlant:
 
     Raises:
         MissingExtraError: the mujoco package is not installed.
-        URDFNotFoundError, URDFParseError, URDFModelError: as :func:`load_model`.
+        URDFNotFoundError, URDFParseError, URDFModelError: as :func:`load_model` (an
+            MJCF file too: not a regular file, too large, or not UTF-8 text).
         UnsupportedModelError: a joint MuJoCo and Pinocchio do not share, a MuJoCo
             compile error, or models that disagree (mass matrix or bias forces).
         InvalidInputError: a bad option.
@@ -117,9 +123,10 @@ class MujocoPlant:
                                     f"got {integrator!r}")
         if timestep is not None:  # None: dt / substeps of each run
             timestep = positive_number("MujocoPlant", "timestep", timestep, "s")
-        if point_mass_inertia is not None and not (
-                isinstance(point_mass_inertia, int | float) and point_mass_inertia > 1e-15
-                and np.isfinite(point_mass_inertia)):
+        if point_mass_inertia is not None and not (  # True is no inertia floor
+                isinstance(point_mass_inertia, int | float)
+                and not isinstance(point_mass_inertia, bool)
+                and point_mass_inertia > 1e-15 and np.isfinite(point_mass_inertia)):
             raise InvalidInputError("MujocoPlant: point_mass_inertia must be None or a number "
                                     f"> 1e-15 [kg m^2]; got {point_mass_inertia!r}")
         self.path = Path(path)
@@ -146,11 +153,10 @@ class MujocoPlant:
     def _read(self, mujoco, edit):
         from ..model.loader import load_model, load_unlocked, lock_configuration
 
-        if not self.path.is_file():
-            from ..exceptions import URDFNotFoundError
-
-            raise URDFNotFoundError(f"robot file not found: {self.path}")
-        text = self.path.read_text(encoding="utf-8", errors="replace")
+        # A regular UTF-8 file of bounded size: MuJoCo would read a Latin-1 file and fail
+        # later, on its first name (UnicodeDecodeError).
+        text = read_text(self.path, "robot", limit=ROBOT_FILE_LIMIT, error=URDFNotFoundError,
+                         decode_error=URDFParseError)
         if _root_tag(text, self.path) == "mujoco":
             if self.lock_joints:
                 raise UnsupportedModelError(

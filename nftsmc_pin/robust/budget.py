@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..checks import jsonable
+from ..checks import _got, _short, jsonable, real_array
 from ..exceptions import BudgetError
 from ..model.perturb import add_payload, scale_inertias
 
@@ -40,11 +40,10 @@ MAX_VERTICES = 256
 
 def _range(name: str, value, *, low: float | None = None, strict: bool = False) -> tuple:
     """(lo, hi) floats from a number or a pair; lo <= hi, lo >= ``low`` (> if ``strict``)."""
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    array = real_array(value)  # None for a bool, text, or an integer beyond a double's range
+    if array is None:
         raise BudgetError(f"Uncertainty: {name} must be a number or a (low, high) pair; "
-                          f"got {value!r}") from exc
+                          f"got {_got(value)}")
     if array.ndim == 0:
         array = np.array([array, array])
     if array.shape != (2,):
@@ -77,11 +76,10 @@ def _widest(mass_scale) -> float:
 
 
 def _nonneg(name: str, value):
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    array = real_array(value)
+    if array is None:
         raise BudgetError(f"Uncertainty: {name} must be a number >= 0 or one per joint; "
-                          f"got {value!r}") from exc
+                          f"got {_got(value)}")
     if array.ndim > 1 or not np.isfinite(array).all() or (array < 0).any():
         raise BudgetError(f"Uncertainty: {name} must be finite and >= 0 (a number or one per "
                           f"joint); got {value!r}")
@@ -132,10 +130,13 @@ class Uncertainty:
         self.initial_rate = _nonneg("initial_rate", self.initial_rate)
         for name in ("noise_q", "noise_v"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise BudgetError(f"Uncertainty: {name} must be a number >= 0; got {value!r}")
-        offset = np.asarray(self.payload_offset, dtype=float)
-        if offset.shape != (3,) or not np.isfinite(offset).all():
+            number = real_array(value)  # refuses True, which would be a 1 rad noise
+            if number is None or number.ndim or not (math.isfinite(number) and number >= 0):
+                raise BudgetError(f"Uncertainty: {name} must be a number >= 0; got "
+                                  f"{_got(value) if number is None else _short(value)}")
+            setattr(self, name, float(number))
+        offset = real_array(self.payload_offset)
+        if offset is None or offset.shape != (3,) or not np.isfinite(offset).all():
             raise BudgetError(f"Uncertainty: payload_offset must be 3 finite numbers [m]; "
                               f"got {self.payload_offset!r}")
         self.payload_offset = tuple(offset.tolist())
@@ -213,7 +214,8 @@ class Uncertainty:
         theirs; measurement noise, the region and the initial errors are kept (they are the
         operating conditions, not the plant's uncertainty). ``fraction`` in [0, 1].
         """
-        if not (isinstance(fraction, int | float) and 0.0 <= fraction <= 1.0):
+        if not (isinstance(fraction, int | float) and not isinstance(fraction, bool)
+                and 0.0 <= fraction <= 1.0):
             raise BudgetError(f"Uncertainty.scaled: fraction must be in [0, 1]; got {fraction!r}")
         f = float(fraction)
 

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from ..checks import positive_number
+from ..checks import flag, positive_number
 from ..controllers import layout
 from ..exceptions import DesignError, InvalidInputError
 from ..sim.reference import Reference, SinusoidReference
@@ -76,6 +76,8 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
     """
     _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolerance,
                      sampling_ratio, j)
+    strict, fit_limits = flag("design", "strict", strict), flag("design", "fit_limits",
+                                                                 fit_limits)
     if fit_limits:
         options = {"dt": dt, "reference": reference, "duration": duration,
                    "bandwidth": bandwidth, "margin": margin, "sampling_ratio": sampling_ratio,

@@ -17,11 +17,13 @@ import os
 import re
 import secrets
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..checks import flag, open_regular
 from ..exceptions import InvalidInputError
 from ..model.dynamics import joint_labels
 
@@ -140,6 +142,7 @@ class Result:
         Returns:
             The path written.
         """
+        compress = flag("Result.save", "compress", compress)
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
@@ -153,24 +156,14 @@ class Result:
         """Read a run written by :meth:`save`, compressed or not (and files of earlier versions).
 
         Raises:
-            InvalidInputError: the file is not a run written by :meth:`save` (an array or
-                the settings is missing, or the settings are not JSON).
+            InvalidInputError: the file is missing or not a regular file, or not a run
+                written by :meth:`save`: not an .npz archive (a URDF, a single array), a
+                truncated or damaged one, an array missing or of Python objects (never
+                unpickled), or settings that are not JSON. One line naming the file.
         """
         names = (*_ARRAYS, "q_final", "v_final", "settings")
-        try:
-            archive = np.load(path, allow_pickle=False)
-        except ValueError as exc:  # not an .npy/.npz file (NumPy then takes it for a pickle)
-            raise InvalidInputError(f"{path} is not a run written by Result.save: {exc}") from None
-        if not isinstance(archive, np.lib.npyio.NpzFile):
-            raise InvalidInputError(f"{path} is not a run written by Result.save: it holds one "
-                                    "array, not an .npz archive")
-        with archive:
-            missing = [name for name in names if name not in archive.files]
-            if missing:
-                raise InvalidInputError(f"{path} is not a run written by Result.save: it has "
-                                        f"no {', '.join(missing)} (it holds {archive.files})")
-            fields = {name: archive[name] for name in names[:-1]}
-            text = str(archive["settings"])
+        with open_regular(path, "run", "run written by Result.save (.npz)") as stream:
+            fields, text = _read_run(path, stream, names)
         try:
             settings = json.loads(text)
         except json.JSONDecodeError as exc:
@@ -200,6 +193,42 @@ class Result:
             writer.writerow(columns)
             writer.writerows(np.hstack(blocks).tolist())
         return path
+
+
+def _read_run(path, stream, names: tuple[str, ...]) -> tuple[dict, str]:
+    """The arrays (but the last name) and the settings' text of the .npz archive ``stream``."""
+    not_run = f"{path} is not a run written by Result.save"
+    try:
+        archive = np.load(stream, allow_pickle=False)
+    except ValueError:  # an .npy of objects, or what NumPy takes for a pickle
+        stream.seek(0)
+        head = stream.read(16)
+        what = ("one array (.npy) of Python objects" if head.startswith(b"\x93NUMPY")
+                else f"no .npz archive (it starts with {head!r})")
+        raise InvalidInputError(f"{not_run}: it holds {what}") from None
+    except (EOFError, OSError, zipfile.BadZipFile) as exc:
+        reason = str(exc) or "it is empty"
+        raise InvalidInputError(f"{not_run}: a truncated or damaged .npz archive ({reason})"
+                                ) from None
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise InvalidInputError(f"{not_run}: it holds one array, not an .npz archive")
+    with archive:
+        missing = [name for name in names if name not in archive.files]
+        if missing:
+            raise InvalidInputError(f"{not_run}: it has no {', '.join(missing)} (it holds "
+                                    f"{archive.files})")
+        fields = {}
+        for name in names:
+            try:
+                fields[name] = archive[name]
+            except ValueError:  # an object array: NumPy would need to unpickle it
+                raise InvalidInputError(f"{not_run}: its {name} holds Python objects, which "
+                                        "are never unpickled (that would run code from the "
+                                        "file)") from None
+            except (EOFError, OSError, zipfile.BadZipFile, zlib.error) as exc:
+                raise InvalidInputError(f"{not_run}: its {name} is truncated or damaged "
+                                        f"({exc})") from None
+    return fields, str(fields.pop(names[-1]))
 
 
 def _labels(value, size: int) -> list[str] | None:

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import _short
 from ..exceptions import InvalidInputError
 from .scenario import Scenario, read_toml
 
@@ -54,11 +55,15 @@ def flatten_ranges(table: dict, prefix: str = "") -> dict[str, tuple[float, floa
                 or not all(isinstance(x, int | float) and not isinstance(x, bool)
                            for x in value)):
             raise InvalidInputError(f"[sample] {name} must be a range [low, high] of two "
-                                    f"numbers; got {value!r}")
-        low, high = float(value[0]), float(value[1])
+                                    f"numbers; got {_short(value)}")
+        try:
+            low, high = float(value[0]), float(value[1])
+        except OverflowError:  # an integer of hundreds of digits
+            low = high = math.inf
         if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-            raise InvalidInputError(f"[sample] {name} must have finite low <= high; "
-                                    f"got {value!r}")
+            shown = ", ".join(_short(x) for x in value)
+            raise InvalidInputError(f"[sample] {name} must have finite low <= high (within "
+                                    f"the range of a double, 1.8e308); got [{shown}]")
         flat[name] = (low, high)
     return flat
 

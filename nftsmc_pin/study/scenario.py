@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..checks import jsonable, per_joint
+from ..checks import _got, _short, jsonable, per_joint, read_text
 from ..controllers.registry import check_gain_names, law_class, law_names, make_controller
 from ..exceptions import InvalidInputError
 from ..model.cache import cached
@@ -77,9 +77,12 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 _SECTIONS = {"reference", "plant", "disturbance", "friction", "noise", "gains", "mujoco"}
 
 #: Keys of the sections whose values are not numbers (or lists of numbers), and their kind.
-_TEXT_KEYS = {("reference", "kind"), ("plant", "payload_frame")}
+_TEXT_KEYS = {("reference", "kind"), ("plant", "payload_frame"), ("mujoco", "integrator")}
+#: Keys that take true or false (the MuJoCo plant's switches).
+_FLAG_KEYS = {("mujoco", "contacts"), ("mujoco", "joint_limits"), ("mujoco", "damping")}
 #: Keys that take one number, not one per joint.
-_SCALAR_KEYS = {("plant", "payload"), ("disturbance", "step_time")}
+_SCALAR_KEYS = {("plant", "payload"), ("disturbance", "step_time"), ("mujoco", "timestep"),
+                ("mujoco", "point_mass_inertia")}
 #: Keys that take a non-negative integer (seeds of random generators).
 _SEED_KEYS = {("disturbance", "random_seed"), ("noise", "seed")}
 #: Gains that take an integer (the sign function's order j; None is the exact sign).
@@ -87,12 +90,28 @@ _INTEGER_GAINS = {"j"}
 
 
 def _kind(value) -> str:
-    return f"{value!r} ({type(value).__name__})"
+    if _is_real(value) and not _fits(value):  # a 401-digit integer: never printed whole
+        return _got(value)
+    return f"{_short(value)} ({type(value).__name__})"
+
+
+def _is_real(value) -> bool:
+    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and not isinstance(value, np.bool_))
+
+
+def _fits(value) -> bool:
+    """Whether the real number ``value`` is a double (a TOML integer may not be: 10**400)."""
+    try:
+        float(value)
+    except OverflowError:
+        return False
+    return True
 
 
 def _is_number(value) -> bool:
-    return (isinstance(value, numbers.Real) and not isinstance(value, bool)
-            and not isinstance(value, np.bool_))
+    """A real number that a double holds (not a bool)."""
+    return _is_real(value) and _fits(value)
 
 
 def _is_numbers(value) -> bool:
@@ -105,14 +124,21 @@ def _is_numbers(value) -> bool:
 
 
 def _integral(value) -> bool:
+    """An integer, or a float with an integral value (an integer of any size: a seed)."""
+    if isinstance(value, numbers.Integral):
+        return _is_real(value)
     return _is_number(value) and math.isfinite(value) and float(value).is_integer()
 
 
 def check_scenario_values(values: dict) -> None:
     """Check the types of a scenario's values, naming the key of the first wrong one.
 
-    Numbers are real numbers or lists of them (one per joint); text keys are strings; seeds
-    are non-negative integers (2.7 is refused, not truncated); ``j`` is an integer or None.
+    Numbers are real numbers a double holds, or lists of them (one per joint); text keys
+    are strings; the ``[mujoco]`` switches are true or false; seeds are non-negative
+    integers (2.7 is refused, not truncated); ``j`` is an integer or None;
+    ``torque_limit`` may also be ``"urdf"``. What the values mean is checked where they
+    are used, by the API (:class:`~nftsmc_pin.mujoco.plant.MujocoPlant`'s ``integrator``
+    name, a law's ``torque_limit``), with the same messages.
 
     Raises:
         InvalidInputError: a value of the wrong type, e.g. ``urdf = 5`` or
@@ -135,7 +161,8 @@ def check_scenario_values(values: dict) -> None:
                                   and values[key] > 0):
             fail(f"'{key}'", "a positive number [s]", values[key])
     substeps = values.get("substeps")
-    if substeps is not None and not (_integral(substeps) and substeps >= 1):
+    if substeps is not None and not (_integral(substeps) and _fits(substeps)
+                                     and substeps >= 1):
         fail("'substeps'", "an integer >= 1 (or absent: automatic)", substeps)
     if not isinstance(values.get("allow_outside_limits", False), bool):
         fail("'allow_outside_limits'", "true or false", values["allow_outside_limits"])
@@ -149,23 +176,27 @@ def check_scenario_values(values: dict) -> None:
         if not isinstance(table, dict):
             fail(f"[{section}]", "a table of keys", table)
         for key, value in table.items():
-            name = f"[{section}] {key}"
-            if (section, key) in _TEXT_KEYS:
-                if not isinstance(value, str):
-                    fail(name, "a string", value)
-            elif (section, key) in _SEED_KEYS:
-                if not (_integral(value) and value >= 0):
-                    fail(name, "a non-negative integer (a seed)", value)
-            elif (section, key) in _SCALAR_KEYS:
-                if not _is_number(value):
-                    fail(name, "a number", value)
-            elif section == "gains" and key in _INTEGER_GAINS:
-                if not (value is None or _integral(value)):
-                    fail(name, "an integer (or none: the exact sign)", value)
-            elif section == "gains" and value is None:
-                continue  # e.g. torque_limit = none; the controller checks its own gains
-            elif not _is_numbers(value):
-                fail(name, "a number or a list of numbers", value)
+            wanted = _wanted(section, key, value)
+            if wanted is not None:
+                fail(f"[{section}] {key}", wanted, value)
+
+
+def _wanted(section: str, key: str, value) -> str | None:
+    """What the value of ``[section] key`` must be, if ``value`` is not that; else None."""
+    if (section, key) in _TEXT_KEYS:
+        return None if isinstance(value, str) else "a string"
+    if (section, key) in _FLAG_KEYS:
+        return None if isinstance(value, bool) else "true or false"
+    if (section, key) in _SEED_KEYS:
+        return None if _integral(value) and value >= 0 else "a non-negative integer (a seed)"
+    if (section, key) in _SCALAR_KEYS:
+        return None if _is_number(value) else "a number"
+    if section == "gains" and key in _INTEGER_GAINS:
+        return (None if value is None or _integral(value)
+                else "an integer (or none: the exact sign)")
+    if section == "gains" and (value is None or (key == "torque_limit" and isinstance(value, str))):
+        return None  # torque_limit = none or "urdf": the controller checks its own gains
+    return None if _is_numbers(value) else "a number or a list of numbers"
 
 
 @dataclass
@@ -400,24 +431,17 @@ class Prepared:
 
 
 def read_toml(path: str | Path, what: str) -> dict:
-    """The tables of a TOML file.
+    """The tables of a TOML file (a leading UTF-8 byte-order mark is allowed).
+
+    Read by :func:`nftsmc_pin.checks.read_text`: a FIFO or a device is refused at once,
+    and a file over :data:`~nftsmc_pin.checks.TEXT_FILE_LIMIT` is refused unread.
 
     Raises:
-        InvalidInputError: the file is missing, a folder, unreadable, not text (UTF-8) or
-            not valid TOML.
+        InvalidInputError: the file is missing, a folder, not a regular file, too large,
+            unreadable, not text (UTF-8) or not valid TOML.
     """
-    path = Path(path)
+    text = read_text(path, what, "TOML file")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise InvalidInputError(f"{what} file not found: {path}") from exc
-    except IsADirectoryError as exc:
-        raise InvalidInputError(f"{what} file {path} is a folder, not a TOML file") from exc
-    except UnicodeDecodeError as exc:
-        raise InvalidInputError(f"{what} file {path} is not a text (UTF-8) TOML file: "
-                                f"byte {exc.start} is {exc.object[exc.start:exc.start + 1]!r}"
-                                ) from exc
-    except OSError as exc:
-        raise InvalidInputError(f"{what} file {path} cannot be read: {exc.strerror}") from exc
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError(f"{path}: not valid TOML: {exc}") from exc

@@ -30,7 +30,7 @@ import os
 import warnings
 from pathlib import Path
 
-from ..checks import jsonable
+from ..checks import RUNS_FILE_LIMIT, jsonable, read_bytes
 from ..exceptions import InvalidInputError, ResultsFileWarning, ResultsWriteError, StudyLockedError
 
 try:
@@ -175,10 +175,9 @@ class ResultsFile:
     # -- reading a resumed file ---------------------------------------------------------
 
     def _read(self) -> None:
-        try:
-            text = self.path.read_bytes().decode("utf-8", errors="replace")
-        except OSError as exc:
-            raise ResultsWriteError(f"cannot read {self.path}: {exc.strerror or exc}") from exc
+        raw = read_bytes(self.path, "results", "study's results file (runs.jsonl)",
+                         RUNS_FILE_LIMIT)  # a FIFO or a device refused at once, its size capped
+        text = raw.decode("utf-8", errors="replace")  # a cut multi-byte row is set aside
         lines = text.splitlines()
         if not lines:
             raise InvalidInputError(f"{self.path} is empty: not a study's results file")
