@@ -118,6 +118,10 @@ def _short(value, limit: int = 120) -> str:
     """``repr(value)`` on one line, cut at ``limit`` characters; a huge integer as ``%.3g``."""
     if _huge_integer(value):  # never hundreds of digits in a message
         return f"{Decimal(value):.3g} (an integer of {Decimal(value).adjusted() + 1} digits)"
+    if isinstance(value, list | tuple) and any(_huge_integer(x) for x in value):
+        text = ", ".join(_short(x, limit) for x in value)
+        text = f"[{text}]" if isinstance(value, list) else f"({text})"
+        return text if len(text) <= limit else text[:limit] + "..."
     text = " ".join(repr(value.item() if isinstance(value, np.generic) else value).split())
     return text if len(text) <= limit else text[:limit] + "..."
 

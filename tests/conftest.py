@@ -1,6 +1,9 @@
-"""Shared fixtures: the paper's arm and three example-robot-data robots."""
+"""Shared fixtures: the paper's arm, three example-robot-data robots, a FIFO no one writes."""
 
 from __future__ import annotations
+
+import os
+import threading
 
 import numpy as np
 import pytest
@@ -43,3 +46,53 @@ def pytest_addoption(parser):
 def full_size(request) -> bool:
     """True with --full-size: slow studies run as documented instead of reduced."""
     return request.config.getoption("--full-size")
+
+
+class Fifo:
+    """A named pipe no one writes to, and a guard so that a reader blocked on it fails, not hangs.
+
+    ``open()`` of a FIFO for reading blocks until a writer comes: :meth:`call` runs the
+    code under test in a thread and, if it is still running after ``seconds``, opens the
+    FIFO for writing (which releases the reader's ``open``) and fails the test.
+    """
+
+    def __init__(self, path):
+        self.path = path
+        os.mkfifo(path)
+
+    def call(self, function, seconds: float = 20.0):
+        """``function()``'s value; its exception is raised here; a block fails the test."""
+        outcome = {}
+
+        def target():
+            try:
+                outcome["value"] = function()
+            except BaseException as exc:  # re-raised in the test's thread
+                outcome["error"] = exc
+
+        thread = threading.Thread(target=target, daemon=True)
+        thread.start()
+        thread.join(seconds)
+        if thread.is_alive():
+            self.release()
+            thread.join(5.0)
+            pytest.fail(f"still blocked on the FIFO {self.path} after {seconds:g} s")
+        if "error" in outcome:
+            raise outcome["error"]
+        return outcome.get("value")
+
+    def release(self) -> None:
+        """Open the FIFO for writing and close it: a reader blocked in open() reads EOF."""
+        try:
+            fd = os.open(self.path, os.O_WRONLY | os.O_NONBLOCK)
+        except OSError:  # no reader: nothing to release
+            return
+        os.close(fd)
+
+
+@pytest.fixture
+def fifo(tmp_path):
+    """A FIFO ``tmp_path/fifo.toml`` (see :class:`Fifo`); released after the test."""
+    pipe = Fifo(tmp_path / "fifo.toml")
+    yield pipe
+    pipe.release()

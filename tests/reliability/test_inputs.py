@@ -8,8 +8,15 @@ that none leaks out.
 
 from __future__ import annotations
 
+import gc
+import json
 import math
+import os
+import re
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -18,10 +25,19 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import nftsmc_pin as nf
+from nftsmc_pin import checks
+from nftsmc_pin.checks import ROBOT_FILE_LIMIT, TEXT_FILE_LIMIT
+from nftsmc_pin.cli.design import read_design
 from nftsmc_pin.controllers import signs as _kernels
 from nftsmc_pin.controllers.signs import J_MAX
-from nftsmc_pin.exceptions import InsufficientMemoryError, SimulationDivergedError
+from nftsmc_pin.exceptions import (
+    InsufficientMemoryError,
+    SimulationDivergedError,
+    URDFNotFoundError,
+)
+from nftsmc_pin.model.cache import file_sha256
 from nftsmc_pin.paper import NFTSMC_GAINS, Q0, SMC_GAINS, TSMC_GAINS
+from nftsmc_pin.robust.budget import Uncertainty
 from nftsmc_pin.sim import memory as _memory
 from nftsmc_pin.sim import setup as simulate_module
 from nftsmc_pin.sim.disturbance import (
@@ -38,6 +54,8 @@ from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.sim.metrics import metrics
 from nftsmc_pin.sim.reference import QuinticReference, Reference, SinusoidReference
 from nftsmc_pin.sim.result import Result
+from nftsmc_pin.study.samples import Study
+from nftsmc_pin.study.scenario import Scenario
 
 SETTINGS = settings(max_examples=100, deadline=None)
 EQ25 = {"offset": [math.pi / 4, -math.pi / 3], "amplitude": [math.pi / 6, math.pi / 3],
@@ -659,3 +677,196 @@ def test_the_inputs_page_code_runs(tmp_path, monkeypatch):
     for block in blocks:
         exec(compile(block, "inputs.md", "exec"), namespace)
     assert namespace["tau"].shape == (2,) and namespace["run"].record_every == 10
+
+
+# -- text inputs are files, read whole and bounded -------------------------------------------
+
+def _design_json(path, prefix: bytes = b"") -> str:
+    path.write_bytes(prefix + json.dumps({"controller": "smc", "gains": {"K": 1.0}}).encode())
+    return str(path)
+
+
+def _resume_runs(path):
+    """Open ``path`` as a resumed study's results file (what ``--resume`` reads)."""
+    from nftsmc_pin.study.store import ResultsFile
+
+    ResultsFile(path, {"study": {}}, resume=True)
+
+
+#: Every reader of a file the library takes: (name, call on a path, the error class).
+READERS = {
+    "scenario": (lambda p: Scenario.from_toml(p), nf.InvalidInputError),
+    "study": (lambda p: Study.from_toml(p), nf.InvalidInputError),
+    "design (--gains-from)": (lambda p: read_design(p), nf.InvalidInputError),
+    "Result.load": (lambda p: Result.load(p), nf.InvalidInputError),
+    "URDF": (lambda p: nf.load_model(p), URDFNotFoundError),
+    "runs.jsonl (resume)": (_resume_runs, nf.InvalidInputError),
+}
+
+
+@pytest.mark.parametrize("reader", sorted(READERS))
+def test_a_fifo_is_refused_at_once(fifo, reader):
+    call, error = READERS[reader]
+    with pytest.raises(error, match=r"is a FIFO \(named pipe\), not a regular file: refused"):
+        fifo.call(lambda: call(fifo.path))  # a regression blocks in open(): fails in 20 s
+    assert file_sha256(fifo.path) is None  # the robot cache's digest does not read it either
+
+
+_DEVICE_CHILD = """
+import resource, sys
+resource.setrlimit(resource.RLIMIT_AS, (4 * 2**30, 4 * 2**30))  # a regression: MemoryError
+from tests.reliability.test_inputs import READERS
+for device in ("/dev/zero", "/dev/urandom"):
+    for name, (call, error) in sorted(READERS.items()):
+        try:
+            call(device)
+        except error as exc:
+            print(device, "|", name, "|", exc)
+        except BaseException as exc:
+            print(device, "|", name, "|", type(exc).__name__, exc)
+"""
+
+
+def test_a_device_is_refused_unread():
+    """/dev/zero and /dev/urandom never end: each reader refuses them before reading.
+
+    In a child process with 4 GiB of address space and a time limit, so that a regression
+    fails this test instead of filling the machine's memory.
+    """
+    checkout = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, "-c", _DEVICE_CHILD], capture_output=True,
+                          text=True, timeout=120, cwd=checkout,
+                          env={**os.environ, "PYTHONPATH": str(checkout)})
+    answers = {tuple(line.split(" | ", 2)[:2]): line.split(" | ", 2)[2]
+               for line in done.stdout.splitlines()}
+    assert set(answers) == {(d, r) for d in ("/dev/zero", "/dev/urandom") for r in READERS}, \
+        done.stdout + done.stderr
+    for (device, reader), message in answers.items():
+        assert f"{device} is a character device, not a regular file" in message, (reader,
+                                                                                  message)
+
+
+@pytest.mark.parametrize("reader", ["scenario", "study", "design (--gains-from)", "URDF"])
+def test_an_oversize_file_is_refused_unread(tmp_path, reader):
+    call, error = READERS[reader]
+    limit = ROBOT_FILE_LIMIT if reader == "URDF" else TEXT_FILE_LIMIT
+    path = tmp_path / "huge"
+    with path.open("wb") as stream:  # sparse: nothing written but its size
+        stream.truncate(limit + 1)
+    with pytest.raises(error, match=r"is \d.* more than the \d+ MiB a .* may have here"):
+        call(path)
+
+
+def test_a_resumed_results_file_over_its_cap_says_the_cap(tmp_path, monkeypatch):
+    from nftsmc_pin.study import store
+
+    path = tmp_path / "runs.jsonl"
+    path.write_text('{"study": {}}\n' + '{"sample": 0}\n' * 100)
+    monkeypatch.setattr(store, "RUNS_FILE_LIMIT", 1024)
+    with pytest.raises(nf.InvalidInputError, match=r"runs.jsonl is 1.\d+ KiB, more than the "
+                       r"1 KiB a study's results file \(runs.jsonl\) may have here"):
+        _resume_runs(path)
+    assert store.RUNS_FILE_LIMIT == 1024 and checks.RUNS_FILE_LIMIT == 2 * 2**30
+
+
+def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
+    bom = b"\xef\xbb\xbf"
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_bytes(bom + f'urdf = "{nf.paper_urdf()}"\nduration = 0.5\n'.encode())
+    assert Scenario.from_toml(scenario).duration == 0.5
+    study = tmp_path / "study.toml"
+    study.write_bytes(scenario.read_bytes() + b"[sample]\nplant.payload = [0.0, 1.0]\n")
+    assert Study.from_toml(study).ranges == {"plant.payload": (0.0, 1.0)}
+    assert read_design(_design_json(tmp_path / "design.json", bom))["controller"] == "smc"
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_bytes(bom + nf.paper_urdf().read_bytes())
+    assert nf.load_model(urdf).nv == 2
+
+
+@pytest.mark.parametrize(("toml", "key"), [
+    ("duration = {big}", "'duration'"), ("dt = {big}", "'dt'"), ("substeps = {big}", "'substeps'"),
+    ("[plant]\npayload = {big}", r"\[plant\] payload"),
+    ("[gains]\nK = {big}", r"\[gains\] K"), ("[friction]\nviscous = [1, {big}]", "viscous"),
+    ("[sample]\nplant.payload = [0, {big}]", r"\[sample\] plant.payload"),
+])
+def test_a_huge_toml_integer_is_an_error_naming_the_key(tmp_path, toml, key):
+    path = tmp_path / "scenario.toml"
+    path.write_text(f'urdf = "{nf.paper_urdf()}"\n' + toml.format(big="9" * 401) + "\n")
+    with pytest.raises(nf.InvalidInputError, match=key) as caught:
+        Study.from_toml(path) if "[sample]" in toml else Scenario.from_toml(path)
+    message = str(caught.value)
+    assert "1e+401" in message or "1.00e+401" in message, message
+    assert not re.search(r"\d{25}", message), message  # never the 401 digits
+
+
+def test_a_huge_integer_gain_is_shown_in_three_digits(arm):
+    with pytest.raises(nf.InvalidGainError, match=r"K must be a number .*got 1.00e\+401 \(an "
+                       r"integer of 401 digits\), beyond the range of a double") as caught:
+        nf.SMC(arm, **dict(SMC_GAINS, K=int("9" * 401)))
+    assert not re.search(r"\d{25}", str(caught.value))
+
+
+@pytest.mark.parametrize(("call", "pattern"), [
+    (lambda: nf.load_model(nf.paper_urdf(), allow_nonphysical_inertia="no"),
+     "allow_nonphysical_inertia must be True or False; got 'no'"),
+    (lambda: nf.load_model(nf.paper_urdf(), floating_base="no"),
+     "floating_base must be True or False; got 'no'"),
+    (lambda: Uncertainty(noise_q=True), r"noise_q must be a number >= 0; got True"),
+    (lambda: Uncertainty(noise_v=np.True_), r"noise_v must be a number >= 0"),
+    (lambda: Uncertainty(disturbance=True), r"disturbance must be a number >= 0 .*True"),
+    (lambda: Uncertainty(payload=(0.0, True)), r"payload must be a number or a \(low, high\)"),
+    (lambda: Uncertainty(mass_scale=True), r"mass_scale must be a number or a \(low, high\)"),
+    (lambda: Uncertainty(payload_offset=(True, 0, 0)), "payload_offset must be 3 finite"),
+    (lambda: checks.positive_number("o", "x", True), r"x must be a finite number > 0; got True"),
+    (lambda: checks.real_number("o", "x", True, "x > 0"), "x must be a real number"),
+    (lambda: checks.integer("o", "x", True, 0), "x must be an integer >= 0; got True"),
+])
+def test_a_bool_is_no_number_and_a_flag_is_a_bool(call, pattern):
+    with pytest.raises(nf.InvalidInputError, match=pattern):
+        call()
+
+
+def test_flags_of_design_and_save_are_bools(arm, tmp_path):
+    with pytest.raises(nf.InvalidInputError, match="design: strict must be True or False"):
+        nf.design(arm, "smc", Uncertainty(), dt=1e-3, strict="no")
+    result = simulate(arm, nf.SMC(arm, **SMC_GAINS), None, Q0, [0.0, 0.0], 0.01, 1e-3)
+    with pytest.raises(nf.InvalidInputError, match=r"Result.save: compress must be True or Fal"):
+        result.save(tmp_path / "run.npz", compress="no")
+
+
+def _truncated(path):
+    good = Path(__file__).resolve().parents[1] / "data" / "result_0.1.0.npz"
+    path.write_bytes(good.read_bytes()[:2000])
+
+
+def _npy(path, array):
+    with path.open("wb") as stream:  # np.save(path) would add ".npy" to the name
+        np.save(stream, array, allow_pickle=True)
+
+
+def _object_member(path):
+    arrays = dict(np.load(Path(__file__).resolve().parents[1] / "data" / "result_0.1.0.npz"))
+    arrays["e"] = np.array([{"a": 1}], dtype=object)
+    np.savez(path, **arrays)
+
+
+@pytest.mark.parametrize(("make", "pattern"), [
+    (_truncated, "a truncated or damaged .npz archive"),
+    (lambda p: p.write_bytes(b""), r"a truncated or damaged .npz archive \(No data left"),
+    (lambda p: _npy(p, np.array([{"a": 1}], dtype=object)),
+     r"it holds one array \(.npy\) of Python objects"),
+    (lambda p: _npy(p, np.zeros(3)), "it holds one array, not an .npz archive"),
+    (_object_member, "its e holds Python objects, which are never unpickled"),
+    (lambda p: p.write_bytes(nf.paper_urdf().read_bytes()),
+     r"it holds no .npz archive \(it starts with b'<\?xml"),
+])
+def test_result_load_of_a_wrong_file_is_one_error(tmp_path, make, pattern):
+    path = tmp_path / "run.npz"
+    make(path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(nf.InvalidInputError, match=pattern) as error:
+            Result.load(path)
+        gc.collect()  # an unclosed file would warn now
+    assert str(path) in str(error.value) and "allow_pickle" not in str(error.value)
+    assert not [w for w in caught if issubclass(w.category, ResourceWarning)]
