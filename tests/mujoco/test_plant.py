@@ -24,6 +24,8 @@ from nftsmc_pin.exceptions import (  # noqa: E402
     MissingExtraError,
     SimulationDivergedError,
     UnsupportedModelError,
+    URDFNotFoundError,
+    URDFParseError,
 )
 from nftsmc_pin.model.robots import example_robot_urdf  # noqa: E402
 from nftsmc_pin.mujoco import plant as mujoco_plant  # noqa: E402
@@ -563,3 +565,37 @@ def test_a_mujoco_plant_gets_the_controller_and_reference_checks_of_ours(plants)
         simulate(plant, object(), None, q0, np.zeros(2), 0.01, 1e-3)
     with pytest.raises(InvalidInputError, match=r"reference Flat: q_ref must have shape"):
         simulate(plant, law, Flat(), q0, np.zeros(2), 0.01, 1e-3)
+
+
+def test_a_latin1_mjcf_is_refused_at_load(tmp_path):
+    """MuJoCo reads a Latin-1 file; the plant then fails on its first name: refused at load."""
+    path = tmp_path / "latin1.xml"
+    path.write_bytes(MJCF_ARM.replace('model="mjcf_arm"', 'model="caf\xe9"').encode("latin-1"))
+    with pytest.raises(URDFParseError, match=r"latin1.xml is not a text \(UTF-8\) file: byte "
+                       r"\d+ is b'\\xe9'; save it as UTF-8"):
+        MujocoPlant(path)
+
+
+def test_a_robot_file_that_is_a_fifo_is_refused_at_once(fifo):
+    with pytest.raises(URDFNotFoundError, match=r"is a FIFO \(named pipe\), not a regular file"):
+        fifo.call(lambda: MujocoPlant(fifo.path))
+
+
+def test_the_mujoco_options_of_a_scenario_file_are_applied(tmp_path):
+    """contacts, joint_limits, damping and integrator from [mujoco], checked as the API does."""
+    path = tmp_path / "scenario.toml"
+    head = f'urdf = "{nf.paper_urdf()}"\nduration = 0.01\nplant_engine = "mujoco"\n[mujoco]\n'
+    path.write_text(head + 'contacts = true\njoint_limits = true\ndamping = false\n'
+                    'integrator = "implicitfast"\ntimestep = 5e-4\n')
+    settings = Scenario.from_toml(path).run().settings["mujoco"]
+    assert (settings["contacts"], settings["joint_limits"], settings["damping"],
+            settings["integrator"], settings["timestep"]) == (True, True, False,
+                                                              "implicitfast", 5e-4)
+    path.write_text(head + 'integrator = "Verlet"\n')
+    with pytest.raises(InvalidInputError, match=r"MujocoPlant: integrator must be one of "
+                       r"\('RK4', 'Euler', 'implicit', 'implicitfast'\); got 'Verlet'"):
+        Scenario.from_toml(path).run()
+    path.write_text(head + 'contacts = "yes"\n')
+    with pytest.raises(InvalidInputError, match=r"scenario \[mujoco\] contacts must be true or "
+                       r"false; got 'yes'"):
+        Scenario.from_toml(path)

@@ -458,3 +458,29 @@ def test_a_reader_that_goes_away_is_not_an_error():
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 0, err
     assert err == ""
+
+
+@pytest.mark.parametrize("command", [
+    ["simulate", "--scenario", "{fifo}"], ["montecarlo", "--scenario", "{fifo}"],
+    ["tune", "--controller", "smc", "--bound", "K=1,2", "--scenario", "{fifo}"],
+    ["simulate", "--urdf", URDF, "--gains-from", "{fifo}"],
+    ["montecarlo", "--scenario", "{study}", "--gains-from", "{fifo}"]])
+def test_a_fifo_input_is_refused_at_once(capsys, tmp_path, fifo, command):
+    args = [part.format(fifo=fifo.path, study=small_study(tmp_path)) for part in command]
+    err = fifo.call(lambda: one_line_error(capsys, [*args, "--out", str(tmp_path / "out"),
+                                                    "--quiet"]))
+    assert f"{fifo.path} is a FIFO (named pipe), not a regular file: refused" in err
+
+
+def test_scenario_mujoco_options_and_urdf_torque_limit_run(capsys, tmp_path):
+    pytest.importorskip("mujoco")
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(f'urdf = "{URDF}"\nplant_engine = "mujoco"\n[mujoco]\ncontacts = false\n'
+                        'joint_limits = true\ndamping = false\nintegrator = "Euler"\n')
+    assert main(["simulate", "--scenario", str(scenario), "--gain", "torque_limit=urdf",
+                 "--out", str(tmp_path / "out"), *FAST]) == 0
+    settings = json.loads((tmp_path / "out" / "summary.json").read_text())["settings"]
+    assert (settings["mujoco"]["integrator"], settings["mujoco"]["joint_limits"]) == ("Euler",
+                                                                                      True)
+    assert settings["scenario"]["gains"] == {"torque_limit": "urdf"}
+    assert "Traceback" not in capsys.readouterr().err

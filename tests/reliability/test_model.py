@@ -21,6 +21,8 @@ from nftsmc_pin.exceptions import (
     ModelWarning,
     NftsmcError,
     URDFModelError,
+    URDFNotFoundError,
+    URDFParseError,
 )
 from nftsmc_pin.model.loader import load_unlocked
 from nftsmc_pin.model.perturb import add_payload, scale_inertias
@@ -141,6 +143,16 @@ NON_PHYSICAL = [
         link("a"), '<link name="b"/>', link("c"), joint(), joint(name="j2", parent="b",
                                                                  child="c")),
      r"the mass matrix is singular at the neutral configuration .* joint 'j(1|2)'"),
+    ("masses 1e300 kg and 1 kg", robot(
+        link("a"), link("b", mass="1e300", origin='<origin xyz="1 0 0"/>'),
+        link("c", origin='<origin xyz="1 0 0"/>'), joint(),
+        joint(name="j2", parent="b", child="c")),
+     r"link 'b' \(1e\+300 kg\) is 1e\+300 times heavier than link 'c' \(1 kg\), beyond what "
+     r"double precision can hold in one mass matrix: joint 'j2'"),
+    ("kinematic loop", robot(link("a"), link("b"), link("c"), joint(),
+                             joint(name="j2", parent="b", child="c"),
+                             joint(name="j3", parent="c", child="b")),
+     r"link 'b' is the child of joints 'j1' and 'j3': a kinematic loop"),
     ("mimic joint", robot(link("a"), link("b"), link("c"), joint(),
                           joint(name="j2", parent="b", child="c",
                                 extra='<mimic joint="j1" multiplier="2" offset="0.1"/>')),
@@ -514,3 +526,27 @@ def test_other_output_on_fd_2_during_a_load_is_passed_on(tmp_path, capfd, monkey
         nf.load_model(write(tmp_path, two(link("b", mass="nan"))))
     err = capfd.readouterr().err
     assert "another thread's line" in err and "Error:" not in err and "at line" not in err
+
+
+def test_a_symlink_loop_is_not_a_missing_file(tmp_path):
+    loop = tmp_path / "loop.urdf"
+    loop.symlink_to(loop)
+    with pytest.raises(URDFNotFoundError, match=r"loop.urdf cannot be read: a loop of symbolic "
+                       r"links"):
+        nf.load_model(loop)
+
+
+def test_urdf_text_given_as_a_path_is_named_so(tmp_path):
+    text = write(tmp_path, two(link("b"))).read_text()
+    with pytest.raises(URDFNotFoundError, match=r"looks like URDF text, not a path: load_model "
+                       r"reads a file; write the text to a .urdf file") as caught:
+        nf.load_model(text)
+    assert len(str(caught.value)) < 300  # the first characters only, not the whole text
+
+
+def test_a_latin1_urdf_is_refused_naming_the_byte(tmp_path):
+    path = tmp_path / "latin1.urdf"
+    path.write_bytes(two(link("b")).replace('name="r"', 'name="caf\xe9"').encode("latin-1"))
+    with pytest.raises(URDFParseError, match=r"latin1.urdf is not a text \(UTF-8\) file: byte "
+                       r"\d+ is b'\\xe9'; save it as UTF-8"):
+        nf.load_model(path)

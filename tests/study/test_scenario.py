@@ -32,3 +32,16 @@ def test_an_unknown_name_in_a_scenario_file_lists_close_ones(tmp_path):
     with pytest.raises(URDFNotFoundError, match=r"ur11, .*close names: ur10; every name: "
                                                 r"nftsmc-pin info --robots"):
         Scenario.from_toml(path)
+
+
+def test_torque_limit_urdf_is_a_scenario_gain(tmp_path):
+    path = tmp_path / "scenario.toml"
+    path.write_text(f'urdf = "{nf.paper_urdf()}"\n[gains]\ntorque_limit = "urdf"\n')
+    scenario = Scenario.from_toml(path)
+    controller = scenario.make_controller(scenario.nominal_model())
+    assert controller.torque_limit.tolist() == [200.0, 100.0]  # the URDF's effort limits
+    path.write_text(f'urdf = "{nf.paper_urdf()}"\n[gains]\ntorque_limit = "max"\n')
+    scenario = Scenario.from_toml(path)
+    with pytest.raises(nf.InvalidGainError, match=r"torque_limit must be None, 'urdf' or "
+                       r"positive numbers; got 'max'"):
+        scenario.make_controller(scenario.nominal_model())
