@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import dataclasses
+import io
 import json
 import os
 import re
@@ -249,10 +250,11 @@ def read_csv(path: str | os.PathLike) -> dict:
         ``s`` (N, nv), ``dof_names`` and ``configuration_names`` (lists of labels).
 
     Raises:
-        InvalidInputError: the file is not such a table (a column of another name, an array
-            missing, an empty or non-numeric cell).
+        InvalidInputError: the file is missing or not a regular file, or not such a table
+            (a column of another name, an array missing, an empty or non-numeric cell).
     """
-    with Path(path).open(newline="") as stream:
+    with io.TextIOWrapper(open_regular(path, "run table", "CSV file"), encoding="utf-8-sig",
+                          newline="") as stream:  # a FIFO or a device refused at once
         rows = list(csv.reader(stream))
     if not rows or rows[0][:1] != ["t"]:
         raise InvalidInputError(f"{path} is not a run's table written by Result.to_csv: its "

@@ -53,7 +53,7 @@ from nftsmc_pin.sim.disturbance import (
 from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.sim.metrics import metrics
 from nftsmc_pin.sim.reference import QuinticReference, Reference, SinusoidReference
-from nftsmc_pin.sim.result import Result
+from nftsmc_pin.sim.result import Result, read_csv
 from nftsmc_pin.study.samples import Study
 from nftsmc_pin.study.scenario import Scenario
 
@@ -699,6 +699,7 @@ READERS = {
     "study": (lambda p: Study.from_toml(p), nf.InvalidInputError),
     "design (--gains-from)": (lambda p: read_design(p), nf.InvalidInputError),
     "Result.load": (lambda p: Result.load(p), nf.InvalidInputError),
+    "read_csv": (lambda p: read_csv(p), nf.InvalidInputError),
     "URDF": (lambda p: nf.load_model(p), URDFNotFoundError),
     "runs.jsonl (resume)": (_resume_runs, nf.InvalidInputError),
 }
