@@ -12,15 +12,18 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
 import os
 import re
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..checks import flag, open_regular
 from ..exceptions import InvalidInputError
 from ..files import written_whole
 from ..model.dynamics import joint_labels
@@ -143,6 +146,7 @@ class Result:
         Raises:
             ResultsWriteError: the file could not be written (a full disk), ``path`` named.
         """
+        compress = flag("Result.save", "compress", compress)
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
@@ -156,24 +160,14 @@ class Result:
         """Read a run written by :meth:`save`, compressed or not (and files of earlier versions).
 
         Raises:
-            InvalidInputError: the file is not a run written by :meth:`save` (an array or
-                the settings is missing, or the settings are not JSON).
+            InvalidInputError: the file is missing or not a regular file, or not a run
+                written by :meth:`save`: not an .npz archive (a URDF, a single array), a
+                truncated or damaged one, an array missing or of Python objects (never
+                unpickled), or settings that are not JSON. One line naming the file.
         """
         names = (*_ARRAYS, "q_final", "v_final", "settings")
-        try:
-            archive = np.load(path, allow_pickle=False)
-        except ValueError as exc:  # not an .npy/.npz file (NumPy then takes it for a pickle)
-            raise InvalidInputError(f"{path} is not a run written by Result.save: {exc}") from None
-        if not isinstance(archive, np.lib.npyio.NpzFile):
-            raise InvalidInputError(f"{path} is not a run written by Result.save: it holds one "
-                                    "array, not an .npz archive")
-        with archive:
-            missing = [name for name in names if name not in archive.files]
-            if missing:
-                raise InvalidInputError(f"{path} is not a run written by Result.save: it has "
-                                        f"no {', '.join(missing)} (it holds {archive.files})")
-            fields = {name: archive[name] for name in names[:-1]}
-            text = str(archive["settings"])
+        with open_regular(path, "run", "run written by Result.save (.npz)") as stream:
+            fields, text = _read_run(path, stream, names)
         try:
             settings = json.loads(text)
         except json.JSONDecodeError as exc:
@@ -210,6 +204,42 @@ class Result:
         return path
 
 
+def _read_run(path, stream, names: tuple[str, ...]) -> tuple[dict, str]:
+    """The arrays (but the last name) and the settings' text of the .npz archive ``stream``."""
+    not_run = f"{path} is not a run written by Result.save"
+    try:
+        archive = np.load(stream, allow_pickle=False)
+    except ValueError:  # an .npy of objects, or what NumPy takes for a pickle
+        stream.seek(0)
+        head = stream.read(16)
+        what = ("one array (.npy) of Python objects" if head.startswith(b"\x93NUMPY")
+                else f"no .npz archive (it starts with {head!r})")
+        raise InvalidInputError(f"{not_run}: it holds {what}") from None
+    except (EOFError, OSError, zipfile.BadZipFile) as exc:
+        reason = str(exc) or "it is empty"
+        raise InvalidInputError(f"{not_run}: a truncated or damaged .npz archive ({reason})"
+                                ) from None
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise InvalidInputError(f"{not_run}: it holds one array, not an .npz archive")
+    with archive:
+        missing = [name for name in names if name not in archive.files]
+        if missing:
+            raise InvalidInputError(f"{not_run}: it has no {', '.join(missing)} (it holds "
+                                    f"{archive.files})")
+        fields = {}
+        for name in names:
+            try:
+                fields[name] = archive[name]
+            except ValueError:  # an object array: NumPy would need to unpickle it
+                raise InvalidInputError(f"{not_run}: its {name} holds Python objects, which "
+                                        "are never unpickled (that would run code from the "
+                                        "file)") from None
+            except (EOFError, OSError, zipfile.BadZipFile, zlib.error) as exc:
+                raise InvalidInputError(f"{not_run}: its {name} is truncated or damaged "
+                                        f"({exc})") from None
+    return fields, str(fields.pop(names[-1]))
+
+
 def _labels(value, size: int) -> list[str] | None:
     """``value`` if it is a list of ``size`` strings (stored joint names), else None."""
     if isinstance(value, list) and len(value) == size and all(isinstance(x, str) for x in value):
@@ -228,10 +258,11 @@ def read_csv(path: str | os.PathLike) -> dict:
         ``s`` (N, nv), ``dof_names`` and ``configuration_names`` (lists of labels).
 
     Raises:
-        InvalidInputError: the file is not such a table (a column of another name, an array
-            missing, an empty or non-numeric cell).
+        InvalidInputError: the file is missing or not a regular file, or not such a table
+            (a column of another name, an array missing, an empty or non-numeric cell).
     """
-    with Path(path).open(newline="") as stream:
+    with io.TextIOWrapper(open_regular(path, "run table", "CSV file"), encoding="utf-8-sig",
+                          newline="") as stream:  # a FIFO or a device refused at once
         rows = list(csv.reader(stream))
     if not rows or rows[0][:1] != ["t"]:
         raise InvalidInputError(f"{path} is not a run's table written by Result.to_csv: its "
