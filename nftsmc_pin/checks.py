@@ -414,7 +414,11 @@ def read_bytes(path, what: str, kind: str = "file", limit: int = TEXT_FILE_LIMIT
     with open_regular(path, what, kind, error) as stream:
         try:
             size = os.fstat(stream.fileno()).st_size
-            raw = b"" if size > limit else stream.read(limit + 1)
+            # read(n) allocates n bytes at once: ask for the file's size (and one byte to see
+            # it grow), the rest up to the limit only if it did
+            raw = b"" if size > limit else stream.read(size + 1)
+            if size < len(raw) <= limit:
+                raw += stream.read(limit + 1 - len(raw))
         except OSError as exc:
             raise error(f"{what} file {path} cannot be read: {exc.strerror or exc}") from None
     if size > limit or len(raw) > limit:

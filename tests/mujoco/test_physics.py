@@ -10,6 +10,7 @@ MuJoCo adds after this code was written would be.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -27,8 +28,11 @@ from nftsmc_pin.mujoco import physics  # noqa: E402
 from nftsmc_pin.mujoco import plant as mujoco_plant  # noqa: E402
 from nftsmc_pin.mujoco.plant import MujocoPlant  # noqa: E402
 from nftsmc_pin.sim.disturbance import SinusoidTorque  # noqa: E402
+from nftsmc_pin.sim.forces import plant_friction_rows  # noqa: E402
+from nftsmc_pin.sim.implicit_friction import friction_rate  # noqa: E402
 from nftsmc_pin.sim.loop import simulate  # noqa: E402
 from nftsmc_pin.sim.reference import SinusoidReference  # noqa: E402
+from nftsmc_pin.sim.stability import AUTO_TARGET  # noqa: E402
 
 #: A two-link arm swinging in gravity (hinges about y), with sites for a spatial tendon.
 ARM = """<mujoco model="arm">
@@ -86,12 +90,20 @@ def arm(tmp_path, name="arm.xml", **parts) -> str:
 
 
 def gap(plant, **options) -> float:
-    """Largest |q_mujoco − q_ours| [rad] of a 1 s computed-torque run on both plants."""
+    """Largest |q_mujoco − q_ours| [rad] of a 1 s computed-torque run on both plants.
+
+    Both take RK4 steps: where our plant would take its friction implicitly (a Coulomb
+    friction RK4 cannot resolve at 2 steps per period, sim.implicit_friction), as many
+    steps as RK4 needs to resolve it, on both.
+    """
     law = ComputedTorque(plant.model, kp=100.0, kd=20.0)
     reference = SinusoidReference(amplitude=0.3, frequency=0.5)
     q0 = np.array([0.3, -0.2])
-    runs = [simulate(p, law, reference, q0, np.zeros(2), 1.0, 1e-3, substeps=2, **options)
-            for p in (plant, plant.model)]
+    rows = plant_friction_rows(plant.model, None)
+    substeps = max(2, math.ceil(1e-3 * friction_rate(plant.model, rows) / AUTO_TARGET))
+    runs = [simulate(p, law, reference, q0, np.zeros(2), 1.0, 1e-3, substeps=substeps,
+                     **options) for p in (plant, plant.model)]
+    assert {run.settings["plant_step"] for run in runs} <= {None, "rk4"}
     return float(np.abs(runs[0].q - runs[1].q).max())
 
 
