@@ -29,29 +29,17 @@ from nftsmc_pin.sim.implicit_friction import (
     implicit_friction_step,
 )
 from nftsmc_pin.sim.loop import simulate
+from tests.sim._chains import write_urdf as write_chain
 
 B, FC, J, VS = 2.0, 1.0, 1.4e-4, 1e-3  # the xArm's last joint: N m s/rad, N m, kg m^2, rad/s
 DT = 1e-3
 
-LINK = """  <link name="{name}"><inertial><origin xyz="0 0 0"/><mass value="0.1"/>
-    <inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/></inertial></link>"""
-JOINT = """  <joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>
-    <origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-30" upper="30" effort="10" velocity="20"/>
-    <dynamics damping="{b}" friction="{f}"/></joint>"""
 
 
 def write_urdf(path, joints) -> str:
-    """A planar chain (axes z, gravity along them): joints = [(name, b, F_c, I, x)]."""
-    parts = ['<robot name="rubbing">', '  <link name="base"/>']
-    parent = "base"
-    for name, b, f, inertia, x in joints:
-        child = f"{name}_link"
-        parts += [LINK.format(name=child, i=inertia),
-                  JOINT.format(name=name, parent=parent, child=child, x=x, b=b, f=f)]
-        parent = child
-    path.write_text("\n".join([*parts, "</robot>"]))
-    return str(path)
+    """The chain of :mod:`tests.sim._chains` with joints = [(name, b, F_c, I, x)], 0.1 kg links."""
+    return write_chain(path, [(name, b, 0.1, inertia, x, f) for name, b, f, inertia, x in joints],
+                       limit=30.0)
 
 
 @pytest.fixture(scope="module")

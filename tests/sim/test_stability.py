@@ -23,32 +23,13 @@ from nftsmc_pin.sim.implicit_friction import IMPLICIT
 from nftsmc_pin.sim.loop import simulate
 from nftsmc_pin.sim.reference import default_reference
 from nftsmc_pin.sim.stability import RK4_REAL_LIMIT, plant_stiffness
+from tests.sim._chains import write_urdf
 
 B, J = 2.0, 1e-4  # [N m s/rad], [kg m^2]: lambda = b / J = 2e4 1/s
 RATE = B / J
 DT = 1e-3
 AUTO = math.ceil(DT * RATE / 2.0)  # 10: h lambda <= 2
 MINIMUM = math.floor(DT * RATE / RK4_REAL_LIMIT) + 1  # 8: h lambda < 2.785
-
-LINK = """  <link name="{name}"><inertial><origin xyz="0 0 0"/><mass value="{mass}"/>
-    <inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/></inertial></link>"""
-JOINT = """  <joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>
-    <origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-3" upper="3" effort="10" velocity="20"/>
-    <dynamics damping="{b}" friction="0"/></joint>"""
-
-
-def write_urdf(path, joints) -> str:
-    """A planar chain (axes z, gravity along them): joints = [(name, b, mass, I, x)]."""
-    parts = ['<robot name="damped">', '  <link name="base"/>']
-    parent = "base"
-    for name, b, mass, inertia, x in joints:
-        child = f"{name}_link"
-        parts += [LINK.format(name=child, mass=mass, i=inertia),
-                  JOINT.format(name=name, parent=parent, child=child, x=x, b=b)]
-        parent = child
-    path.write_text("\n".join([*parts, "</robot>"]))
-    return str(path)
 
 
 @pytest.fixture(scope="module")
