@@ -417,8 +417,12 @@ def read_bytes(path, what: str, kind: str = "file", limit: int = TEXT_FILE_LIMIT
             # read(n) allocates n bytes at once: ask for the file's size (and one byte to see
             # it grow), the rest up to the limit only if it did
             raw = b"" if size > limit else stream.read(size + 1)
-            if size < len(raw) <= limit:
-                raw += stream.read(limit + 1 - len(raw))
+            if size < len(raw) <= limit:  # it grew, or its size says nothing (/proc)
+                parts, total = [raw], len(raw)
+                while total <= limit and (chunk := stream.read(min(1 << 20, limit + 1 - total))):
+                    parts.append(chunk)
+                    total += len(chunk)
+                raw = b"".join(parts)
         except OSError as exc:
             raise error(f"{what} file {path} cannot be read: {exc.strerror or exc}") from None
     if size > limit or len(raw) > limit:

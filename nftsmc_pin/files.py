@@ -6,8 +6,11 @@ renames it over the destination (``os.replace``, atomic on POSIX). So a reader, 
 full disk sees the old file or the new one, never a truncated one; a failed write removes
 its temporary file and raises :class:`~nftsmc_pin.exceptions.ResultsWriteError` naming the
 destination and the system's reason ("No space left on device"). A destination that is a
-symbolic link is written through: its target is replaced, the link stays. A destination
-that is not a regular file (a device such as ``/dev/stdout``, a FIFO) is written in place.
+symbolic link is written through: its target is replaced, the link stays. A replaced file
+keeps its permission bits (not its owner or its other hard links: a new file takes its
+place). A destination that is not a regular file (a device, a FIFO), or a path under
+``/dev/`` or ``/proc/self/fd/`` (``/dev/stdout`` redirected to a file too), is written in
+place.
 """
 
 from __future__ import annotations
@@ -24,6 +27,18 @@ from .exceptions import NftsmcError, ResultsWriteError
 _open = open
 #: Flushes a file's data to its device (tests replace it to simulate a full disk).
 _sync = os.fsync
+
+
+#: Paths that name a process's streams, not files: written in place.
+_STREAMS = ("/dev/", "/proc/self/fd/")
+
+
+def _mode_of(target: Path) -> int | None:
+    """The permission bits of the existing file ``target`` (None if there is none)."""
+    try:
+        return os.stat(target).st_mode & 0o7777
+    except OSError:
+        return None
 
 
 def temporary_name(path: Path) -> Path:
@@ -45,8 +60,12 @@ def written_whole(path: str | os.PathLike, binary: bool = False, **options) -> I
             the destination is then as it was.
     """
     path = Path(path)
-    target = Path(os.path.realpath(path)) if path.is_symlink() else path
-    device = target.exists() and not target.is_file()  # /dev/stdout, a FIFO: never replaced
+    # /dev/stdout and /proc/self/fd/N link to whatever the stream is (a redirected file
+    # too): written in place, never replaced, as devices and FIFOs are
+    special = str(path.absolute()).startswith(_STREAMS)
+    target = Path(os.path.realpath(path)) if path.is_symlink() and not special else path
+    device = special or (target.exists() and not target.is_file())
+    mode = _mode_of(target) if not device else None
     temporary = None if device else temporary_name(target)
     try:
         with _open(target if device else temporary, ("w" if device else "x")
@@ -54,6 +73,8 @@ def written_whole(path: str | os.PathLike, binary: bool = False, **options) -> I
             yield stream
             stream.flush()
             if not device:
+                if mode is not None:  # a replaced file keeps its permissions
+                    os.chmod(temporary, mode)
                 _sync(stream.fileno())
         if not device:
             os.replace(temporary, target)

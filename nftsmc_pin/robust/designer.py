@@ -284,7 +284,7 @@ class _Designing:
             raise DesignError("design: on some sampled plant (M⁻¹M̂)_ii <= 0: the plant "
                               "turns a joint's own command around, no sliding-mode gain "
                               "can help; narrow the budget")
-        switching = new = np.zeros(self.nv)
+        switching = new = previous = np.zeros(self.nv)  # previous: the one before
         for _ in range(MAX_ITERATIONS):
             a_law = a_fixed + switching
             with np.errstate(over="ignore", invalid="ignore"):  # a gain running away: below
@@ -296,7 +296,9 @@ class _Designing:
                 break
             if np.abs(new - switching).max() <= 1e-8 * (1 + new.max()):
                 return new, delta, effective
-            switching = new
+            previous, switching = switching, new
+        else:  # no settling: the last change is the one between the last two
+            raise self._no_fixed_point(previous, new)
         raise self._no_fixed_point(switching, new)
 
     def _no_fixed_point(self, last, new) -> DesignError:

@@ -197,7 +197,8 @@ class Result:
                       else self.dof_names)
             columns += [f"{name}.{label}" for label in labels]
             blocks.append(block)
-        with written_whole(path, newline="") as stream:  # whole, or the old file kept
+        # whole, or the old file kept
+        with written_whole(path, encoding="utf-8", newline="") as stream:
             writer = csv.writer(stream)
             writer.writerow(columns)
             writer.writerows(np.hstack(blocks).tolist())
@@ -263,7 +264,12 @@ def read_csv(path: str | os.PathLike) -> dict:
     """
     with io.TextIOWrapper(open_regular(path, "run table", "CSV file"), encoding="utf-8-sig",
                           newline="") as stream:  # a FIFO or a device refused at once
-        rows = list(csv.reader(stream))
+        try:
+            rows = list(csv.reader(stream))
+        except UnicodeDecodeError as exc:
+            raise InvalidInputError(f"{path} is not a text (UTF-8) file: byte {exc.start} of "
+                                    f"a block is {exc.object[exc.start:exc.start + 1]!r}; "
+                                    "save it as UTF-8") from None
     if not rows or rows[0][:1] != ["t"]:
         raise InvalidInputError(f"{path} is not a run's table written by Result.to_csv: its "
                                 "first column is not t")

@@ -122,7 +122,7 @@ class StudyTable:
         """
         path = Path(path)
         columns = self.columns
-        with written_whole(path, newline="") as stream:
+        with written_whole(path, encoding="utf-8", newline="") as stream:
             writer = csv.writer(stream)
             writer.writerow([self.named(c) for c in columns])
             for row in self.rows:

@@ -906,3 +906,27 @@ def test_result_load_of_a_wrong_file_is_one_error(tmp_path, make, pattern):
         gc.collect()  # an unclosed file would warn now
     assert str(path) in str(error.value) and "allow_pickle" not in str(error.value)
     assert not [w for w in caught if issubclass(w.category, ResourceWarning)]
+
+
+def test_a_file_whose_size_says_nothing_is_read_in_bounded_memory():
+    """/proc files report size 0: read by chunks, not by asking read() for the whole cap."""
+    import tracemalloc
+
+    from nftsmc_pin.checks import ROBOT_FILE_LIMIT, read_bytes
+
+    tracemalloc.start()
+    try:
+        data = read_bytes("/proc/self/maps", "robot", limit=ROBOT_FILE_LIMIT)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert data and peak < 20 * 2**20  # not the 256 MiB cap
+
+
+def test_a_latin1_run_table_is_one_error(tmp_path):
+    from nftsmc_pin.sim.result import read_csv
+
+    path = tmp_path / "run.csv"
+    path.write_bytes("t,q.épaule\n0,1\n".encode("latin-1"))
+    with pytest.raises(nf.InvalidInputError, match=r"is not a text \(UTF-8\) file.*UTF-8"):
+        read_csv(path)
