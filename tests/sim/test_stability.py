@@ -17,6 +17,7 @@ import pytest
 import nftsmc_pin as nf
 from nftsmc_pin.exceptions import DiscretizationWarning, SimulationDivergedError
 from nftsmc_pin.model.robots import example_robot_data_dir
+from nftsmc_pin.paper import NFTSMC_GAINS
 from nftsmc_pin.sim import stability
 from nftsmc_pin.sim.batched import simulate_batch
 from nftsmc_pin.sim.implicit_friction import IMPLICIT
@@ -150,7 +151,8 @@ def test_the_xarm_and_z1_default_runs_stay_stable(urdf, count):
     reference = default_reference(model)
     q_ref, v_ref, _ = reference.at(model, 0.0)
     with pytest.warns(DiscretizationWarning, match=f"{count} substeps per control period"):
-        result = simulate(model, nf.NFTSMC(model), reference, q_ref + 0.1, v_ref, 0.3, DT)
+        result = simulate(model, nf.NFTSMC(model, **NFTSMC_GAINS), reference, q_ref + 0.1,
+                          v_ref, 0.3, DT)  # the paper's gains: the plant is under test here
     assert result.settings["substeps"] == count and np.isfinite(result.v).all()
     # their Coulomb friction on light joints is beyond RK4 at any affordable step: the
     # plant takes the joint friction implicitly (sim.implicit_friction), stable at any step,
@@ -158,8 +160,8 @@ def test_the_xarm_and_z1_default_runs_stay_stable(urdf, count):
     assert result.settings["plant_step"] == IMPLICIT
     with warnings.catch_warnings():
         warnings.simplefilter("error", DiscretizationWarning)
-        one = simulate(model, nf.NFTSMC(model), reference, q_ref + 0.1, v_ref, 0.3, DT,
-                       substeps=1)
+        one = simulate(model, nf.NFTSMC(model, **NFTSMC_GAINS), reference, q_ref + 0.1, v_ref,
+                       0.3, DT, substeps=1)
     assert one.settings["plant_step"] == IMPLICIT and np.isfinite(one.v).all()
     assert np.abs(one.q - result.q).max() < 2e-3
 
