@@ -88,16 +88,14 @@ __version__ = "0.1.0"
 _moved.install()  # the old import paths of modules that moved (with a DeprecationWarning)
 
 
-def _suited_gains(model, law: str, dt: float, joint_dynamics: bool, conditions=None) -> dict:
-    """The gains of a law built without any: the robust design's default rule.
+def _suited_gains(model, law: str, dt: float, joint_dynamics: bool, conditions=None):
+    """The gains of a law built without any, and its note: the robust design's default rule.
 
     The robust design sits above the laws it designs, so the laws cannot import it: the
     package binds it here, and imports it on the first law built without gains.
     """
     defaults = _importlib.import_module("nftsmc_pin.robust.defaults")
-    if conditions is not None:
-        return defaults.study_gains(model, law, dt, conditions)
-    return defaults.suited_gains(model, law, dt, joint_dynamics)
+    return defaults.gains_and_note(model, law, dt, joint_dynamics, conditions)
 
 
 _suited.install(_suited_gains)

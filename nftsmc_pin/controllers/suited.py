@@ -47,7 +47,11 @@ GIVEN, PARTLY_GIVEN, DESIGNED, FIXED = ("given", "given, the others fixed defaul
 
 
 def install(rule: Callable | None) -> None:
-    """Set ``rule(model, law_name, dt, joint_dynamics, conditions) -> gains`` (None: fixed)."""
+    """Set ``rule(model, law_name, dt, joint_dynamics, conditions) -> (gains, note)``.
+
+    ``note``: None, or one line the law being built says with a ``DefaultGainsWarning``.
+    None as the rule: the fixed defaults.
+    """
     _RULE[0] = rule
 
 
@@ -68,26 +72,15 @@ def designed(model, cls, dt: float = DT, joint_dynamics: bool = True,
     if rule is None or not getattr(cls, "DESIGNED", False):
         return None
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            gains = rule(model, cls.key, dt, joint_dynamics, conditions)
+        gains, note = rule(model, cls.key, dt, joint_dynamics, conditions)
     except (NftsmcError, np.linalg.LinAlgError) as exc:
-        _say_again(caught, owner or cls.__name__)
         warnings.warn(f"{owner or cls.__name__}: no gains designed for {model.name} ({exc}); "
                       "using the fixed defaults (the paper's 2-link gains): give gains, or "
                       "design them with nftsmc_pin.design", DefaultGainsWarning, stacklevel=5)
         return None
-    _say_again(caught, owner or cls.__name__)
+    if note is not None:  # the rule's word on its gains, at the line that built the law
+        warnings.warn(f"{owner or cls.__name__}: {note}", DefaultGainsWarning, stacklevel=5)
     return gains
-
-
-def _say_again(caught: list, owner: str) -> None:
-    """The rule's warnings again: its notes on the gains at the line that built the law."""
-    for found in caught:
-        if issubclass(found.category, DefaultGainsWarning):
-            warnings.warn(f"{owner}: {found.message}", DefaultGainsWarning, stacklevel=6)
-        else:
-            warnings.warn_explicit(found.message, found.category, found.filename, found.lineno)
 
 
 def choose(law, given: dict) -> tuple[dict, str]:

@@ -140,18 +140,42 @@ def suited_gains(model: pin.Model, law: str, dt: float = DT,
     still gives its gains, the robot's own, with one :class:`DefaultGainsWarning` (its
     guarantee does not hold; the paper's 2-link gains would be further off the robot).
     """
-    return _gains_of(suited_design(model, law, dt, joint_dynamics), model, law)
+    return _said(*gains_and_note(model, law, dt, joint_dynamics))
 
 
-def _gains_of(found, model: pin.Model, law: str) -> dict:
+def gains_and_note(model: pin.Model, law: str, dt: float = DT, joint_dynamics: bool = True,
+                   conditions: dict | None = None) -> tuple[dict, str | None]:
+    """The default rule (installed for the laws, :mod:`~nftsmc_pin.controllers.suited`).
+
+    The gains of :func:`suited_gains`, or of :func:`study_gains` for a study's
+    ``conditions``, and the note a law built with them says (None: nothing to say), so
+    that it is said at the line that built the law.
+
+    Raises:
+        DesignError: as :func:`suited_design`.
+    """
+    if conditions is None:
+        found = suited_design(model, law, dt, joint_dynamics)
+    else:
+        key = ("study-design", model_digest(model), law, float(dt), repr(sorted(
+            (k, repr(v)) for k, v in conditions.items())))
+        found = remembered(key, lambda: _design_or_error(model, law, dt, True, conditions))
+        if isinstance(found, Exception):
+            raise found
+    gains = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}
     ratio = found.info.get("beyond_limits")
-    if ratio is not None:  # a law being built says it again at its own line (.suited)
-        warnings.warn(
-            f"the {law} gains designed for {model.name}'s nominal plant are used, but the "
-            f"peak torque that design states is {ratio:.3g} times the effort limits, so its "
-            "guarantee does not hold (the run's torques may stay within them: check them, "
-            "or clip with torque_limit='urdf')", DefaultGainsWarning, stacklevel=3)
-    return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in found.gains.items()}
+    note = None if ratio is None else (
+        f"the {law} gains designed for {model.name}'s nominal plant are used, but the peak "
+        f"torque that design states is {ratio:.3g} times the effort limits, so its guarantee "
+        "does not hold (the run's torques may stay within them: check them, or clip with "
+        "torque_limit='urdf')")
+    return gains, note
+
+
+def _said(gains: dict, note: str | None) -> dict:
+    if note is not None:
+        warnings.warn(note, DefaultGainsWarning, stacklevel=3)
+    return gains
 
 
 def study_budget(model: pin.Model, conditions: dict) -> Uncertainty:
@@ -202,9 +226,4 @@ def study_gains(model: pin.Model, law: str, dt: float, conditions: dict) -> dict
     Raises:
         DesignError: as :func:`suited_design`.
     """
-    key = ("study-design", model_digest(model), law, float(dt), repr(sorted(
-        (k, repr(v)) for k, v in conditions.items())))
-    found = remembered(key, lambda: _design_or_error(model, law, dt, True, conditions))
-    if isinstance(found, Exception):
-        raise found
-    return _gains_of(found, model, law)
+    return _said(*gains_and_note(model, law, dt, conditions=conditions))
