@@ -194,9 +194,8 @@ class Controller:
                     f"commanded acceleration a_cmd = {self._a_cmd.tolist()}: tau = "
                     f"{tau.tolist()}; a_cmd or v is too large for this model"
                 )
-        if self._friction is not None:  # at the velocity the surface asks for
-            feed_velocity = v_ref + self.surface_rate(self._out[layout.E])
-            self.joint_dynamics_feed = joint_dynamics_torque(feed_velocity, *self._friction)
+        if self._friction is not None:
+            self.joint_dynamics_feed = self._feed(v_ref, self._out[layout.E])
             tau += self.joint_dynamics_feed
         if self._torque_limit is not None:  # in place, bounds made once: np.clip costs more
             np.minimum(tau, self._torque_limit, out=tau)
@@ -211,7 +210,11 @@ class Controller:
         ``tau`` is updated in place.
         """
         if self._friction is not None:
-            tau += joint_dynamics_torque(v_ref + self.surface_rate(e), *self._friction)
+            tau += self._feed(v_ref, e)
+
+    def _feed(self, v_ref: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """The URDF's joint dynamics at the velocity the surface asks for, v_ref + ė*(e) [N m]."""
+        return joint_dynamics_torque(v_ref + self.surface_rate(e), *self._friction)
 
     def surface_rate(self, e: np.ndarray) -> np.ndarray:
         """ė*(e): the error rate on the sliding surface at the error e, s(e, ė*) = 0 [rad/s].

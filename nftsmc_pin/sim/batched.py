@@ -118,10 +118,8 @@ def _setups(plant, controller, reference, q0, v0, duration, dt, substeps, distur
 def _share_substeps(setups: list[RunSetup], given: int | None) -> None:
     """One substeps for the batch: the given one, or the largest automatic choice."""
     stiffest = max(setups, key=lambda setup: setup.stiffness.rate)
-    count = stiffest.stiffness.substeps(stiffest.dt) if given is None else given
-    implicit = stiffest.implicit_at(count)
     count, reason = choose_substeps(stiffest.stiffness, stiffest.dt, given, stacklevel=4,
-                                    implicit=implicit)  # at the line that called simulate_batch
+                                    implicit_at=stiffest.implicit_at)  # simulate_batch's caller
     for setup in setups:
         setup.substeps, setup.substeps_reason = count, reason
 

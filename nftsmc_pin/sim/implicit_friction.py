@@ -72,16 +72,17 @@ class ImplicitFrictionStep:
         rows: (3, nv) its friction: viscous b [N m s/rad], Coulomb F_c [N m], smoothing
             v_s [rad/s] (N s/m, N, m/s on prismatic joints).
         h: the step [s].
+        velocity_bound: |v| beyond this [rad/s] fails the step, as RK4's (the run's
+            ``velocity_bound``; none by default).
     """
 
-    def __init__(self, model: pin.Model, rows, h: float):
+    def __init__(self, model: pin.Model, rows, h: float, velocity_bound: float = np.inf):
         self.model, self.data = model, model.createData()
         rows = np.asarray(rows, dtype=float)
         self.viscous, self.coulomb, self.smoothing = (rows[i].copy() for i in range(3))
         self.h = float(h)
         self.vector_space = model.nq == model.nv
-        #: |v| beyond this [rad/s] fails the step, as RK4's (the run's ``velocity_bound``).
-        self.velocity_bound = np.inf
+        self.velocity_bound = float(velocity_bound)
         self.iterations = 0  # the most one step took (for tests and benchmarks)
 
     def __call__(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray):
@@ -197,7 +198,8 @@ def _newton(upper, target, hb, hf, vs):
     return x, -1
 
 
-def implicit_friction_step(model: pin.Model, rows, h: float) -> ImplicitFrictionStep | None:
+def implicit_friction_step(model: pin.Model, rows, h: float,
+                           velocity_bound: float = np.inf) -> ImplicitFrictionStep | None:
     """The implicit step for friction ``rows`` (viscous, Coulomb, smoothing) at step h, or None.
 
     None when the plant has no Coulomb friction or RK4 resolves it with the damping near
@@ -206,4 +208,4 @@ def implicit_friction_step(model: pin.Model, rows, h: float) -> ImplicitFriction
     """
     if not h * friction_rate(model, rows) > AUTO_TARGET:
         return None
-    return ImplicitFrictionStep(model, rows, h)
+    return ImplicitFrictionStep(model, rows, h, velocity_bound)

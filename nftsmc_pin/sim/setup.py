@@ -244,7 +244,7 @@ def diverged_error(model: pin.Model, k: int, dt: float, message: str, q, v, dof=
 
 
 def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bool = True,
-                    stacklevel: int = 2, implicit: bool = False) -> tuple[int, str]:
+                    stacklevel: int = 2, implicit_at=None) -> tuple[int, str]:
     """RK4 steps per control period and why: ``(n, "automatic")`` or ``(given, "given")``.
 
     None chooses :meth:`~.stability.Stiffness.substeps` (h λ_max <= 2), with one
@@ -252,11 +252,13 @@ def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bo
     with one warning line when it is below the stable count
     (:meth:`~.stability.Stiffness.minimum`, h λ_max < 2.785). ``warn=False``: the caller
     warns (a batch, once). ``stacklevel`` as :func:`warnings.warn`'s, from the caller.
-    ``implicit``: the plant takes the joint friction implicitly at that count
-    (:mod:`.implicit_friction`): said, and no given count is too few for its stability.
+    ``implicit_at(n)``: whether the plant takes the joint friction implicitly at n steps
+    per period (:mod:`.implicit_friction`; None: never): said, and no given count is then
+    too few for its stability.
     """
     if given is None:
         count = stiffness.substeps(dt)
+        implicit = implicit_at is not None and implicit_at(count)
         if count > MAX_SUBSTEPS:
             raise InvalidInputError(
                 f"simulate: the plant's damping needs {count} RK4 steps per control period "
@@ -273,7 +275,7 @@ def choose_substeps(stiffness: Stiffness, dt: float, given: int | None, warn: bo
                 DiscretizationWarning, stacklevel=stacklevel + 1)
         return count, "automatic"
     needed = stiffness.minimum(dt)
-    if warn and given < needed and not implicit:
+    if warn and given < needed and not (implicit_at is not None and implicit_at(given)):
         warnings.warn(
             f"simulate: substeps = {given} (h = {dt / given:.3g} s) is below the {needed} RK4 "
             f"steps per control period that keep the plant stable ({stiffness.cause()}): the "
@@ -429,10 +431,9 @@ class RunSetup:
         self._friction(joint_dynamics)
         self.stiffness = plant_stiffness(self.model, self._explicit_damping())
         self._friction_h, self._friction_step = None, None  # friction_step's, per step h
-        implicit = self.implicit_at(self.stiffness.substeps(self.dt) if given is None else given)
         self.substeps, self.substeps_reason = choose_substeps(self.stiffness, self.dt, given,
                                                               warn_sampling, stacklevel=3,
-                                                              implicit=implicit)
+                                                              implicit_at=self.implicit_at)
         self._draw_noise = noise.sampler(self.nv) if noise is not None else None
         self.limit = effort_limits("simulate", "actuator_limit", self.model, actuator_limit)
         self.floor = None if self.limit is None else -self.limit
@@ -546,9 +547,8 @@ class RunSetup:
             return None
         if self._friction_h != h:  # one step kept: the run's own h
             self._friction_h = h
-            self._friction_step = implicit_friction_step(self.model, self.loop_friction_rows, h)
-            if self._friction_step is not None:
-                self._friction_step.velocity_bound = self.velocity_bound
+            self._friction_step = implicit_friction_step(self.model, self.loop_friction_rows, h,
+                                                         self.velocity_bound)
         return self._friction_step
 
     def loop_rows(self) -> np.ndarray:
