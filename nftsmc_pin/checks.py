@@ -347,12 +347,22 @@ _NOT_REGULAR = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a charac
                 (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
 
 
-def _size_text(size: int) -> str:
-    """``size`` bytes in the largest binary unit that keeps it >= 1: ``16 MiB``."""
-    for unit, power in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
-        if size >= 2**power:
-            return f"{size / 2**power:.3g} {unit}"
-    return f"{size} bytes"
+def byte_size(size: float, binary: bool = False) -> str:
+    """``size`` bytes in words, the one formatter of the library's messages.
+
+    Decimal (memory: ``13.9 TB``, ``220 kB``, ``512 B``) or, with ``binary``, in the largest
+    binary unit that keeps it >= 1 (file caps, powers of two: ``16 MiB``, ``300 bytes``).
+    """
+    if binary:
+        for unit, power in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+            if size >= 2**power:
+                return f"{size / 2**power:.3g} {unit}"
+        return f"{size} bytes"
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if size < 1000:
+            return f"{size:.3g} {unit}"
+        size /= 1000
+    return f"{size:.3g} PB"
 
 
 def open_regular(path, what: str, kind: str = "file", error=InvalidInputError):
@@ -426,8 +436,9 @@ def read_bytes(path, what: str, kind: str = "file", limit: int = TEXT_FILE_LIMIT
         except OSError as exc:
             raise error(f"{what} file {path} cannot be read: {exc.strerror or exc}") from None
     if size > limit or len(raw) > limit:
-        raise error(f"{what} file {path} is {_size_text(max(size, len(raw)))}, more than the "
-                    f"{_size_text(limit)} a {kind} may have here: is it the right file?")
+        raise error(f"{what} file {path} is {byte_size(max(size, len(raw)), binary=True)}, more "
+                    f"than the {byte_size(limit, binary=True)} a {kind} may have here: is it "
+                    "the right file?")
     return raw
 
 

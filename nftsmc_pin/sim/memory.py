@@ -16,6 +16,7 @@ import math
 import os
 from pathlib import Path
 
+from ..checks import byte_size
 from ..exceptions import InsufficientMemoryError
 
 #: The share of the available memory a run may plan to use.
@@ -54,14 +55,6 @@ def available_memory() -> int | None:
     return min(candidates) if candidates else None
 
 
-def _size(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
-        if n < 1000 or unit == "PB":
-            return f"{n:.3g} {unit}"
-        n /= 1000
-    return f"{n:.3g} PB"  # pragma: no cover
-
-
 def check_log_memory(n_rec: int, steps: int, every: int, nq: int, nv: int, chunk: int,
                      substeps: int, disturbance: bool, noise: bool,
                      available: int | None = None, runs: int = 1) -> None:
@@ -97,5 +90,5 @@ def check_log_memory(n_rec: int, steps: int, every: int, nq: int, nv: int, chunk
     batch = f"{runs} runs, each " if runs > 1 else ""
     raise InsufficientMemoryError(
         f"simulate: {batch}recording {n_rec} instants ({steps} control periods, record_every = "
-        f"{every}) needs about {_size(needed)} of memory, but {_size(available)} are "
+        f"{every}) needs about {byte_size(needed)} of memory, but {byte_size(available)} are "
         f"available; {hint}", needed=needed, available=available)

@@ -30,8 +30,9 @@ from __future__ import annotations
 import time
 import warnings
 
+from ..checks import byte_size
 from ..exceptions import InsufficientMemoryError, WorkNotice
-from ..sim.memory import MEMORY_SHARE, _size, available_memory
+from ..sim.memory import MEMORY_SHARE, available_memory
 from .runs import Task, scenario_of
 
 #: Bytes of one drawn sample at the peak of the drawing (its SeedSequence child and dict).
@@ -76,8 +77,8 @@ def check_study_memory(n, controllers: int, nv: int, available: int | None = Non
     hint = (f"at most {fits} samples fit (--runs {fits}); run the rest as other studies "
             "with other seeds" if fits >= 1 else "free memory")
     raise InsufficientMemoryError(
-        f"monte_carlo: {n} samples x {controllers} controller(s) need about {_size(needed)} "
-        f"of memory for their samples and rows, but {_size(available)} are available; {hint}",
+        f"monte_carlo: {n} samples x {controllers} controller(s) need about {byte_size(needed)} "
+        f"of memory for their samples and rows, but {byte_size(available)} are available; {hint}",
         needed=needed, available=available)
 
 
