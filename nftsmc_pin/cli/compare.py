@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checks import jsonable
-from ..controllers.registry import LAWS, law_class, law_label
+from ..controllers.registry import law_class, law_label, registered_name
 from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..files import written_whole
 from ..sim.metrics import metrics
@@ -214,10 +214,7 @@ def canonical_law(law: str) -> str:
     ``--controllers`` and ``--gain`` take ``smc``, ``SMC`` or ``Smc`` alike; a
     ``module:Class`` is returned as is.
     """
-    for key, cls in LAWS.items():
-        if law.lower() in (key.lower(), str(getattr(cls, "name", key)).lower()):
-            return key
-    return law
+    return registered_name(law) or law
 
 
 def split_gain(item: str, option: str = "--gain") -> tuple[str, str, str]:

@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from ..controllers.registry import gain_names, law_class
+from ..controllers.registry import display_name, gain_names, law_class
 from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..paper import ARM_READINGS, paper_urdf, two_link_model
 from ..processes import default_processes
@@ -101,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _paper_name(law: str) -> str | None:
     """The paper's name of a law (NFTSMC, TSMC, SMC) given in any case; None: not one."""
-    return next((name for name in PAPER_CONTROLLERS if name.lower() == law.lower()), None)
+    name = display_name(law)
+    return name if name in PAPER_CONTROLLERS else None
 
 
 def paper_gains(items: list[str]) -> dict[str, dict]:

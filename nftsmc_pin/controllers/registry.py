@@ -192,6 +192,28 @@ def law_label(law) -> str:
     return label if isinstance(label, str) and label else cls.__name__
 
 
+def registered_name(law: str) -> str | None:
+    """The registered name of a law named by that name or by its class's ``name``, in any case.
+
+    ``"smc"``, ``"SMC"`` and ``"Smc"`` all give ``"smc"``; ``"computed_torque"`` and
+    ``"ComputedTorque"`` give ``"computed_torque"``. None: no registered law is so named.
+    """
+    lowered = str(law).lower()
+    for name, cls in LAWS.items():
+        if lowered in (name.lower(), str(getattr(cls, "name", name)).lower()):
+            return name
+    return None
+
+
+def display_name(law: str) -> str:
+    """A law's name in figures and tables: its class's ``name`` (``NFTSMC`` for ``nftsmc``).
+
+    A name no registered law answers to (:func:`registered_name`) is returned as it is.
+    """
+    name = registered_name(law)
+    return str(law) if name is None else str(getattr(LAWS[name], "name", None) or name)
+
+
 def is_library_law(law) -> bool:
     """Whether ``law`` is one of the library's compiled laws (the batched engine runs those)."""
     try:

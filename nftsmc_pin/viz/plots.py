@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers.registry import LAWS
+from ..controllers.registry import LAWS, display_name, registered_name
 from ..exceptions import InvalidInputError
 from ..files import written_whole
 from ..sim.result import Result
@@ -96,14 +96,14 @@ def _columns(figure) -> int:
 
 
 def law_name(name: str, result: Result | None = None) -> str:
-    """The law of a run: its settings' ``controller``, else ``name``; registry keys named.
+    """The law of a run: its settings' ``controller``, else ``name``, as figures name it.
 
-    ``"nftsmc"`` (a registry key) gives ``"NFTSMC"`` (its class's name), so that a run
-    keyed either way takes its law's style.
+    ``"nftsmc"`` or ``"Nftsmc"`` gives ``"NFTSMC"`` (its class's name, see
+    :func:`~nftsmc_pin.controllers.registry.display_name`), so that a run keyed either way
+    takes its law's style.
     """
     law = (result.settings.get("controller") if result is not None else None) or name
-    cls = LAWS.get(str(law))
-    return str(getattr(cls, "name", law)) if cls is not None else str(law)
+    return display_name(str(law))
 
 
 def law_style(law: str) -> dict:
@@ -365,8 +365,8 @@ def plot_torques(results: dict[str, Result], path=None):
 
 def _law_class(name: str, result: Result):
     """The registered class of a run's law, or None (a law of your own, unregistered)."""
-    law = law_name(name, result)
-    return next((cls for cls in LAWS.values() if getattr(cls, "name", None) == law), None)
+    key = registered_name(law_name(name, result))
+    return None if key is None else LAWS[key]
 
 
 def sliding_unit(name: str, result: Result) -> str | None:

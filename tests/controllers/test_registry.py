@@ -77,6 +77,17 @@ def test_a_law_by_name_class_or_import_path():
     assert registry.is_library_law("tsmc") and not registry.is_library_law(PDLaw)
 
 
+def test_a_law_named_in_any_case_or_by_its_class_name():
+    for key, cls in registry.LAWS.items():
+        for spelling in (key, key.upper(), cls.name, cls.name.lower(), cls.name.swapcase()):
+            assert registry.registered_name(spelling) == key
+            assert registry.display_name(spelling) == cls.name
+    assert registry.display_name("computed_torque") == "ComputedTorque"
+    assert registry.registered_name("my run") is None
+    assert registry.display_name("my run") == "my run"  # a label of your own, as it is
+    assert registry.display_name("mypkg.laws:MyLaw") == "mypkg.laws:MyLaw"
+
+
 def test_defaults_and_gains_come_from_the_constructor():
     assert registry.default_gains(PDLaw) == {"kp": 100.0, "kd": 20.0}
     assert registry.default_gains(nf.SMC) == {"lam": 1.0, "K": 10.0, "phi": 0.006}
