@@ -436,10 +436,30 @@ def read_bytes(path, what: str, kind: str = "file", limit: int = TEXT_FILE_LIMIT
         except OSError as exc:
             raise error(f"{what} file {path} cannot be read: {exc.strerror or exc}") from None
     if size > limit or len(raw) > limit:
-        raise error(f"{what} file {path} is {byte_size(max(size, len(raw)), binary=True)}, more "
-                    f"than the {byte_size(limit, binary=True)} a {kind} may have here: is it "
-                    "the right file?")
+        raise _too_large(path, what, kind, limit, max(size, len(raw)), error)
     return raw
+
+
+def _too_large(path, what: str, kind: str, limit: int, size: int, error):
+    return error(f"{what} file {path} is {byte_size(size, binary=True)}, more than the "
+                 f"{byte_size(limit, binary=True)} a {kind} may have here: is it the right file?")
+
+
+def open_limited(path, what: str, kind: str = "file", limit: int = TEXT_FILE_LIMIT,
+                 error=InvalidInputError):
+    """:func:`open_regular`, refusing (unread) a file larger than ``limit`` bytes.
+
+    For files read by parts (a CSV table streamed row by row, a digest by chunks).
+
+    Raises:
+        error: as :func:`read_bytes`.
+    """
+    stream = open_regular(path, what, kind, error)
+    size = os.fstat(stream.fileno()).st_size
+    if size > limit:
+        stream.close()
+        raise _too_large(path, what, kind, limit, size, error)
+    return stream
 
 
 def read_text(path, what: str, kind: str = "file", limit: int = TEXT_FILE_LIMIT,

@@ -16,7 +16,7 @@ TESTS = Path(__file__).resolve().parent
 #: The parts from the lowest; a module may import its own part and the parts before it.
 LAYERS = (
     ("nftsmc_pin.exceptions", "nftsmc_pin._moved"),
-    ("nftsmc_pin.checks", "nftsmc_pin.processes", "nftsmc_pin.files"),
+    ("nftsmc_pin.checks", "nftsmc_pin.processes", "nftsmc_pin.files", "nftsmc_pin.csv_tables"),
     ("nftsmc_pin.model",),
     ("nftsmc_pin.controllers",),
     ("nftsmc_pin.sim", "nftsmc_pin.paper", "nftsmc_pin.reproduction"),

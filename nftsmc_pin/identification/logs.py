@@ -8,12 +8,12 @@ A CSV log has a header row naming the columns ``t``, ``q.<joint>``, optionally
 ``v.<joint>``, and ``tau.<joint>``, the joints named as in the URDF (the columns of
 :meth:`nftsmc_pin.Result.to_csv`; other columns are ignored, the columns of joints the
 model has not, such as joints locked by ``lock_joints``, too), then one row per sample.
-A header naming a column twice is refused. Messages about a CSV log name its rows as a
-spreadsheet does (the header is row 1, sample k is row k + 2).
-It is read as a stranger's file: through :func:`nftsmc_pin.checks.read_text` (a regular
-UTF-8 file of at most :data:`LOG_FILE_LIMIT`), every cell a finite number, t increasing
+It is read as a stranger's file, by :func:`nftsmc_pin.csv_tables.read_csv_columns` (its
+rules: a regular UTF-8 file of at most :data:`LOG_FILE_LIMIT`, no column named twice, rows
+as long as the header, no blank row between rows), every cell a finite number, t increasing
 on a uniform grid (:data:`JITTER`), every error one line naming the file and the column
-or the row.
+or the row. Messages name its rows as a spreadsheet does (the header is row 1, sample k
+is row k + 2).
 
 **Gaps.** A log may miss samples: a robot loop logs one row per state the robot answered,
 and a real robot's log drops rows too. A step of k whole periods (k ≥ 2, each within
@@ -25,8 +25,6 @@ irregular sampling and is refused.
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..checks import read_text
+from ..csv_tables import read_csv_columns
 from ..exceptions import InvalidInputError
 from ..model.dynamics import dof_names
 from ..sim.result import Result
@@ -213,43 +211,32 @@ def read_csv_log(path: str | os.PathLike, model: pin.Model) -> Log:
         InvalidInputError: see the module's description.
     """
     _vector_space(model)
-    text = read_text(path, "log", "CSV file", limit=LOG_FILE_LIMIT)
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows:
-        raise InvalidInputError(f"{path}: the log is empty (it needs a header row: t, "
-                                "q.<joint>, tau.<joint>, ...)")
-    header = [cell.strip() for cell in rows[0]]
-    names = dof_names(model)
-    if "t" not in header:
-        raise InvalidInputError(f"{path}: the log has no column t (its header: "
-                                f"{header[:8]}{' ...' if len(header) > 8 else ''})")
-    _unique(path, header)
-    columns = {"t": [header.index("t")]}
-    for kind in ("q", "v", "tau"):
-        have = [f"{kind}.{name}" in header for name in names]
-        if kind == "v" and not any(have):
-            continue
-        if not all(have):
-            absent = [f"{kind}.{n}" for n, h in zip(names, have, strict=True) if not h]
-            raise InvalidInputError(f"{path}: the log has no column {absent[0]} (a log needs "
-                                    f"t, q.<joint>, tau.<joint> for the joints {names})"
-                                    + _strangers(header, names))
-        columns[kind] = [header.index(f"{kind}.{name}") for name in names]
-    values = _numbers(path, rows[1:], header, sorted(i for c in columns.values() for i in c))
-    pick = {kind: values[:, index] for kind, index in columns.items()}
-    log = Log(t=pick["t"][:, 0], q=pick["q"], v=pick.get("v"), tau=pick["tau"],
+    names, columns = dof_names(model), {}
+
+    def pick(header: list[str]) -> list[int]:
+        if "t" not in header:
+            raise InvalidInputError(f"{path}: the log has no column t (its header: "
+                                    f"{header[:8]}{' ...' if len(header) > 8 else ''})")
+        columns["t"] = [header.index("t")]
+        for kind in ("q", "v", "tau"):
+            have = [f"{kind}.{name}" in header for name in names]
+            if kind == "v" and not any(have):
+                continue
+            if not all(have):
+                absent = [f"{kind}.{n}" for n, h in zip(names, have, strict=True) if not h]
+                raise InvalidInputError(f"{path}: the log has no column {absent[0]} (a log "
+                                        f"needs t, q.<joint>, tau.<joint> for the joints "
+                                        f"{names})" + _strangers(header, names))
+            columns[kind] = [header.index(f"{kind}.{name}") for name in names]
+        return [i for index in columns.values() for i in index]
+
+    _, values = read_csv_columns(path, "log", pick, LOG_FILE_LIMIT)
+    block, start = {}, 0
+    for kind, index in columns.items():
+        block[kind], start = values[:, start:start + len(index)], start + len(index)
+    log = Log(t=block["t"][:, 0], q=block["q"], v=block.get("v"), tau=block["tau"],
               source=str(path), first_row=2)
     return checked(log, model)
-
-
-def _unique(path, header: list[str]) -> None:
-    """Refuse a header that names a column twice (which one is meant?)."""
-    seen = set()
-    for k, column in enumerate(header):
-        if column in seen:
-            raise InvalidInputError(f"{path}: the header names column {column!r} twice (again "
-                                    f"as column {k + 1})")
-        seen.add(column)
 
 
 def _strangers(header: list[str], names: list[str]) -> str:
@@ -259,24 +246,3 @@ def _strangers(header: list[str], names: list[str]) -> str:
     return f"; it has columns of joints the robot has not: {odd[:6]} (misnamed?)" if odd else ""
 
 
-def _numbers(path, rows: list[list[str]], header: list[str], used: list[int]) -> np.ndarray:
-    """The used columns of every row as floats, (N, len(header)); a bad cell named."""
-    for k, row in enumerate(rows):
-        if len(row) != len(header):
-            if not any(cell.strip() for cell in row):
-                raise InvalidInputError(f"{path}: row {k + 2} is empty")
-            raise InvalidInputError(f"{path}: row {k + 2} has {len(row)} cells; the header "
-                                    f"has {len(header)}")
-    out = np.full((len(rows), len(header)), np.nan)
-    try:
-        out[:, used] = np.array([[row[i] for i in used] for row in rows], dtype=float
-                                ).reshape(len(rows), len(used))
-    except ValueError:
-        for k, row in enumerate(rows):
-            for i in used:
-                try:
-                    float(row[i])
-                except ValueError:
-                    raise InvalidInputError(f"{path}: row {k + 2}, column {header[i]!r}: "
-                                            f"{row[i][:40]!r} is not a number") from None
-    return out

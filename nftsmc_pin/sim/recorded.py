@@ -45,17 +45,15 @@ keeping only those columns, up to :data:`RECORDING_FILE_LIMIT` (a minute of a 6-
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import os
-from array import array
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..checks import RUNS_FILE_LIMIT, byte_size, open_regular, per_joint
+from ..checks import RUNS_FILE_LIMIT, open_limited, per_joint
+from ..csv_tables import read_csv_columns
 from ..exceptions import InvalidInputError
 from .reference import Reference, _check_options
 from .waypoints import (
@@ -78,6 +76,9 @@ OUTSIDE = ("refuse", "hold")
 #: The largest recording read [bytes]: the cap of a study's results file (2 GiB), as a log
 #: of a long run is of that order; only the ``t`` and ``<column>.`` cells are kept.
 RECORDING_FILE_LIMIT = RUNS_FILE_LIMIT
+
+#: What a recording is, in messages.
+WHAT = "recorded trajectory"
 
 
 @dataclass
@@ -127,8 +128,9 @@ class RecordedReference(Reference):
         """The reference of a CSV table: ``t`` [s] and ``<column>.<joint>`` columns.
 
         Args:
-            path: the file (opened through :func:`nftsmc_pin.checks.open_regular`, read row
-                by row; ``~`` is the home folder), at most :data:`RECORDING_FILE_LIMIT`.
+            path: the file (read row by row by
+                :func:`nftsmc_pin.csv_tables.read_csv_columns`, with its rules; ``~`` is the
+                home folder), at most :data:`RECORDING_FILE_LIMIT`.
             column: which columns: ``"q"`` (the robot's recorded positions) or any other
                 prefix, e.g. ``"q_ref"`` to follow a run's reference again.
             options: ``noise``, ``outside``, ``base`` (see the class); not ``t``, ``q`` or
@@ -136,8 +138,9 @@ class RecordedReference(Reference):
 
         Raises:
             InvalidInputError: the file is missing, too large or not UTF-8; no ``t`` column
-                (or two) or no ``<column>.`` column; a row is short or a cell is not a
-                number (its line and column named); ``options`` names t, q or joints.
+                or no ``<column>.`` column, or a column named twice; a row of another length
+                than the header, a blank row between rows, or a cell that is not a number
+                (its row and column named); ``options`` names t, q or joints.
         """
         given = sorted({"t", "q", "joints"} & set(options))
         if given:
@@ -179,66 +182,35 @@ class RecordedReference(Reference):
 def read_columns(path, column: str = "q") -> tuple[np.ndarray, np.ndarray, list[str]]:
     """``t``, the ``<column>.<joint>`` block and its joint names, from a CSV table.
 
-    Read row by row, only those cells kept; header cells are stripped of spaces; a
-    continuous joint's ``<joint>.0``, ``<joint>.1`` pair becomes its unwrapped angle.
+    Read row by row by :func:`~nftsmc_pin.csv_tables.read_csv_columns` (its rules), only
+    those cells kept; a continuous joint's ``<joint>.0``, ``<joint>.1`` pair becomes its
+    unwrapped angle.
 
     Raises:
         InvalidInputError: see :meth:`RecordedReference.from_csv`.
     """
-    with _opened(path) as stream:
-        text = io.TextIOWrapper(stream, encoding="utf-8-sig", newline="")
-        try:
-            rows = csv.reader(text)
-            header = [cell.strip() for cell in next(rows, [])]
-            picks, joints = _header(path, header, f"{column}.")
-            values = _cells(path, rows, picks, header)
-        except UnicodeDecodeError as exc:
-            raise InvalidInputError(f"recorded trajectory file {path} is not a text (UTF-8) "
-                                    f"CSV file ({exc.reason}); save it as UTF-8") from None
+    path = os.path.expanduser(path) if isinstance(path, str) else path
+    prefix, joints = f"{column}.", []
+
+    def pick(header: list[str]) -> list[int]:
+        picks, named = _header(path, header, prefix)
+        joints.extend(named)
+        return picks
+
+    _, values = read_csv_columns(path, WHAT, pick, RECORDING_FILE_LIMIT)
     return values[:, 0], _angles(values[:, 1:], joints), _names(joints)
 
 
 def _header(path, header: list[str], prefix: str) -> tuple[list[int], list[str]]:
     """The indices of ``t`` and the ``prefix`` columns, and those columns' joint labels."""
-    if header.count("t") != 1:
-        raise InvalidInputError(
-            f"recorded trajectory {path} has {header.count('t') or 'no'} 't' column"
-            f"{'s' if header.count('t') else ''} (its first line names {header[:8]})")
+    if "t" not in header:
+        raise InvalidInputError(f"{WHAT} {path} has no 't' column (its first line names "
+                                f"{header[:8]})")
     index = [i for i, name in enumerate(header) if name.startswith(prefix)]
     if not index:
-        raise InvalidInputError(f"recorded trajectory {path} has no '{prefix}<joint>' column "
+        raise InvalidInputError(f"{WHAT} {path} has no '{prefix}<joint>' column "
                                 f"(its columns: {header[:8]})")
     return [header.index("t"), *index], [header[i][len(prefix):] for i in index]
-
-
-def _cells(path, rows, picks: list[int], header: list[str]) -> np.ndarray:
-    """The ``picks`` cells of every non-empty row, as floats (a bad cell's line named)."""
-    flat, last = array("d"), max(picks)
-    for row in rows:
-        if not row:
-            continue
-        if len(row) <= last:
-            raise InvalidInputError(
-                f"recorded trajectory {path}: line {rows.line_num} has {len(row)} cells, "
-                f"short of column '{header[last]}' (cell {last + 1})")
-        try:
-            flat.extend(float(row[i]) for i in picks)
-        except ValueError:
-            bad = next(i for i in picks if not _is_number(row[i]))
-            raise InvalidInputError(
-                f"recorded trajectory {path}: line {rows.line_num}, column '{header[bad]}': "
-                f"{row[bad][:40]!r} is not a number") from None
-    if not flat:
-        raise InvalidInputError(f"recorded trajectory {path} has no rows of data")
-    return np.frombuffer(flat, dtype=float).reshape(-1, len(picks)).copy()
-
-
-def _is_number(cell: str) -> bool:
-    try:
-        float(cell)
-    except ValueError:
-        return False
-    return True
 
 
 def _pairs(joints: list[str]) -> dict[int, int]:
@@ -261,20 +233,6 @@ def _angles(q: np.ndarray, joints: list[str]) -> np.ndarray:
                      for i in range(len(joints)) if i not in pairs.values()], axis=1)
 
 
-def _opened(path):
-    """The recording ``path`` (``~`` expanded) opened for reading, if regular and not too large."""
-    path = os.path.expanduser(path) if isinstance(path, str) else path
-    stream = open_regular(path, "recorded trajectory", "CSV file")
-    size = os.fstat(stream.fileno()).st_size
-    if size > RECORDING_FILE_LIMIT:
-        stream.close()
-        raise InvalidInputError(
-            f"recorded trajectory file {path} is {byte_size(size, binary=True)}, more than "
-            f"the {byte_size(RECORDING_FILE_LIMIT, binary=True)} a recording may have: is it "
-            "the right file?")
-    return stream
-
-
 def file_digest(path) -> str:
     """SHA-256 (hex) of a recording's bytes, read by chunks.
 
@@ -282,7 +240,8 @@ def file_digest(path) -> str:
         InvalidInputError: as :func:`read_columns` (missing, not a regular file, too large).
     """
     digest = hashlib.sha256()
-    with _opened(path) as stream:
+    path = os.path.expanduser(path) if isinstance(path, str) else path
+    with open_limited(path, WHAT, "CSV file", RECORDING_FILE_LIMIT) as stream:
         while chunk := stream.read(1 << 20):
             digest.update(chunk)
     return digest.hexdigest()

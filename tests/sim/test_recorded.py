@@ -154,9 +154,9 @@ def test_csv_refusals(run_csv, tmp_path):
              "short.csv": "t,v,q.a\n0,0,1\n1,0\n"}
     for name, (content, message) in zip(cases, [
             (cases["no_t.csv"], "no 't' column"), (cases["no_q.csv"], "no 'q.<joint>' column"),
-            (cases["two_t.csv"], "has 2 't' columns"),
-            (cases["text.csv"], "line 3, column 'q.a': 'x' is not a number"),
-            (cases["short.csv"], r"line 3 has 2 cells, short of column 'q.a' \(cell 3\)")],
+            (cases["two_t.csv"], "names column 't' twice"),
+            (cases["text.csv"], "row 3, column 'q.a': 'x' is not a number"),
+            (cases["short.csv"], "row 3 has 2 cells; the header has 3")],
             strict=True):
         (tmp_path / name).write_text(content)
         with pytest.raises(InvalidInputError, match=message):
