@@ -48,7 +48,7 @@ def test_an_unpicked_cell_may_be_anything(tmp_path):
 def test_files_that_are_not_tables_are_refused_unread(tmp_path):
     big = tmp_path / "big.csv"
     big.write_text("t,a,b\n" + "0,1,2\n" * 100)
-    with pytest.raises(InvalidInputError, match=r"log file .* more than the 64 bytes a CSV file may"):
+    with pytest.raises(InvalidInputError, match=r"log .* more than the 64 bytes a CSV file may"):
         read_csv_columns(big, "log", _pick_t_and_b, 64)
     latin = tmp_path / "latin.csv"
     latin.write_bytes("t,a,b\n0,1,2\n1,\xe9,2\n".encode("latin-1"))

@@ -12,12 +12,13 @@ from __future__ import annotations
 import hashlib
 import os
 import threading
+import time
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from ..checks import ROBOT_FILE_LIMIT, read_bytes
+from ..checks import ROBOT_FILE_LIMIT, open_limited
 from ..exceptions import InvalidInputError
 
 T = TypeVar("T")
@@ -59,19 +60,48 @@ class Memo:
 _CACHE = Memo(SIZE)
 
 
-def file_sha256(path: str | os.PathLike) -> str | None:
+#: Digests already taken, by the file's resolved path and status (device, inode, size,
+#: modification time [ns]); see :func:`file_sha256`.
+_DIGESTS = Memo(64)
+
+#: A file modified less than this long before its digest is taken is hashed again next
+#: time [s]: a file rewritten within the clock's tick keeps its modification time, so only
+#: a status older than that tells the content apart ("racy" timestamps).
+SETTLED = 2.0
+
+
+def file_sha256(path: str | os.PathLike, limit: int = ROBOT_FILE_LIMIT,
+                what: str = "robot") -> str | None:
     """SHA-256 of a file's bytes (hex), or None if it cannot be read (its user will say why).
 
     None too for what is not a regular file (a FIFO, a device: never read) or is larger
-    than :data:`~nftsmc_pin.checks.ROBOT_FILE_LIMIT`.
+    than ``limit`` bytes (by default :data:`~nftsmc_pin.checks.ROBOT_FILE_LIMIT`). Read by
+    chunks of 1 MiB. A study asks for its files' digests on every run: a digest is kept by
+    the file's status and taken again only when the status changes (or was too recent to
+    be trusted, :data:`SETTLED`), so a 2 GiB recording is not read once per run.
     """
     try:
-        return hashlib.sha256(read_bytes(path, "robot", limit=ROBOT_FILE_LIMIT)).hexdigest()
-    except InvalidInputError:
+        with open_limited(os.path.expanduser(path) if isinstance(path, str) else path, what,
+                          limit=limit) as stream:
+            status = os.fstat(stream.fileno())
+            if time.time() - status.st_mtime < SETTLED:
+                return _digest(stream)
+            key = (str(Path(path).expanduser().resolve()), status.st_dev, status.st_ino,
+                   status.st_size, status.st_mtime_ns)
+            return _DIGESTS.get(key, lambda: _digest(stream))
+    except (InvalidInputError, OSError):
         return None
 
 
-def cached(kind: str, path: str | os.PathLike, options: tuple, build: Callable[[], T]) -> T:
+def _digest(stream) -> str:
+    digest = hashlib.sha256()
+    while chunk := stream.read(1 << 20):
+        digest.update(chunk)
+    return digest.hexdigest()
+
+
+def cached(kind: str, path: str | os.PathLike, options: tuple, build: Callable[[], T],
+           limit: int = ROBOT_FILE_LIMIT, what: str = "robot") -> T:
     """The object ``build()`` made for ``path`` with ``options``, made once per content.
 
     Args:
@@ -79,8 +109,11 @@ def cached(kind: str, path: str | os.PathLike, options: tuple, build: Callable[[
         path: the robot file whose content is the key.
         options: hashable options it was built with (locked joints, plant options).
         build: makes the object; an error it raises is passed on, nothing cached.
+        limit: the file's cap [bytes] (see :func:`file_sha256`).
+        what: what the file is, for messages.
     """
-    return remembered((kind, str(Path(path).resolve()), file_sha256(path), options), build)
+    return remembered((kind, str(Path(path).expanduser().resolve()),
+                       file_sha256(path, limit, what), options), build)
 
 
 def remembered(key: tuple, build: Callable[[], T]) -> T:

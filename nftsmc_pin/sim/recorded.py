@@ -45,16 +45,16 @@ keeping only those columns, up to :data:`RECORDING_FILE_LIMIT` (a minute of a 6-
 
 from __future__ import annotations
 
-import hashlib
 import os
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..checks import RUNS_FILE_LIMIT, open_limited, per_joint
+from ..checks import RUNS_FILE_LIMIT, per_joint
 from ..csv_tables import read_csv_columns
 from ..exceptions import InvalidInputError
+from ..model.cache import file_sha256
 from .reference import Reference, _check_options
 from .waypoints import (
     check_joints,
@@ -233,26 +233,9 @@ def _angles(q: np.ndarray, joints: list[str]) -> np.ndarray:
                      for i in range(len(joints)) if i not in pairs.values()], axis=1)
 
 
-def file_digest(path) -> str:
-    """SHA-256 (hex) of a recording's bytes, read by chunks.
-
-    Raises:
-        InvalidInputError: as :func:`read_columns` (missing, not a regular file, too large).
-    """
-    digest = hashlib.sha256()
-    path = os.path.expanduser(path) if isinstance(path, str) else path
-    with open_limited(path, WHAT, "CSV file", RECORDING_FILE_LIMIT) as stream:
-        while chunk := stream.read(1 << 20):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
 def recording_sha256(path) -> str | None:
-    """:func:`file_digest`, or None if the file cannot be read (its run will say why)."""
-    try:
-        return file_digest(path)
-    except InvalidInputError:
-        return None
+    """SHA-256 (hex) of a recording's bytes, or None if it cannot be read (its run says why)."""
+    return file_sha256(path, RECORDING_FILE_LIMIT, WHAT)
 
 
 def _fit(t: np.ndarray, y: np.ndarray, sigma: float, who: str) -> list[np.ndarray]:

@@ -52,7 +52,7 @@ import pinocchio as pin
 from ..checks import _got, _short, jsonable, per_joint, read_text
 from ..controllers.registry import check_gain_names, law_class, law_names, make_controller
 from ..exceptions import InvalidInputError
-from ..model.cache import cached, remembered
+from ..model.cache import cached
 from ..model.loader import load_model
 from ..model.perturb import add_payload, scale_inertias
 from ..model.robots import resolve_urdf
@@ -67,7 +67,7 @@ from ..sim.disturbance import (
 )
 from ..sim.excitation import ExcitationReference
 from ..sim.loop import simulate
-from ..sim.recorded import RecordedReference, file_digest, read_columns
+from ..sim.recorded import RECORDING_FILE_LIMIT, RecordedReference, read_columns
 from ..sim.reference import QuinticReference, SinusoidReference, default_reference
 from ..sim.result import Result
 from ..sim.stability import MAX_SUBSTEPS
@@ -516,14 +516,17 @@ def data_reference(kind: str, spec: dict):
 def _recording(path, column: str, spec: dict) -> RecordedReference:
     """The recording's reference, fitted once per process for one file content and options.
 
-    A study's runs each build their reference: the file is hashed, not read and fitted again.
+    A study's runs each build their reference: the file's digest is kept by its status
+    (:func:`~nftsmc_pin.model.cache.file_sha256`), not read and fitted again.
     The reference is shared: treat it as read-only.
     """
+    def build() -> RecordedReference:
+        return RecordedReference.from_csv(path, column, **spec)
+
     if not isinstance(path, str | os.PathLike):
-        return RecordedReference.from_csv(path, column, **spec)  # its own refusal
-    key = ("recorded", str(Path(path).expanduser().resolve()), file_digest(path), column,
-           repr(sorted(spec.items())))
-    return remembered(key, lambda: RecordedReference.from_csv(path, column, **spec))
+        return build()  # its own refusal
+    return cached("recorded", path, (column, repr(sorted(spec.items()))), build,
+                  RECORDING_FILE_LIMIT, "recorded trajectory")
 
 
 def _rows(key: str, text: str) -> list:
