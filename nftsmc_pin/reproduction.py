@@ -121,8 +121,11 @@ def _run_one(name: str, options: dict, progress: Callable[[int, int], None] | No
     return run_paper(controllers=(name,), progress=report, **options)[name]
 
 
-def summarise(results: dict[str, Result]) -> dict:
+def summarise(results: dict[str, Result], measured: dict | None = None) -> dict:
     """The JSON object of ``nftsmc-pin paper --json``: settings, the paper's table, ours.
+
+    ``measured``: the runs' :class:`~nftsmc_pin.sim.metrics.Metrics` by name, when already
+    computed (else computed here).
 
     ``{"settings": {...}, "paper": {name: {"iae": [j1, j2], "effort": [u1, u2]}},
     "controllers": {name: {"iae": [...], "effort": [...], ... every metric ...,
@@ -143,7 +146,7 @@ def summarise(results: dict[str, Result]) -> dict:
         settings["mujoco"] = mujoco
     controllers = {}
     for name, result in results.items():
-        row = metrics(result).to_dict()
+        row = (metrics(result) if measured is None else measured[name]).to_dict()
         row["gains"] = result.settings["gains"]
         for key in ("calls", "guard_hits"):
             if key in result.settings:

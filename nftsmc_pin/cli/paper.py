@@ -11,6 +11,7 @@ from ..exceptions import InvalidInputError, SimulationDivergedError
 from ..paper import ARM_READINGS, paper_urdf, two_link_model
 from ..processes import default_processes
 from ..reproduction import PAPER_CONTROLLERS, format_table, run_paper, summarise
+from ..sim.metrics import metrics
 from . import view
 from .compare import comparison_rows, split_gain, write_figures, write_rows
 from .options import add_plant_engine, add_run_outputs, key_values, positive, positive_int
@@ -82,8 +83,9 @@ def run(args: argparse.Namespace) -> int:
                          args.html, overwrite=args.overwrite) for name in args.controllers])
     check_viewer_outputs(args, html)
     results = _simulate(args, gains, out)
-    summary = summarise(results)
-    written = _write(args, results, summary, out, html)
+    measured = {name: metrics(result) for name, result in results.items()}  # measured once
+    summary = summarise(results, measured)
+    written = _write(args, results, measured, summary, out, html)
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:
@@ -146,10 +148,11 @@ def _simulate(args: argparse.Namespace, gains: dict, out) -> dict:
         raise diverged(exc, out, f"{name.lower()}_diverged") from exc
 
 
-def _write(args: argparse.Namespace, results: dict, summary: dict, out, html) -> list:
+def _write(args: argparse.Namespace, results: dict, measured: dict, summary: dict, out,
+           html) -> list:
     """The summary, the runs' data, the figures and the HTML animations; what was written."""
     written = [write_json(out / "summary.json", summary),
-               write_rows(out / "table.csv", comparison_rows(results))]  # compare's table
+               write_rows(out / "table.csv", comparison_rows(results, measured))]
     for name, result in results.items():
         written.append(result.save(out / f"{name.lower()}.npz", compress=args.compress))
     if not args.no_figures:
