@@ -21,10 +21,12 @@ from ..model.cache import file_sha256
 from ..model.dynamics import JOINT_FRICTION_SMOOTHING
 from ..model.loader import load_model
 from ..robust.budget import Uncertainty
-from .options import URDF_HELP, add_overwrite, urdf_path
+from .options import URDF_HELP, add_overwrite, option_type, urdf_path
 from .output import output_file, write_json
 
 _INERTIA = {"auto": "auto", "yes": True, "no": False}
+CONFIDENCE = option_type(float, lambda x: 0.5 <= x <= 0.9999, "must be between 0.5 and 0.9999")
+WIDEN = option_type(float, lambda x: math.isfinite(x) and x >= 1, "must be a number >= 1")
 
 
 def add(commands) -> None:
@@ -61,9 +63,9 @@ def add(commands) -> None:
     p.add_argument("--window", type=int, metavar="SAMPLES",
                    help="the Savitzky-Golay filter's length, odd (default: from each log's "
                         "bandwidth)")
-    p.add_argument("--confidence", type=float, default=0.99,
+    p.add_argument("--confidence", type=CONFIDENCE, default=0.99,
                    help="the confidence of the intervals and of the budget (default 0.99)")
-    p.add_argument("--widen", type=float, default=1.0,
+    p.add_argument("--widen", type=WIDEN, default=1.0,
                    help="the budget's ranges are the intervals times this (>= 1, default 1)")
     p.add_argument("--out", default="results/identify/budget.json",
                    help="where to write the estimates and the budget as JSON (default "
@@ -79,11 +81,6 @@ def run(args: argparse.Namespace) -> int:
     if args.payload_frame is None and not (args.friction or args.mass_scale):
         raise InvalidInputError("nothing to identify: give --payload-frame, --friction or "
                                 "--mass-scale")
-    if not (isinstance(args.widen, float) and math.isfinite(args.widen) and args.widen >= 1):
-        raise InvalidInputError(f"--widen must be a number >= 1; got {args.widen!r}")
-    if not (math.isfinite(args.confidence) and 0.5 <= args.confidence <= 0.9999):
-        raise InvalidInputError(f"--confidence must be between 0.5 and 0.9999; got "
-                                f"{args.confidence!r}")
     args.urdf = urdf_path(args.urdf)
     model = load_model(args.urdf, lock_joints=tuple(args.lock))
     for log in args.log:

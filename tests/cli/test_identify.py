@@ -93,16 +93,19 @@ def test_design_takes_the_budget_and_options_override_it(tmp_path, capsys):
     assert "was identified on 'two_link'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("option, value, words", [("--widen", "0.5", "--widen must be"),
-                                                   ("--confidence", "1.5", "--confidence must")])
+@pytest.mark.parametrize("option, value, words", [
+    ("--widen", "0.5", "argument --widen: must be a number >= 1; got '0.5'"),
+    ("--widen", "nan", "argument --widen: must be a number >= 1; got 'nan'"),
+    ("--confidence", "1.5", "argument --confidence: must be between 0.5 and 0.9999")])
 def test_identify_checks_widen_and_confidence_before_the_fit(budget, option, value, words,
                                                              capsys, tmp_path, monkeypatch):
     import nftsmc_pin.cli.identify as command
 
     monkeypatch.setattr(command, "identify", lambda *a, **k: pytest.fail("fitted"))
-    code = main(["identify", "--urdf", "ur5", "--log", str(budget.parent / "run.csv"),
-                 "--payload-frame", "tool0", option, value, "--out", str(tmp_path / "b.json")])
-    assert code == 2 and words in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:
+        main(["identify", "--urdf", "ur5", "--log", str(budget.parent / "run.csv"),
+              "--payload-frame", "tool0", option, value, "--out", str(tmp_path / "b.json")])
+    assert stop.value.code == 2 and words in capsys.readouterr().err
 
 
 def test_design_names_the_budget_file_and_refuses_one_of_other_joints(budget, tmp_path, capsys):
