@@ -74,6 +74,7 @@ from .regressor import (
     friction_columns,
     inertia_entries,
     inertia_matrix,
+    link_parameters,
     payload_map,
     point_mass_inertia,
 )
@@ -208,6 +209,22 @@ def _bias(problem: _Problem, fit: Fit, full: bool, chosen, smoothing: float) -> 
     fit.covariance = fit.covariance + np.outer(bias, bias)
 
 
+def _nominal_and_payload(model, data, states, joint: int) -> tuple[np.ndarray, np.ndarray]:
+    """RNEA's τ (N, nv) and the ``joint`` body's regressor columns (N, nv, 10), from one Y.
+
+    τ = Y θ + armature ⊙ a (Pinocchio's regressor leaves the armature out); one regressor
+    call per sample serves both.
+    """
+    theta, armature = link_parameters(model), np.asarray(model.armature)
+    body = slice(10 * (joint - 1), 10 * joint)
+    nominal, columns = [], []
+    for q, v, a in zip(*states, strict=True):
+        full = pin.computeJointTorqueRegressor(model, data, q, v, a)
+        nominal.append(full @ theta + armature * a)
+        columns.append(full[:, body].copy())
+    return np.array(nominal), np.array(columns)
+
+
 class _Problem:
     """The stacked regression of all logs: y (n, nv) and its column blocks."""
 
@@ -220,16 +237,16 @@ class _Problem:
         q, v, a, tau = (np.vstack([getattr(s, k) for s in samples]) for k in ("q", "v", "a", "tau"))
         signs = np.vstack([s.signs for s in samples])
         data = model.createData()
-        nominal = np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(len(q))])
+        if frame is None:
+            nominal = np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(len(q))])
+        else:  # the regressor gives RNEA too: Y θ + armature a, to rounding
+            joint, transform = payload_map(model, frame)
+            nominal, self.payload = _nominal_and_payload(model, data, (q, v, a), joint)
+            self.payload = self.payload @ transform
         self.y = tau - nominal
         if not friction:
             self.y -= np.array(model.damping) * v + np.array(model.friction) * signs
         blocks, self.names = [], []
-        if frame is not None:
-            joint, transform = payload_map(model, frame)
-            body = slice(10 * (joint - 1), 10 * joint)
-            self.payload = np.stack([pin.computeJointTorqueRegressor(
-                model, data, q[k], v[k], a[k])[:, body] for k in range(len(q))]) @ transform
         if mass_scale:
             blocks.append(nominal[:, :, None])
             self.names.append("mass_scale")
