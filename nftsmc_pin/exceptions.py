@@ -106,6 +106,10 @@ class DefaultGainsWarning(UserWarning):
     """A law built without gains got no gains designed for its robot (fixed defaults used)."""
 
 
+class ReferenceWarning(UserWarning):
+    """The default reference was moved or shrunk so that the robot's effort limits hold it."""
+
+
 class BudgetError(InvalidInputError):
     """An uncertainty budget is malformed (inverted range, negative mass, unknown frame)."""
 

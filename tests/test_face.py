@@ -71,7 +71,7 @@ def test_every_library_exception_and_warning_is_at_the_top():
     ours = {name for name, value in vars(exceptions).items()
             if inspect.isclass(value) and issubclass(value, Exception | Warning)
             and value.__module__ == exceptions.__name__}
-    assert len(ours) == 31
+    assert len(ours) == 32
     assert nf.RobotInterrupted in vars(nf).values()  # a KeyboardInterrupt, at the top too
     for name in ours:
         assert name in nf.__all__ and getattr(nf, name) is getattr(exceptions, name), name

@@ -159,7 +159,8 @@ class ExcitationReference(Reference):
         slope = 1.875 / fade if fade > 0 else 0.0  # max w' and max w'' [1/s, 1/s²]
         fitted = default_reference(model, amplitude=amplitude,
                                    frequency=(rate + slope) / (2 * math.pi),
-                                   initial_error=initial_error, margin=margin)
+                                   initial_error=initial_error, margin=margin,
+                                   effort_share=None)  # a sinusoid's torque is not its own
         amp = np.abs(np.broadcast_to(fitted.amplitude, (model.nv,))).astype(float)
         if acceleration is not None:
             limit = per_joint("ExcitationReference.inside", "acceleration", acceleration,

@@ -15,15 +15,26 @@ default, and a reference any example or design can start from.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from ..checks import as_vector, per_joint, real_number, real_option
-from ..exceptions import InvalidInputError
+from ..checks import as_vector, per_joint, positive_number, real_number, real_option
+from ..exceptions import InvalidInputError, ReferenceWarning
+from ..model.cache import Memo, model_digest
 from ..model.configuration import unit_configuration
 from .limits import limited_range, limited_speed
+
+#: The share of each joint's effort limit the default reference's own torque may take (the
+#: rest is the feedback's, e.g. to remove the initial error); over it the centres move.
+EFFORT_SHARE = 0.5
+#: Instants of the reference sampled for its load, centres tried per joint, and the
+#: amplitude's steps (times EFFORT_SHRINK each, then 0).
+EFFORT_SAMPLES, EFFORT_CENTRES, EFFORT_STEPS, EFFORT_SHRINK = 64, 9, 20, 0.8
+#: The effort fits found, by model content and reference (a search takes up to a second).
+_FITS = Memo(8)
 
 
 @dataclass
@@ -163,7 +174,7 @@ def smoothstep(t, t_start: float, duration: float):
 
 def default_reference(model: pin.Model, amplitude=0.3, frequency=0.2, *, phase=0.0,
                       initial_error=0.1, margin: float = 0.05, lower=None,
-                      upper=None) -> SinusoidReference:
+                      upper=None, effort_share=EFFORT_SHARE) -> SinusoidReference:
     r"""A sinusoid inside each joint's range: the default reference of ``nftsmc-pin simulate``.
 
     q_ref,i(t) = c_i + a_i sin(2π f t + φ_i), with per joint, for a range [lo, hi] (the
@@ -177,6 +188,17 @@ def default_reference(model: pin.Model, amplitude=0.3, frequency=0.2, *, phase=0
       min(c_i − lo, hi − c_i) − m and v_max,i the velocity limit, and at least 0: the
       band q_ref(t) ± e_i, hence q0 = q_ref(0) + initial_error, stays inside the range
       for any phase, and \|v_ref\| <= a_i 2π f under the velocity limit.
+
+    **Effort.** When the reference's own torque takes more than ``effort_share`` of an
+    effort limit (load_i = max_t \|τ_ff,i\| / τ_max,i > share, τ_ff the inverse dynamics
+    along it with the URDF's damping and Coulomb friction, :func:`reference_load`), the
+    centres move: in greedy rounds (at most nv), of EFFORT_CENTRES centres per joint, evenly
+    where its band c ± (a_i + e_i) still fits [lo + m, hi − m], the one move that lowers
+    Σ_i max(0, load_i − share) most is taken (over the joints a centre can help: not those
+    whose damping and friction b_i a_i 2π f + f_c,i alone take more than the share); then the
+    amplitude of every joint still over the share shrinks (times EFFORT_SHRINK per step, 0
+    after EFFORT_STEPS). A :class:`~nftsmc_pin.exceptions.ReferenceWarning` says what moved,
+    in one line. A reference within the share is the one above, bit for bit.
 
     A joint without position limits (continuous, infinite, lower = upper, see
     :func:`~nftsmc_pin.sim.limits.limited_range`) keeps c = q_n and a (velocity limit
@@ -194,6 +216,8 @@ def default_reference(model: pin.Model, amplitude=0.3, frequency=0.2, *, phase=0
         lower: the lower end of another box to stay inside (per dof, e.g. a robust
             design's region); None: the URDF's lower limits.
         upper: its upper end; None: the URDF's upper limits.
+        effort_share: the share of each effort limit the reference's own torque may take
+            (default EFFORT_SHARE = 0.5, the rest left to the feedback); None: no effort rule.
 
     Returns:
         A :class:`SinusoidReference` about the neutral configuration (``offset`` c − q_n,
@@ -208,6 +232,8 @@ def default_reference(model: pin.Model, amplitude=0.3, frequency=0.2, *, phase=0
     if not 0 <= margin < 0.5:
         raise InvalidInputError(f"{owner}: margin must be >= 0 and < 0.5 (a fraction of each "
                                 f"range); got {margin!r}")
+    share = (None if effort_share is None
+             else positive_number(owner, "effort_share", effort_share))
     neutral = pin.neutral(model)
     low, high = _box(model, lower, upper)
     offset, amp, sign = np.zeros(nv), np.abs(a), np.where(a < 0, -1.0, 1.0)
@@ -227,8 +253,156 @@ def default_reference(model: pin.Model, amplitude=0.3, frequency=0.2, *, phase=0
         centre = q_n if room >= amp[i] + error[i] else 0.5 * (low[i] + high[i])
         room = min(centre - low[i], high[i] - centre) - m
         offset[i], amp[i] = centre - q_n, max(0.0, min(amp[i], room - error[i]))
-    return SinusoidReference(offset=offset, amplitude=sign * amp, frequency=frequency,
-                             phase=phase)
+    reference = SinusoidReference(offset=offset, amplitude=sign * amp, frequency=frequency,
+                                  phase=phase)
+    if share is None:
+        return reference
+    q_n = _neutral_per_dof(model, neutral)
+    room = margin * (high - low) + error + amp  # the band's half-width and margin, per dof
+    return _held_by_effort(model, reference, share, (low + room - q_n, high - room - q_n),
+                           lambda off, am: SinusoidReference(offset=off, amplitude=sign * am,
+                                                             frequency=frequency, phase=phase))
+
+
+def reference_load(model: pin.Model, reference: Reference,
+                   samples: int = EFFORT_SAMPLES) -> np.ndarray:
+    r"""Per dof: the share of its effort limit the reference's own torque takes.
+
+    load_i = max_k \|τ_ff,i(t_k)\| / τ_max,i, with the feed-forward torque of the reference
+    τ_ff = RNEA(q_ref, v_ref, a_ref) + b v_ref + f_c sign(v_ref) [N m or N] (the URDF's
+    damping b and Coulomb friction f_c, which the simulated plant applies), sampled at
+    ``samples`` instants over one period of its slowest joint (1 s without a frequency).
+    Joints without an effort limit (0 or not finite) get 0.
+    """
+    frequency = np.abs(np.broadcast_to(getattr(reference, "frequency", 0.0), (model.nv,)))
+    period = 1.0 / frequency[frequency > 0].min() if np.any(frequency > 0) else 1.0
+    q, v, a = reference.sample(model, np.arange(samples) * (period / samples))
+    data = model.createData()
+    tau = np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(samples)])
+    tau += np.asarray(model.damping) * v + np.asarray(model.friction) * np.sign(v)
+    effort = np.asarray(model.effortLimit, dtype=float)
+    limited = np.isfinite(effort) & (effort > 0)
+    return np.where(limited, np.abs(tau).max(axis=0) / np.where(limited, effort, 1.0), 0.0)
+
+
+def _held_by_effort(model, reference, share, bounds, build):
+    """``reference`` if its load is within ``share``, else one moved for effort.
+
+    Centres moved, then amplitudes shrunk (:func:`_fit_effort`), said in one
+    :class:`ReferenceWarning` (see :func:`default_reference`). The search is remembered per
+    model content and reference (:data:`_FITS`).
+    """
+    load = reference_load(model, reference)
+    if load.max() <= share:
+        return reference
+    offset0 = np.broadcast_to(reference.offset, (model.nv,)).astype(float)
+    amp0 = np.abs(np.broadcast_to(reference.amplitude, (model.nv,))).astype(float)
+    parts = (offset0, amp0, reference.frequency, reference.phase, share, *bounds)
+    key = (model_digest(model), *(np.asarray(p, dtype=float).tobytes() for p in parts))
+    offset, amp, best = _FITS.get(key, lambda: _fit_effort(model, reference, share, bounds,
+                                                           build, load))
+    warnings.warn(_moved_for_effort(model, load, best, share, (offset0, offset), (amp0, amp)),
+                  ReferenceWarning, stacklevel=3)
+    return build(offset.copy(), amp.copy())
+
+
+def _fit_effort(model, reference, share, bounds, build, load):
+    """Offsets, amplitudes and their load, fitted to ``share``.
+
+    The centres searched, then the amplitudes of the joints still over ``share`` shrunk
+    (EFFORT_SHRINK per step, 0 after EFFORT_STEPS).
+    """
+    offset0 = np.broadcast_to(reference.offset, (model.nv,)).astype(float)
+    amp = np.abs(np.broadcast_to(reference.amplitude, (model.nv,))).astype(float)
+    counted = _friction_floor(model, reference, amp) <= share  # the joints a centre can help
+    offset, best = _search_centres(model, build, offset0, amp, bounds, load,
+                                   lambda found: _excess(found[counted], share))
+    for step in range(EFFORT_STEPS + 1):
+        over = best > share
+        if not over.any():
+            break
+        amp[over] = 0.0 if step == EFFORT_STEPS else EFFORT_SHRINK * amp[over]
+        best = reference_load(model, build(offset, amp))
+    return offset, amp, best
+
+
+def _search_centres(model, build, offset, amp, bounds, load, excess):
+    """Offsets and their load, with centres moved in greedy rounds.
+
+    Of every dof's EFFORT_CENTRES centres (evenly where its band fits its range), the one
+    move that lowers ``excess`` most, until none lowers it (at most nv moves); ties go to
+    the earlier dof and the nearer centre.
+    """
+    best, found = load, excess(load)
+    for _ in range(model.nv):
+        if found <= 0:
+            break
+        chosen = None
+        for i in np.flatnonzero(bounds[0] <= bounds[1]):
+            for centre in sorted(np.linspace(bounds[0][i], bounds[1][i], EFFORT_CENTRES),
+                                 key=lambda c, i=i: abs(c - offset[i])):
+                trial = offset.copy()
+                trial[i] = centre
+                trial_load = reference_load(model, build(trial, amp))
+                if excess(trial_load) < found - 1e-9:
+                    chosen, best, found = trial, trial_load, excess(trial_load)
+        if chosen is None:
+            break
+        offset = chosen
+    return offset, best
+
+
+def _friction_floor(model, reference, amp) -> np.ndarray:
+    """Per dof: (b a 2π f + f_c) / τ_max, what damping and friction take of its limit.
+
+    A moving joint's share whatever its centre; 0 for a joint at rest or without a limit.
+    """
+    omega = 2 * math.pi * np.abs(np.broadcast_to(reference.frequency, (model.nv,)))
+    effort = np.asarray(model.effortLimit, dtype=float)
+    limited = np.isfinite(effort) & (effort > 0) & (amp * omega > 0)
+    floor = np.asarray(model.damping) * amp * omega + np.asarray(model.friction)
+    return np.where(limited, floor / np.where(limited, effort, 1.0), 0.0)
+
+
+def _excess(load: np.ndarray, share: float) -> float:
+    """Σ_i max(0, load_i − share): what the centres' search lowers."""
+    return float(np.maximum(load - share, 0.0).sum())
+
+
+def _moved_for_effort(model, load, best, share, offsets, amplitudes) -> str:
+    """One line: which joints' centre and amplitude moved, and the loads before and after."""
+    names = _dof_names(model)
+    worst, after = int(np.argmax(load)), int(np.argmax(best))
+    moves = [f"centre of '{names[i]}' {offsets[0][i]:.3g} -> {offsets[1][i]:.3g}"
+             for i in np.flatnonzero(offsets[0] != offsets[1])]
+    moves += [f"amplitude of '{names[i]}' {amplitudes[0][i]:.3g} -> {amplitudes[1][i]:.3g}"
+              for i in np.flatnonzero(amplitudes[0] != amplitudes[1])]
+    held = ("" if best.max() <= share else
+            f"; the effort limits cannot hold it under {share:g} of them")
+    return (f"default_reference: moved for effort: its own torque (inverse dynamics, damping "
+            f"and friction) took {load[worst]:.3g} of the effort limit of '{names[worst]}' "
+            f"(more than {share:g}): {', '.join(moves) or 'nothing moved'} "
+            f"(offsets from the neutral configuration, rad or m); now at most "
+            f"{best[after]:.3g} of a limit ('{names[after]}'){held}")
+
+
+def _neutral_per_dof(model: pin.Model, neutral: np.ndarray) -> np.ndarray:
+    """Per dof: the neutral position of its one-dof joint (nq = nv = 1), else NaN."""
+    values = np.full(model.nv, np.nan)
+    for joint in model.joints[1:]:
+        if joint.nq == joint.nv == 1:
+            values[joint.idx_v] = neutral[joint.idx_q]
+    return values
+
+
+def _dof_names(model: pin.Model) -> list[str]:
+    """Per dof: the name of its joint."""
+    names = [""] * model.nv
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        for k in range(joint.nv):
+            names[joint.idx_v + k] = model.names[joint_id]
+    return names
 
 
 def _box(model: pin.Model, lower, upper) -> tuple[np.ndarray, np.ndarray]:

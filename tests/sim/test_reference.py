@@ -1,0 +1,106 @@
+"""The default reference's effort rule: its own torque within a share of the effort limits.
+
+The load is checked against a pendulum's torque written by hand (τ = I q̈ − m g l cos q
++ b q̇ + f_c sign q̇), not against Pinocchio's inverse dynamics.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import nftsmc_pin as nf
+from nftsmc_pin.exceptions import InvalidInputError, ReferenceWarning
+from nftsmc_pin.sim.reference import SinusoidReference, default_reference, reference_load
+
+#: A pendulum about y, horizontal at q = 0: m = 1 kg, l = 0.5 m, I_yy = 0.01 kg m².
+PENDULUM = """<robot name="pendulum">
+  <link name="base"/>
+  <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="{effort}" velocity="5"/>
+    <dynamics damping="0.1" friction="0.05"/></joint>
+</robot>"""
+MGL, INERTIA = 9.81 * 0.5, 0.01 + 0.25  # [N m], [kg m²] about the axis
+
+
+def pendulum(tmp_path, effort):
+    path = tmp_path / "pendulum.urdf"
+    path.write_text(PENDULUM.format(effort=effort))
+    return nf.load_model(path)
+
+
+def by_hand(reference, effort, samples=64):
+    """max_t |I q̈ − m g l cos q + b q̇ + f_c sign q̇| / effort over one period (5 s)."""
+    t = np.arange(samples) * (5.0 / samples)
+    c = float(np.atleast_1d(reference.offset)[0])
+    a = float(np.abs(np.atleast_1d(reference.amplitude)[0]))
+    angle = 2 * math.pi * 0.2 * t + 0.0
+    q, v = c + a * np.sin(angle), a * 2 * math.pi * 0.2 * np.cos(angle)
+    acc = -a * (2 * math.pi * 0.2) ** 2 * np.sin(angle)
+    tau = INERTIA * acc - MGL * np.cos(q) + 0.1 * v + 0.05 * np.sign(v)
+    return np.abs(tau).max() / effort
+
+
+def test_the_load_is_the_pendulums_torque_over_its_limit(tmp_path):
+    model = pendulum(tmp_path, 10.0)
+    reference = SinusoidReference(offset=0.3, amplitude=0.3, frequency=0.2)
+    assert reference_load(model, reference)[0] == pytest.approx(by_hand(reference, 10.0),
+                                                                rel=1e-9)
+
+
+def test_a_reference_within_the_share_is_unchanged_and_silent(tmp_path):
+    model = pendulum(tmp_path, 20.0)  # 4.9 N m of gravity: 0.25 of 20 N m
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ReferenceWarning)
+        fitted = default_reference(model)
+    assert fitted == default_reference(model, effort_share=None)
+    assert fitted.offset[0] == 0.0 and fitted.amplitude[0] == 0.3
+
+
+def test_too_much_gravity_moves_the_centre_toward_hanging(tmp_path):
+    model = pendulum(tmp_path, 6.0)  # 4.9 N m at q = 0: 0.84 of 6 N m
+    with pytest.warns(ReferenceWarning, match=r"moved for effort: .* took 0.8\d+ of the effort "
+                                              r"limit of 'shoulder' \(more than 0.5\): centre "
+                                              r"of 'shoulder' 0 -> -1.4"):
+        fitted = default_reference(model)
+    # the nine centres span the band's room, |c| <= 2 - 0.05 * 4 - 0.3 - 0.1 = 1.4 rad; only
+    # its two ends are within the share, and the tie goes to the one listed first
+    assert fitted.offset[0] == pytest.approx(-1.4) and fitted.amplitude[0] == 0.3
+    loads = [by_hand(SinusoidReference(offset=c, amplitude=0.3, frequency=0.2), 6.0)
+             for c in np.linspace(-1.4, 1.4, 9)]
+    assert [load <= 0.5 for load in loads] == [True] + [False] * 7 + [True]
+    assert by_hand(fitted, 6.0) == pytest.approx(reference_load(model, fitted)[0], rel=1e-9)
+    assert by_hand(fitted, 6.0) <= 0.5
+
+
+def test_what_no_centre_holds_shrinks_and_says_so(tmp_path):
+    model = pendulum(tmp_path, 1.0)  # even at rest at -1.4 rad: 4.9 cos(1.4) = 0.83 N m
+    with pytest.warns(ReferenceWarning, match=r"amplitude of 'shoulder' 0.3 -> 0 .*cannot "
+                                              r"hold it under 0.5 of them"):
+        fitted = default_reference(model)
+    assert abs(fitted.offset[0]) == pytest.approx(1.4) and fitted.amplitude[0] == 0.0
+
+
+def test_talos_left_arm_is_moved_inside_its_ranges_and_limits():
+    model = nf.load_model(nf.example_robot_urdf("talos_left_arm"))
+    before = reference_load(model, default_reference(model, effort_share=None))
+    assert before[0] > 1.0  # its first joint's gravity alone is over its 22.3 N m
+    with pytest.warns(ReferenceWarning, match="arm_left_2_joint"):
+        fitted = default_reference(model)
+    assert reference_load(model, fitted).max() <= 0.5
+    q, _, _ = fitted.sample(model, np.linspace(0.0, 5.0, 501))
+    width = model.upperPositionLimit - model.lowerPositionLimit
+    assert np.all(q - 0.1 >= model.lowerPositionLimit + 0.05 * width - 1e-12)
+    assert np.all(q + 0.1 <= model.upperPositionLimit - 0.05 * width + 1e-12)
+
+
+def test_effort_share_must_be_positive(tmp_path):
+    model = pendulum(tmp_path, 6.0)
+    for bad in (0.0, -1.0, "half", math.nan):
+        with pytest.raises(InvalidInputError, match="default_reference: effort_share"):
+            default_reference(model, effort_share=bad)
