@@ -15,7 +15,15 @@ from ..controllers.registry import law_label
 from ..robot.bench import bench_controller
 from ..robot.clock import request_realtime
 from ..study.scenario import Scenario
-from .options import URDF_HELP, key_values, law_help, positive, positive_int, urdf_path
+from .options import (
+    URDF_HELP,
+    add_realtime,
+    key_values,
+    law_help,
+    positive,
+    positive_int,
+    urdf_path,
+)
 
 
 def add(commands) -> None:
@@ -32,8 +40,7 @@ def add(commands) -> None:
     parser.add_argument("--rate", type=positive, default=1000.0, help="control rate [Hz]")
     parser.add_argument("--calls", type=positive_int, default=20000,
                         help="calls of compute timed (>= 100)")
-    parser.add_argument("--realtime", type=int, nargs="?", const=50, metavar="PRIORITY",
-                        help="ask for SCHED_FIFO at PRIORITY (50 if none given) first")
+    add_realtime(parser, "first")
     parser.add_argument("--json", action="store_true", help="print only a JSON object")
     parser.set_defaults(handler=run)
 

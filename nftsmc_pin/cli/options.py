@@ -17,8 +17,10 @@ from ..model.robots import resolve_urdf
 URDF_HELP = ("a URDF file, or the name of a robot of example-robot-data (ur5, ur10, panda, "
              "xarm7, z1, so100, ...: nftsmc-pin info --robots lists them)")
 
-#: Keys whose values are integers: the sign function's order and random seeds.
-INTEGER_KEYS = {"j", "seed", "random_seed", "harmonics"}
+#: Keys whose values are integers: the sign function's order, random seeds, the number of
+#: harmonics, and ``run``'s counts of periods (``--safety``, ``--fault``).
+INTEGER_KEYS = {"j", "seed", "random_seed", "harmonics", "stale_periods", "overrun_periods",
+                "late_every"}
 
 
 def law_help(what: str) -> str:
@@ -103,6 +105,12 @@ def add_plant_engine(parser: argparse.ArgumentParser, default: str | None) -> No
     parser.add_argument("--plant-engine", choices=["pinocchio", "mujoco"], default=default,
                         help="simulate the robot with our RK4 on Pinocchio or with MuJoCo "
                              f"(extra nftsmc-pin[mujoco]; default {where})")
+
+
+def add_realtime(parser: argparse.ArgumentParser, scope: str) -> None:
+    """``--realtime [PRIORITY]``: ask for SCHED_FIFO (``run``'s and ``bench``'s)."""
+    parser.add_argument("--realtime", type=int, nargs="?", const=50, metavar="PRIORITY",
+                        help=f"ask for SCHED_FIFO at PRIORITY (50 if none given) {scope}")
 
 
 def add_run_outputs(parser: argparse.ArgumentParser, out: str, runs: str, html_note: str):

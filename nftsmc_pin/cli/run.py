@@ -29,11 +29,11 @@ from ..robot.safety import Safety
 from ..robot.simulated import Faults, SimulatedRobot
 from ..sim.metrics import metrics
 from ..study.scenario import Scenario
-from .design import gains_from
 from .options import (
     URDF_HELP,
     add_overwrite,
     add_plant_engine,
+    add_realtime,
     key_values,
     law_help,
     parse_values,
@@ -41,6 +41,7 @@ from .options import (
     urdf_path,
 )
 from .output import one_line, output_folder, write_json, written_line
+from .simulate import scenario_values
 
 #: Exit codes of a run.
 EXIT_OK, EXIT_STOPPED, EXIT_USAGE, EXIT_CRASHED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -94,30 +95,24 @@ def _add_run_options(parser) -> None:
         parser.add_argument(name, action="append", default=[], metavar="KEY=VALUE", help=what)
     parser.add_argument("--duration", type=positive, default=5.0, help="how long [s]")
     parser.add_argument("--rate", type=positive, default=1000.0, help="control rate [Hz]")
-    parser.add_argument("--realtime", type=int, nargs="?", const=50, metavar="PRIORITY",
-                        help="ask for SCHED_FIFO at PRIORITY (50 if none given) for the loop "
-                             "and the simulated robot (Linux, needs the right)")
+    add_realtime(parser, "for the loop and the simulated robot (Linux, needs the right)")
+
+
+#: ``simulate``'s scenario options that ``run`` has not, as not given (its --rate sets dt).
+_NOT_GIVEN = {"scenario": None, "substeps": None, "lock": None, "actuator_limit": None,
+              "allow_outside_limits": False, "plant": []}
 
 
 def scenario_of(args: argparse.Namespace, urdf: str) -> Scenario:
-    """The run's scenario: the robot, the law, the reference, the simulated plant's inputs."""
-    values = {"urdf": urdf, "duration": args.duration, "dt": 1.0 / args.rate,
-              "plant_engine": args.plant_engine}
-    if args.controller:
-        values["controller"] = args.controller
-    if args.initial_error is not None:
-        values["initial_error"] = args.initial_error
-    for section, pairs, option in (("gains", args.gain, "--gain"),
-                                   ("reference", args.reference, "--reference"),
-                                   ("disturbance", args.disturbance, "--disturbance"),
-                                   ("friction", args.friction, "--friction"),
-                                   ("noise", args.noise, "--noise")):
-        if pairs:
-            values[section] = key_values(pairs, option)
-    if args.gains_from:
-        given = {"reference", "duration", "dt"} & set(values) | {"dt", "duration"}
-        values = gains_from(args.gains_from, values, args.controller, given)
-    return Scenario.from_dict(values)
+    """The run's scenario: the robot, the law, the reference, the simulated plant's inputs.
+
+    ``simulate``'s values (:func:`~nftsmc_pin.cli.simulate.scenario_values`), so that
+    ``--gains-from`` runs the design's scenario but for what the options set (``--reference``,
+    ``--initial-error``; dt and duration always, from ``--rate`` and ``--duration``).
+    """
+    shared = argparse.Namespace(**{**_NOT_GIVEN, **vars(args), "urdf": urdf,
+                                   "dt": 1.0 / args.rate})
+    return Scenario.from_dict(scenario_values(shared, "run", {}))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -178,7 +173,7 @@ def _report(args, out, result, scenario, label, code, crash) -> None:
 
 def _safety(args) -> Safety:
     """The ``--safety`` pairs as a Safety, errors naming ``--safety``."""
-    values = _counts(key_values(args.safety, "--safety"), "--safety")
+    values = key_values(args.safety, "--safety")
     known = [field.name for field in dataclasses.fields(Safety)]
     unknown = [key for key in values if key not in known]
     if unknown:
@@ -200,25 +195,6 @@ def _user_robot(args):
                                 f"{sorted(options)}: {exc}") from None
 
 
-#: The options' keys that count (periods, states): whole numbers.
-_COUNTS = ("stale_periods", "overrun_periods", "late_every")
-
-
-def _counts(values: dict, option: str) -> dict:
-    """``values`` with the counts as integers (``10`` is read as 10.0).
-
-    Raises:
-        InvalidInputError: a count that is not a whole number.
-    """
-    for key in _COUNTS:
-        value = values.get(key)
-        if isinstance(value, float):
-            if not value.is_integer():
-                raise InvalidInputError(f"{option} {key}={value:g}: a whole number of periods")
-            values[key] = int(value)
-    return values
-
-
 def _user_urdf(args) -> str:
     if not args.urdf:
         raise InvalidInputError(f"--robot {args.robot}: an adapter of your own needs --urdf "
@@ -227,7 +203,7 @@ def _user_urdf(args) -> str:
 
 
 def _simulated(args, prepared) -> SimulatedRobot:
-    faults = _counts(key_values(args.fault, "--fault"), "--fault")
+    faults = key_values(args.fault, "--fault")
     try:
         faults = Faults(**faults)
     except TypeError as exc:

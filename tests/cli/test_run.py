@@ -182,3 +182,35 @@ def test_a_controller_crash_exits_3_after_the_safe_stop_with_its_log(tmp_path, m
     assert len(result.t) == 19 and result.settings["stop"]["check"] == "controller"
     sys.modules.pop("mylaw", None)
     assert leftovers() == ([], [])
+
+
+def test_gains_from_runs_the_given_initial_error_and_rate(tmp_path, capsys):
+    from nftsmc_pin.cli.app import build_parser
+    from nftsmc_pin.cli.run import scenario_of
+
+    design = tmp_path / "design.json"  # a design file as `design --out` writes (no robot)
+    design.write_text(json.dumps({"controller": "nftsmc", "gains": {"k1": 5.0, "K": 0.2},
+                                  "scenario": {"initial_error": 0.05, "dt": 2e-3,
+                                               "duration": 3.0, "actuator_limit": "urdf"}}))
+    urdf = nf.example_robot_urdf("ur5")
+    args = build_parser().parse_args(["run", "--robot", "sim:ur5", "--gains-from", str(design),
+                                      "--initial-error", "0.2", "--rate", "250"])
+    scenario = scenario_of(args, str(urdf))
+    assert scenario.initial_error == 0.2 and scenario.dt == 4e-3 and scenario.duration == 5.0
+    assert scenario.gains["k1"] == 5.0 and scenario.actuator_limit == "urdf"
+    err = capsys.readouterr().err
+    assert "initial_error 0.2 (designed for 0.05)" in err and "dt 0.004 (designed for 0.002)" in err
+    args = build_parser().parse_args(["run", "--robot", "sim:ur5", "--gains-from", str(design)])
+    assert scenario_of(args, str(urdf)).initial_error == 0.05  # the design's, when not given
+
+
+def test_counts_of_safety_and_faults_are_whole_numbers(tmp_path, capsys):
+    from nftsmc_pin.cli.options import key_values
+
+    counts = key_values(["stale_periods=10", "overrun_periods=3", "late_every=2"], "--fault")
+    assert counts == {"stale_periods": 10, "overrun_periods": 3, "late_every": 2}
+    assert all(type(value) is int for value in counts.values())
+    assert main(["run", "--robot", "sim:ur5", "--safety", "stale_periods=2.5", "--out",
+                 str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "--safety stale_periods=2.5: stale_periods must be an integer" in err
