@@ -197,8 +197,9 @@ def default_reference(model: pin.Model, amplitude=0.3, frequency=0.2, *, phase=0
     Σ_i max(0, load_i − share) most is taken (over the joints a centre can help: not those
     whose damping and friction b_i a_i 2π f + f_c,i alone take more than the share); then the
     amplitude of every joint still over the share shrinks (times EFFORT_SHRINK per step, 0
-    after EFFORT_STEPS). A :class:`~nftsmc_pin.exceptions.ReferenceWarning` says what moved,
-    in one line. A reference within the share is the one above, bit for bit.
+    after EFFORT_STEPS), but a joint over it even at rest keeps its amplitude (then no
+    reference fits the limits). A :class:`~nftsmc_pin.exceptions.ReferenceWarning` says what
+    moved, in one line. A reference within the share is the one above, bit for bit.
 
     A joint without position limits (continuous, infinite, lower = upper, see
     :func:`~nftsmc_pin.sim.limits.limited_range`) keeps c = q_n and a (velocity limit
@@ -310,18 +311,23 @@ def _fit_effort(model, reference, share, bounds, build, load):
     """Offsets, amplitudes and their load, fitted to ``share``.
 
     The centres searched, then the amplitudes of the joints still over ``share`` shrunk
-    (EFFORT_SHRINK per step, 0 after EFFORT_STEPS).
+    (EFFORT_SHRINK per step, 0 after EFFORT_STEPS); a joint over it even at rest keeps its
+    amplitude (the limits cannot hold it; the warning says so).
     """
     offset0 = np.broadcast_to(reference.offset, (model.nv,)).astype(float)
     amp = np.abs(np.broadcast_to(reference.amplitude, (model.nv,))).astype(float)
     counted = _friction_floor(model, reference, amp) <= share  # the joints a centre can help
     offset, best = _search_centres(model, build, offset0, amp, bounds, load,
                                    lambda found: _excess(found[counted], share))
+    full = amp.copy()
     for step in range(EFFORT_STEPS + 1):
         over = best > share
         if not over.any():
             break
         amp[over] = 0.0 if step == EFFORT_STEPS else EFFORT_SHRINK * amp[over]
+        best = reference_load(model, build(offset, amp))
+    if np.any(best > share):  # shrunk to rest and still over: the shrinking did not help
+        amp = np.where(best > share, full, amp)
         best = reference_load(model, build(offset, amp))
     return offset, amp, best
 

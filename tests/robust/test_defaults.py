@@ -71,10 +71,11 @@ def test_limits_no_design_fits_give_the_nominal_design_with_a_warning(two_link_m
     weak.effortLimit[:] = 0.5  # [N m]: below what the default run's gravity alone asks
     with pytest.warns(nf.DefaultGainsWarning, match="guarantee does not hold") as caught:
         ctrl = nf.SMC(weak)
-    message = str(caught[0].message)
+    said = [w for w in caught if issubclass(w.category, nf.DefaultGainsWarning)]
+    message = str(said[0].message)  # (the default reference says it was moved for effort)
     assert message.startswith("SMC: the smc gains designed for") and "nominal plant" in message
     assert "times the effort limits" in message
-    assert caught[0].filename == __file__  # said at the line that built the law
+    assert said[0].filename == __file__  # said at the line that built the law
     assert ctrl.gains_source == suited.DESIGNED
     assert not np.allclose(ctrl.gains["K"], nf.SMC.FIXED_GAINS["K"])
     found = suited_design(weak, "smc")

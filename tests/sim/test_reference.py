@@ -78,12 +78,21 @@ def test_too_much_gravity_moves_the_centre_toward_hanging(tmp_path):
     assert by_hand(fitted, 6.0) <= 0.5
 
 
-def test_what_no_centre_holds_shrinks_and_says_so(tmp_path):
-    model = pendulum(tmp_path, 1.0)  # even at rest at -1.4 rad: 4.9 cos(1.4) = 0.83 N m
-    with pytest.warns(ReferenceWarning, match=r"amplitude of 'shoulder' 0.3 -> 0 .*cannot "
-                                              r"hold it under 0.5 of them"):
+def test_a_joint_no_centre_holds_shrinks_to_rest(tmp_path):
+    model = pendulum(tmp_path, 1.8)  # at rest at -1.4 rad: 4.9 cos(1.4) = 0.83 N m, 0.46
+    with pytest.warns(ReferenceWarning, match=r"amplitude of 'shoulder' 0.3 -> 0.0\d+ "):
         fitted = default_reference(model)
-    assert abs(fitted.offset[0]) == pytest.approx(1.4) and fitted.amplitude[0] == 0.0
+    amplitude = float(np.abs(fitted.amplitude[0]))
+    assert abs(fitted.offset[0]) == pytest.approx(1.4) and 0 < amplitude < 0.3
+    assert by_hand(fitted, 1.8) <= 0.5 < by_hand(SinusoidReference(
+        offset=fitted.offset, amplitude=amplitude / 0.8, frequency=0.2), 1.8)  # the last step
+
+
+def test_what_even_rest_cannot_hold_keeps_its_amplitude_and_says_so(tmp_path):
+    model = pendulum(tmp_path, 1.0)  # even at rest at -1.4 rad: 0.83 of 1 N m
+    with pytest.warns(ReferenceWarning, match=r"cannot hold it under 0.5 of them"):
+        fitted = default_reference(model)
+    assert abs(fitted.offset[0]) == pytest.approx(1.4) and fitted.amplitude[0] == 0.3
 
 
 def test_talos_left_arm_is_moved_inside_its_ranges_and_limits():
