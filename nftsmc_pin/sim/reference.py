@@ -25,6 +25,7 @@ from ..checks import as_vector, per_joint, positive_number, real_number, real_op
 from ..exceptions import InvalidInputError, ReferenceWarning
 from ..model.cache import Memo, model_digest
 from ..model.configuration import unit_configuration
+from ..model.dynamics import dof_names
 from .limits import limited_range, limited_speed
 
 #: The share of each joint's effort limit the default reference's own torque may take (the
@@ -377,7 +378,7 @@ def _excess(load: np.ndarray, share: float) -> float:
 
 def _moved_for_effort(model, load, best, share, offsets, amplitudes) -> str:
     """One line: which joints' centre and amplitude moved, and the loads before and after."""
-    names = _dof_names(model)
+    names = dof_names(model)
     worst, after = int(np.argmax(load)), int(np.argmax(best))
     moves = [f"centre of '{names[i]}' {offsets[0][i]:.3g} -> {offsets[1][i]:.3g}"
              for i in np.flatnonzero(offsets[0] != offsets[1])]
@@ -399,16 +400,6 @@ def _neutral_per_dof(model: pin.Model, neutral: np.ndarray) -> np.ndarray:
         if joint.nq == joint.nv == 1:
             values[joint.idx_v] = neutral[joint.idx_q]
     return values
-
-
-def _dof_names(model: pin.Model) -> list[str]:
-    """Per dof: the name of its joint."""
-    names = [""] * model.nv
-    for joint_id in range(1, model.njoints):
-        joint = model.joints[joint_id]
-        for k in range(joint.nv):
-            names[joint.idx_v + k] = model.names[joint_id]
-    return names
 
 
 def _box(model: pin.Model, lower, upper) -> tuple[np.ndarray, np.ndarray]:
