@@ -41,6 +41,10 @@ ARMS = {
     "z1": ["z1"],
     "so100": ["so100"],
 }
+#: Joints the other arms lock, as the Panda's fingers: talos_left_arm's gripper has 1 N m of
+#: Coulomb friction against a 1 N m effort limit, so no torque within it moves the joint
+#: (load_model warns of it with a ModelWarning).
+LOCKED = {"talos_left_arm": ["--lock", "gripper_left_joint"]}
 LAWS = ("nftsmc", "smc", "tsmc", "computed_torque")
 TOLERANCE = 1e-3  # [rad]
 
@@ -85,9 +89,10 @@ def main(argv=None) -> int:
     robots = dict(ARMS)
     if args.all:
         from nftsmc_pin.model.robots import robot_names
-        robots.update({name: [name] for name in robot_names(kind="arm") if name not in robots})
+        robots.update({name: [name, *LOCKED.get(name, [])] for name in robot_names(kind="arm")
+                       if name not in robots})
     if args.robots:
-        robots = {name: robots.get(name, [name]) for name in args.robots}
+        robots = {name: robots.get(name, [name, *LOCKED.get(name, [])]) for name in args.robots}
     rows, passed = [], 0
     with tempfile.TemporaryDirectory() as tmp:
         for robot, arguments in robots.items():

@@ -113,6 +113,7 @@ def load_model(
             "prismatic joint"
         )
     urdf_checks.check_mass_matrix(model, path)
+    urdf_checks.check_friction_within_effort(model, path)
     if gravity is not None:
         model.gravity.linear = as_vector("gravity", gravity, 3)
     return model

@@ -287,6 +287,28 @@ def check_mimic(description: Description, model: pin.Model, source: str | os.Pat
             f" (on the command line: --lock {spec.name})")
 
 
+def check_friction_within_effort(model: pin.Model, source: str | os.PathLike) -> None:
+    """Warn of each joint whose URDF Coulomb friction is at least its effort limit.
+
+    The simulated plant applies that friction (``joint_dynamics``): no torque within the
+    limit moves such a joint, so every law exceeds the limit as soon as it moves it
+    (talos_left_arm's gripper: 1 N m of friction, 1 N m of effort). One
+    :class:`~nftsmc_pin.exceptions.ModelWarning` per joint says how to go on.
+    """
+    effort, friction = np.asarray(model.effortLimit), np.asarray(model.friction)
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        for i in range(joint.idx_v, joint.idx_v + joint.nv):
+            if 0 < effort[i] <= friction[i] and np.isfinite(effort[i]):
+                name = model.names[joint_id]
+                warnings.warn(
+                    f"{source}: joint {name!r}: its Coulomb friction ({friction[i]:g}) is not "
+                    f"below its effort limit ({effort[i]:g}): no torque within the limit moves "
+                    f"it against that friction; lock it (lock_joints=[{name!r}], on the command "
+                    f"line --lock {name}) or leave the joint dynamics out "
+                    "(joint_dynamics=False)", ModelWarning, stacklevel=4)
+
+
 def check_mass_matrix(model: pin.Model, source: str | os.PathLike) -> None:
     """Refuse a model whose mass matrix M(q0) at the neutral configuration is singular.
 

@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import nftsmc_pin as nf
 from nftsmc_pin.exceptions import (
     InvalidInputError,
     ModelError,
+    ModelWarning,
     NftsmcError,
     UnsupportedModelError,
     URDFModelError,
@@ -194,3 +196,15 @@ def test_installed_wheel_finds_the_paper_urdf(tmp_path):
         capture_output=True, text=True, check=True).stdout.strip()
     assert Path(found) == target / "nftsmc_pin" / "data" / "two_link.urdf"
     assert Path(found).read_text() == (checkout / "urdf" / "two_link.urdf").read_text()
+
+
+def test_a_joint_whose_friction_takes_its_whole_effort_limit_is_named():
+    """talos_left_arm's gripper: 1 N m of Coulomb friction against 1 N m of effort."""
+    path = nf.example_robot_urdf("talos_left_arm")
+    with pytest.warns(ModelWarning, match=r"joint 'gripper_left_joint': its Coulomb friction "
+                      r"\(1\) is not below its effort limit \(1\).*--lock gripper_left_joint"):
+        nf.load_model(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ModelWarning)
+        nf.load_model(path, lock_joints=["gripper_left_joint"])  # locked: nothing to say
+        nf.load_model(nf.example_robot_urdf("ur5"))
