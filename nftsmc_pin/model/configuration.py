@@ -110,3 +110,76 @@ def unit_configuration(model: pin.Model, owner: str, name: str, q: np.ndarray) -
     """:meth:`UnitBlocks.check` for a one-off configuration (finds the blocks each call)."""
     blocks = UnitBlocks(model)
     return blocks.check(owner, name, q) if blocks else q
+
+
+class AngleChart:
+    r"""Joint coordinates x (size nv) for models whose joints are 1-dof or vector-space.
+
+    x is the displacement from the neutral configuration, q = q_n ⊕ x =
+    ``pin.integrate(model, pin.neutral(model), x)``: on a revolute, prismatic or other
+    vector-space joint x = q (their neutral is zero), on a continuous joint x = θ, the
+    angle of its (cos θ, sin θ) pair [rad]. What is sampled in a box of joint positions (the
+    robust design's region) is sampled in x and mapped to q (:meth:`configurations`);
+    configurations along a trajectory map back with their angles unwrapped in time
+    (:meth:`angles`), so a reference crossing θ = ±π stays one interval of x.
+
+    Attributes:
+        continuous: (nv,) True at the velocity index of each continuous joint.
+
+    Raises:
+        InvalidInputError: a joint that is neither (spherical, planar, free-flyer), named.
+    """
+
+    def __init__(self, model: pin.Model, owner: str = ""):
+        self.model, self.nq, self.nv = model, model.nq, model.nv
+        self.continuous = np.zeros(model.nv, dtype=bool)
+        plain_q, plain_v, cos_q, angle_v = [], [], [], []
+        for joint_id in range(1, model.njoints):
+            joint = model.joints[joint_id]
+            if joint.nq == joint.nv:
+                plain_q += range(joint.idx_q, joint.idx_q + joint.nq)
+                plain_v += range(joint.idx_v, joint.idx_v + joint.nv)
+            elif _BLOCKS.get(joint.shortname(), (None, None, ""))[2].startswith("continuous"):
+                cos_q.append(joint.idx_q)
+                angle_v.append(joint.idx_v)
+            else:
+                where = f"{owner}: " if owner else ""
+                raise InvalidInputError(
+                    f"{where}joint {model.names[joint_id]!r} ({joint.shortname()}, nq = "
+                    f"{joint.nq}, nv = {joint.nv}) is neither a vector-space nor a continuous "
+                    "joint; only those are supported here")
+        self.continuous[angle_v] = True
+        self._plain_q, self._plain_v = np.array(plain_q, int), np.array(plain_v, int)
+        self._cos_q, self._angle_v = np.array(cos_q, int), np.array(angle_v, int)
+        self._neutral = pin.neutral(model)[self._plain_q]
+
+    @property
+    def identity(self) -> bool:
+        """True on vector-space models: x = q, both maps return their argument."""
+        return self.nq == self.nv
+
+    def configurations(self, x: np.ndarray) -> np.ndarray:
+        """q (S, nq) of the coordinates x (S, nv): q_n + x, and (cos x, sin x) per angle."""
+        if self.identity:
+            return x
+        x = np.asarray(x, dtype=float)
+        q = np.empty((*x.shape[:-1], self.nq))
+        q[..., self._plain_q] = self._neutral + x[..., self._plain_v]
+        angle = x[..., self._angle_v]
+        q[..., self._cos_q], q[..., self._cos_q + 1] = np.cos(angle), np.sin(angle)
+        return q
+
+    def angles(self, q: np.ndarray) -> np.ndarray:
+        """x (T, nv) of the configurations q (T, nq) along a trajectory, angles unwrapped.
+
+        θ = atan2(sin, cos) in (−π, π] at the first row, then continued without jumps
+        (``np.unwrap`` along the rows): consecutive rows must be less than π apart.
+        """
+        if self.identity:
+            return q
+        q = np.asarray(q, dtype=float)
+        x = np.empty((*q.shape[:-1], self.nv))
+        x[..., self._plain_v] = q[..., self._plain_q] - self._neutral
+        angle = np.arctan2(q[..., self._cos_q + 1], q[..., self._cos_q])
+        x[..., self._angle_v] = np.unwrap(angle, axis=0) if angle.ndim > 1 else angle
+        return x

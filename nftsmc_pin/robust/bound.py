@@ -26,6 +26,10 @@ samples). It is a *sampled* supremum, not a proof: :attr:`DeltaBound.ascent_gain
 much the ascent added on top of the samples, a measure of how far sampling alone falls
 short; the design's margin is meant to cover the rest, and ``Design.verify`` measures the
 actual Δu in closed loop against it.
+
+On continuous joints the states are drawn in the joints' angles θ and mapped to their
+(cos θ, sin θ) pairs (:class:`~nftsmc_pin.model.configuration.AngleChart`): M and n depend
+on θ alone, so the samples are those a revolute joint at the same angles would give.
 """
 
 from __future__ import annotations
@@ -36,12 +40,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..model.cache import Memo, model_digest
+from ..model.configuration import AngleChart
 from ..model.dynamics import urdf_joint_dynamics
 from .budget import Uncertainty
 
 
 def _masses_and_effects(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray):
-    """M(q_s) (S, nv, nv) and n(q_s, v_s) (S, nv) for a batch of states."""
+    """M(q_s) (S, nv, nv) and n(q_s, v_s) (S, nv) for a batch of states (q: (S, nq))."""
     nv = model.nv
     masses, effects = np.empty((len(q), nv, nv)), np.empty((len(q), nv))
     crba, effect = pin.crba, pin.nonLinearEffects
@@ -99,7 +104,9 @@ class DeltaBound:
         n_plants, n_states: how many plants and states were sampled.
         ascent_gain: per joint, the bound after the local ascent over the sampled bound
             (1.0: the ascent found nothing worse than the samples), at the A it was run with.
-        states: the sampled (q, v), each (S, nv); sample n is plant n // S, state n % S.
+        states: the sampled (x, v), each (S, nv), x the joint coordinates of
+            :class:`~nftsmc_pin.model.configuration.AngleChart` (q on vector-space joints, the
+            angle on continuous ones); sample n is plant n // S, state n % S.
         parameters: the plants' parameter rows (mass scale(s), payload), vertices first.
     """
 
@@ -171,7 +178,9 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     Args:
         model: the nominal model.
         budget: the uncertainty budget.
-        q_lo: the joint-position box's lower corner [rad].
+        q_lo: the joint-position box's lower corner, per dof (size nv) [rad]: in the
+            coordinates of :class:`~nftsmc_pin.model.configuration.AngleChart`, which map
+            the sampled points to configurations (cos θ, sin θ on continuous joints).
         q_hi: its upper corner [rad].
         v_bound: |v_i| <= v_bound_i [rad/s].
         n_states: states drawn (fewer when plants are many: at most ``max_samples`` pairs).
@@ -190,7 +199,9 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     q, v = sample_states(q_lo, q_hi, np.asarray(v_bound, dtype=float), n_states, rng)
     nv = model.nv
     digest = model_digest(model)
-    nominal_mass, nominal_n = _remembered_states(model, digest, None, lambda: model, q, v)
+    configurations = AngleChart(model).configurations(q)  # q itself on vector-space models
+    nominal_mass, nominal_n = _remembered_states(model, digest, None, lambda: model,
+                                                 configurations, v)
     tau_m, tau_n = np.abs(nominal_mass), peak_rest(model, nominal_n, v)
     d = budget.per_joint("disturbance", nv)
     b, f = budget.friction_high(nv)
@@ -201,7 +212,8 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
         plant_key = (row.tobytes(), isinstance(budget.mass_scale, list), budget.payload_frame,
                      repr(budget.payload_offset))
         masses, effects = _remembered_states(model, digest, plant_key,
-                                             lambda row=row: budget.plant(model, row), q, v)
+                                             lambda row=row: budget.plant(model, row),
+                                             configurations, v)
         c[p], e[p] = _lumped(masses, effects, nominal_mass, nominal_n, outside)
     e = e.reshape(-1, nv, nv)
     bound = DeltaBound(c=c.reshape(-1, nv), e_abs=np.abs(e), kappa=1 + np.einsum("nii->ni", e),
@@ -257,12 +269,13 @@ def local_ascent(model: pin.Model, budget: Uncertainty, bound: DeltaBound, a_bou
     rows = np.arange(len(chains))
     searched = [plants[ch[1]] for ch in chains]
     fixed = (model.createData(), budget.per_joint("disturbance", nv), *budget.friction_high(nv))
+    chart = AngleChart(model)
     found = []
     for it in range(iterations):
         q_try = np.clip(q + (step[:, None] * span_q) * noise[:, it, 0], q_lo, q_hi)
         v_try = np.clip(v + (step[:, None] * 2 * v_bound) * noise[:, it, 1], -v_bound,
                         v_bound)
-        c, e, mass, rest = _trials(model, fixed, searched, q_try, v_try)
+        c, e, mass, rest = _trials(model, fixed, searched, chart.configurations(q_try), v_try)
         value = c[rows, joints] + np.einsum("nk,k->n", np.abs(e[rows, joints]), a_bound)
         found.append((c, e, mass, rest))
         better = value > best
@@ -285,11 +298,11 @@ def _trials(model, fixed, plants, q, v):
     """c, E, M̂ and the peak rest (:func:`peak_rest`) at one trial state per search.
 
     ``fixed``: the nominal model's data, the budget's disturbance, viscous and Coulomb
-    friction bounds per joint; ``plants``: each search's (plant, data); ``q``, ``v``: (n, nv)
-    its trial states.
+    friction bounds per joint; ``plants``: each search's (plant, data); ``q``, ``v``: (n, nq)
+    and (n, nv) its trial states.
     """
     data, d, b, f = fixed
-    n, nv = q.shape
+    n, nv = v.shape
     nominal_mass, masses = np.empty((n, nv, nv)), np.empty((n, nv, nv))
     nominal_n, effects = np.empty((n, nv)), np.empty((n, nv))
     crba, effect = pin.crba, pin.nonLinearEffects

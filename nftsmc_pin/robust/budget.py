@@ -33,9 +33,27 @@ import pinocchio as pin
 from ..checks import _got, _short, jsonable, real_array
 from ..exceptions import BudgetError
 from ..model.perturb import add_payload, scale_inertias
+from ..sim.limits import limited_range
 
 #: More vertices than this are sampled instead of enumerated (2^k grows fast).
 MAX_VERTICES = 256
+
+
+def _urdf_box(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Uncertainty.q_box` of the URDF's ranges, per dof (read per joint: nq != nv)."""
+    lo, hi = np.full(model.nv, -np.pi), np.full(model.nv, np.pi)
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        v = slice(joint.idx_v, joint.idx_v + joint.nv)
+        if joint.nq != joint.nv:  # a continuous joint (the design refuses other kinds)
+            lo[v], hi[v] = -np.inf, np.inf
+            continue
+        for k in range(joint.nv):
+            low, high = float(lower[joint.idx_q + k]), float(upper[joint.idx_q + k])
+            if limited_range(low, high):
+                lo[joint.idx_v + k], hi[joint.idx_v + k] = low, high
+    return lo, hi
 
 
 def _range(name: str, value, *, low: float | None = None, strict: bool = False) -> tuple:
@@ -102,7 +120,7 @@ class Uncertainty:
         noise_q, noise_v: measurement-noise standard deviations [rad], [rad/s]; simulated by
             :meth:`~nftsmc_pin.robust.Design.verify` but not covered by the bound.
         q_range: (low, high) joint-position box of the region, each a number or one per
-            joint [rad]; None: the URDF limits.
+            dof (nv; a continuous joint's angle θ) [rad]; None: the URDF limits.
         initial_error: bound on |e(0)| per joint [rad] the guarantee covers.
         initial_rate: bound on |ė(0)| per joint [rad/s].
     """
@@ -188,20 +206,23 @@ class Uncertainty:
                 else np.full(nv, value[0]))
 
     def q_box(self, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
-        """The joint-position box (low, high) [rad] of the region (vector-space models)."""
-        nq = model.nq
+        """The joint-position box (low, high) of the region, per dof (size nv) [rad or m].
+
+        In the coordinates x of :class:`~nftsmc_pin.model.configuration.AngleChart` (q on
+        vector-space joints, the angle θ on continuous ones). By default each joint's URDF
+        range; a joint without one (infinite, lower >= upper, or beyond 1e10:
+        :func:`~nftsmc_pin.sim.limits.limited_range`) gets [−π, π], a continuous joint
+        (−inf, inf): its angle has no end, the region is the reference's ± the error bound.
+        """
+        nv = model.nv
         if self.q_range is None:
-            lo = np.array(model.lowerPositionLimit, dtype=float)
-            hi = np.array(model.upperPositionLimit, dtype=float)
-            lo[~np.isfinite(lo)] = -np.pi
-            hi[~np.isfinite(hi)] = np.pi
-            return lo, hi
+            return _urdf_box(model)
         try:
-            lo, hi = (np.broadcast_to(np.asarray(x, dtype=float), (nq,)).copy()
+            lo, hi = (np.broadcast_to(np.asarray(x, dtype=float), (nv,)).copy()
                       for x in self.q_range)
         except (TypeError, ValueError) as exc:
             raise BudgetError(f"Uncertainty: q_range must be (low, high), each a number or "
-                              f"nq = {nq} numbers; got {self.q_range!r}") from exc
+                              f"nv = {nv} numbers; got {self.q_range!r}") from exc
         if not (np.isfinite(lo).all() and np.isfinite(hi).all()) or (lo > hi).any():
             raise BudgetError(f"Uncertainty: q_range must be finite with low <= high; got "
                               f"low = {lo.tolist()}, high = {hi.tolist()}")

@@ -20,6 +20,7 @@ import pinocchio as pin
 from ..checks import flag, positive_number
 from ..controllers import kernels, layout
 from ..exceptions import DesignError, InvalidInputError
+from ..model.configuration import AngleChart
 from ..model.dynamics import joint_of_dof
 from ..sim.reference import Reference, SinusoidReference
 from . import fit, laws
@@ -36,10 +37,15 @@ MAX_ITERATIONS, MAX_GAIN = 1000, 1e9
 
 
 def default_reference(model: pin.Model, budget: Uncertainty) -> SinusoidReference:
-    """0.2 rad sinusoids at 0.25 Hz around the middle of the region's joint box, phased."""
+    """0.2 rad sinusoids at 0.25 Hz around the middle of the region's joint box, phased.
+
+    A joint whose box has no end (a continuous joint) is centred on its neutral angle.
+    """
     lo, hi = budget.q_box(model)
     nv = model.nv
-    return SinusoidReference(offset=0.5 * (lo + hi), amplitude=0.2, frequency=0.25,
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    middle = 0.5 * (np.where(bounded, lo, 0.0) + np.where(bounded, hi, 0.0))
+    return SinusoidReference(offset=middle, amplitude=0.2, frequency=0.25,
                              phase=np.linspace(0.0, np.pi, nv, endpoint=False))
 
 
@@ -51,7 +57,8 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
     r"""Gains of ``law`` robust to ``budget``, and what they guarantee.
 
     Args:
-        model: the nominal model (vector-space joints: nq = nv).
+        model: the nominal model: vector-space and continuous joints (a continuous joint's
+            region is sampled in its angle, :class:`~nftsmc_pin.model.configuration.AngleChart`).
         law: "nftsmc", "smc" or "tsmc".
         budget: the :class:`~nftsmc_pin.robust.Uncertainty`.
         dt: the control period [s].
@@ -121,9 +128,7 @@ def _check_arguments(model, law, budget, dt, duration, bandwidth, margin, tolera
     if not isinstance(model, pin.Model):
         raise InvalidInputError(f"design: model must be a pinocchio.Model; got "
                                 f"{type(model).__name__}")
-    if model.nq != model.nv:
-        raise InvalidInputError("design: the model must have vector-space joints only (nq = nv);"
-                                f" got nq = {model.nq}, nv = {model.nv}")
+    AngleChart(model, "design")  # refuses spherical, planar and free joints, named
     if not isinstance(budget, Uncertainty):
         raise InvalidInputError(f"design: budget must be an Uncertainty; got "
                                 f"{type(budget).__name__}")
@@ -161,7 +166,9 @@ class _Designing:
         self.n_states, self.n_interior, self.seed = n_states, n_interior, seed
         self.reference = reference if reference is not None else default_reference(model, budget)
         t = np.arange(round(duration / dt) + 1) * dt
-        self.q_ref, v_ref, a_ref = self.reference.sample(model, t)
+        q_ref, v_ref, a_ref = self.reference.sample(model, t)
+        self.chart = AngleChart(model)
+        self.q_ref = self.chart.angles(q_ref)  # q_ref itself on vector-space models
         self.ref_v = np.abs(v_ref).max(axis=0)
         self.ref_a = np.abs(a_ref).max(axis=0)
         self.ref_jerk = np.abs(np.diff(a_ref, axis=0)).max(axis=0) / dt
@@ -440,6 +447,10 @@ class _Designing:
         if clipped.any():
             lost.append(f"region: reference ± the error bound leaves the joint box on joints "
                         f"{np.flatnonzero(clipped).tolist()}")
+        wraps = self.chart.continuous & (e_region >= np.pi)
+        if wraps.any():
+            lost.append(f"region: the error bound reaches π on continuous joints "
+                        f"{np.flatnonzero(wraps).tolist()}, where q ⊖ q_ref wraps around")
         if not np.isfinite(found["reaching_time"]).all():
             lost.append("reaching time: |s| did not settle within the run in the worst-case "
                         "scalar simulation")

@@ -25,10 +25,12 @@ import numpy as np
 import pinocchio as pin
 
 from ..checks import jsonable
-from ..exceptions import InvalidInputError
+from ..exceptions import InvalidInputError, SimulationDivergedError
+from ..model.configuration import AngleChart
 from ..sim.batched import simulate_batch
 from ..sim.disturbance import ConstantTorque, Friction, MeasurementNoise, SinusoidTorque, SumTorque
 from ..sim.forces import plant_friction_rows
+from ..sim.loop import simulate
 from ..sim.metrics import metrics
 from ..study.engines import ProcessEngine, SerialEngine, default_workers, worker_shared
 
@@ -171,24 +173,52 @@ def run_conditions(spec: dict, design):
     noise = (MeasurementNoise(budget.noise_q, budget.noise_v, spec["noise_seed"])
              if budget.noise_q or budget.noise_v else None)
     q_ref0, v_ref0, _ = design.reference.at(design.model, 0.0)
-    return disturbance, friction, noise, q_ref0 + spec["e0"], v_ref0 + spec["ed0"]
+    q0 = pin.integrate(design.model, q_ref0, spec["e0"])  # q_ref0 + e0 on vector spaces
+    return disturbance, friction, noise, q0, v_ref0 + spec["ed0"]
 
 
 def run_group(specs: list[dict], design=None) -> list[dict]:
-    """The runs of one plant, advanced together by the batched simulator.
+    """The runs of one plant, advanced together by the batched simulator (one by one by
+    ``simulate`` on a model with continuous joints).
 
     ``design`` None: the design the worker process was given (:func:`worker_shared`).
     """
     design = design if design is not None else worker_shared()
     plant = design.budget.plant(design.model, specs[0]["parameters"])
     conditions = [run_conditions(spec, design) for spec in specs]
-    results = simulate_batch(plant, design.controller(), design.reference,
-                             [c[3] for c in conditions], [c[4] for c in conditions],
-                             design.duration, design.dt, disturbances=[c[0] for c in conditions],
-                             frictions=[c[1] for c in conditions],
-                             noises=[c[2] for c in conditions], threads=1)
+    if plant.nq == plant.nv:
+        results = simulate_batch(plant, design.controller(), design.reference,
+                                 [c[3] for c in conditions], [c[4] for c in conditions],
+                                 design.duration, design.dt,
+                                 disturbances=[c[0] for c in conditions],
+                                 frictions=[c[1] for c in conditions],
+                                 noises=[c[2] for c in conditions], threads=1)
+    else:  # continuous joints: the batched engine takes vector spaces only; one run at a time
+        results = [_one_run(plant, design, *c) for c in conditions]
     return [_row(spec, result, design, plant, cond[0], cond[1])
             for spec, result, cond in zip(specs, results, conditions, strict=True)]
+
+
+def _one_run(plant, design, disturbance, friction, noise, q0, v0):
+    """One run of :func:`run_group` by ``simulate``: its Result, or the divergence."""
+    try:
+        return simulate(plant, design.controller(), design.reference, q0, v0, design.duration,
+                        design.dt, disturbance=disturbance, friction=friction, noise=noise,
+                        joint_dynamics=True)
+    except SimulationDivergedError as exc:
+        return exc
+
+
+def _angles(design, result) -> np.ndarray:
+    """The run's joint coordinates x (T, nv) of the design's region (its q on vector spaces).
+
+    On continuous joints x = x_ref + e: the reference's unwrapped angles, as the design
+    took them, plus the tangent error q ⊖ q_ref.
+    """
+    chart = AngleChart(design.model)
+    if chart.identity:
+        return result.q
+    return chart.angles(design.reference.sample(design.model, result.t)[0]) + result.e
 
 
 def _row(spec, result, design, plant, disturbance, friction) -> dict:
@@ -215,7 +245,8 @@ def _row(spec, result, design, plant, disturbance, friction) -> dict:
              - pin.abaInParallel(1, pin.ModelPool(model, 1), q_t, v_t,
                                  np.ascontiguousarray(result.tau.T))).T
     quality = metrics(result)
-    region = ((result.q < g.q_low - 1e-9) | (result.q > g.q_high + 1e-9)
+    x = _angles(design, result)
+    region = ((x < g.q_low - 1e-9) | (x > g.q_high + 1e-9)
               | (np.abs(v) > g.v_bound + 1e-9)).any()
     return {**row, "diverged": False, "worst_s": worst_s, "worst_e": worst_e,
             "worst_e_any": e_abs.max(axis=0), "peak_torque": np.abs(result.tau).max(axis=0),
