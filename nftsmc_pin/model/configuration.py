@@ -159,7 +159,7 @@ class AngleChart:
         return self.nq == self.nv
 
     def configurations(self, x: np.ndarray) -> np.ndarray:
-        """q (S, nq) of the coordinates x (S, nv): q_n + x, and (cos x, sin x) per angle."""
+        """The configurations q (S, nq) of coordinates x (S, nv): q_n + x, (cos x, sin x)."""
         if self.identity:
             return x
         x = np.asarray(x, dtype=float)
@@ -170,7 +170,7 @@ class AngleChart:
         return q
 
     def angles(self, q: np.ndarray) -> np.ndarray:
-        """x (T, nv) of the configurations q (T, nq) along a trajectory, angles unwrapped.
+        """The coordinates x (T, nv) of configurations q (T, nq) along a path, angles unwrapped.
 
         θ = atan2(sin, cos) in (−π, π] at the first row, then continued without jumps
         (``np.unwrap`` along the rows): consecutive rows must be less than π apart.

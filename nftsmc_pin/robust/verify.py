@@ -178,8 +178,10 @@ def run_conditions(spec: dict, design):
 
 
 def run_group(specs: list[dict], design=None) -> list[dict]:
-    """The runs of one plant, advanced together by the batched simulator (one by one by
-    ``simulate`` on a model with continuous joints).
+    """The runs of one plant, advanced together by the batched simulator.
+
+    On a model with continuous joints (which the batched engine does not take), one by one
+    by ``simulate``.
 
     ``design`` None: the design the worker process was given (:func:`worker_shared`).
     """

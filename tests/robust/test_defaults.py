@@ -7,6 +7,7 @@ import pickle
 import warnings
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import nftsmc_pin as nf
@@ -58,11 +59,45 @@ def test_the_paper_gains_are_one_name_away():
     assert ctrl.gains_source == suited.GIVEN and ctrl.gains["j"] == 2
 
 
+def _ball_joint_model(name: str = "a ball joint") -> pin.Model:
+    """One body on a spherical joint: a model the design does not take."""
+    model = pin.Model()
+    ball = model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    model.appendBodyToJoint(ball, pin.Inertia.FromBox(1.0, 0.1, 0.2, 0.3), pin.SE3.Identity())
+    model.name = name
+    return model
+
+
 def test_a_model_the_design_cannot_take_warns_and_uses_the_fixed_defaults():
-    model = nf.load_model(nf.example_robot_urdf("double_pendulum"))  # continuous joints
-    with pytest.warns(nf.DefaultGainsWarning, match="vector-space joints"):
-        ctrl = nf.SMC(model)
+    with pytest.warns(nf.DefaultGainsWarning, match="neither a vector-space nor a continuous"):
+        ctrl = nf.SMC(_ball_joint_model())
     assert ctrl.gains_source == suited.FIXED and np.allclose(ctrl.gains["K"], 10.0)
+
+
+def test_continuous_joints_get_the_gains_of_their_revolute_twin():
+    """The continuous double pendulum is designed for; its revolute twin (a file whose joints
+    have no range, lower = upper = 0) gives the same gains, found sampling q itself."""
+    continuous = nf.load_model(nf.example_robot_urdf("double_pendulum"))
+    revolute = nf.load_model(nf.example_robot_urdf("double_pendulum_revolute"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", nf.DefaultGainsWarning)
+        laws = [nf.SMC(continuous), nf.SMC(revolute)]
+    assert [law.gains_source for law in laws] == [suited.DESIGNED] * 2
+    for name in ("lam", "K", "phi"):
+        assert np.allclose(laws[0].gains[name], laws[1].gains[name], rtol=1e-9, atol=0), name
+    assert not np.allclose(laws[0].gains["K"], 10.0)  # not the fixed defaults
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", ["nftsmc", "smc", "tsmc"])
+def test_kinova_with_its_continuous_joints_gets_designed_gains(law):
+    model = nf.load_model(nf.example_robot_urdf("kinova"))  # joints 1, 4, 6 continuous
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", nf.DefaultGainsWarning)
+        controller = law_class(law)(model)
+    assert controller.gains_source == suited.DESIGNED
+    found = suited_design(model, law)
+    assert fits(found) and np.isfinite(found.guarantee.q_low).all()
 
 
 def test_limits_no_design_fits_give_the_nominal_design_with_a_warning(two_link_model):
@@ -230,7 +265,7 @@ def test_a_law_without_the_feed_forward_is_designed_for_all_the_urdf_friction(ur
 def test_a_failed_default_design_is_tried_once(monkeypatch):
     from nftsmc_pin.robust import defaults
 
-    model = nf.load_model(nf.example_robot_urdf("double_pendulum"))  # continuous joints
+    model = _ball_joint_model()  # a joint the design does not take
     calls = []
     original = defaults._design
     monkeypatch.setattr(defaults, "_design",

@@ -297,10 +297,62 @@ def test_bad_design_arguments(arm, arm_budget, kwargs, message):
         design(arm, law, arm_budget, duration=args.pop("duration", 2.0), **args)
 
 
-def test_continuous_joints_are_refused():
-    model = nf.load_model(nf.example_robot_urdf("double_pendulum"))
-    with pytest.raises(InvalidInputError, match="nq = nv"):
+def test_spherical_joints_are_refused():
+    model = pin.Model()
+    ball = model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    model.appendBodyToJoint(ball, pin.Inertia.FromBox(1.0, 0.1, 0.2, 0.3), pin.SE3.Identity())
+    with pytest.raises(InvalidInputError, match=r"joint 'ball'.*neither a vector-space"):
         design(model, "smc", Uncertainty(), dt=1e-3)
+
+
+@pytest.fixture(scope="module")
+def pendulums():
+    """The continuous double pendulum, and its revolute twin with a range wider than used."""
+    continuous = nf.load_model(nf.example_robot_urdf("double_pendulum"))
+    revolute = nf.load_model(nf.example_robot_urdf("double_pendulum_revolute"))
+    revolute.lowerPositionLimit[:], revolute.upperPositionLimit[:] = -10.0, 10.0  # [rad]
+    return continuous, revolute
+
+
+@pytest.mark.parametrize("law", ["smc", "nftsmc"])
+def test_a_continuous_joint_designs_as_the_revolute_joint_at_the_same_angles(pendulums, law):
+    """Sampled in angles and mapped to (cos, sin): the revolute twin's design, reference across π.
+
+    The first joint swings about 3 rad, across θ = π, where its (cos, sin) angle wraps.
+    """
+    budget = Uncertainty(mass_scale=(0.9, 1.1), viscous=(0.0, 0.01), disturbance=0.05,
+                         initial_error=0.1)
+    reference = nf.SinusoidReference(offset=[3.0, 0.0], amplitude=0.3, frequency=0.25)
+    found = [design(model, law, budget, dt=1e-3, duration=2.0, reference=reference,
+                    n_states=200, n_interior=2) for model in pendulums]
+    assert found[0].gains.keys() == found[1].gains.keys()
+    for name, value in found[1].gains.items():
+        if value is None:  # NFTSMC's sign order j: the exact sign
+            assert found[0].gains[name] is None
+        else:
+            assert np.allclose(found[0].gains[name], value, rtol=1e-9, atol=0), name
+    for name in ("delta_u", "q_low", "q_high", "peak_torque"):
+        assert np.allclose(getattr(found[0].guarantee, name), getattr(found[1].guarantee, name),
+                           rtol=1e-9, atol=0), name
+    assert found[0].guarantee.q_high[0] > np.pi > found[0].guarantee.q_low[0]  # not wrapped
+    assert found[0].guarantee.lost == found[1].guarantee.lost == []
+
+
+def test_verify_on_continuous_joints_checks_the_region_in_angles(pendulums):
+    """Runs across θ = π stay in the region: in wrapped angles they would leave it by 2π.
+
+    Without the URDF's damping (0.05 N m s/rad), which verify's Δu counts but this budget
+    does not: the rigid pendulum's guarantee then holds.
+    """
+    rigid = pendulums[0].copy()
+    rigid.damping[:] = 0.0
+    budget = Uncertainty(mass_scale=(0.9, 1.1), initial_error=0.05)
+    reference = nf.SinusoidReference(offset=[3.0, 0.0], amplitude=0.3, frequency=0.5)
+    found = design(rigid, "smc", budget, dt=1e-3, duration=2.0, reference=reference,
+                   n_states=200, n_interior=2)
+    report = found.verify(n=2, engine="serial")
+    assert report.runs == 2 and report.diverged == 0 and report.region_exits == 0
+    assert report.passed, report.failures
 
 
 def test_odd_sign_order_is_refused(arm, arm_budget):
