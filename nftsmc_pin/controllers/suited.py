@@ -8,8 +8,8 @@ before; given all, it takes them as they are. ``controller.gains_source`` says w
 
 The design lives above the laws (it simulates them), so the package installs its rule here
 when it loads (:func:`install`). A law without design rules (computed torque, a law of your
-own) keeps its fixed defaults; where the design cannot give gains (a model with continuous
-joints, a budget no gain dominates within the effort limits) the fixed defaults are used and
+own) keeps its fixed defaults; where the design cannot give gains (a model with a spherical
+joint, a budget no gain dominates within the effort limits) the fixed defaults are used and
 a :class:`~nftsmc_pin.exceptions.DefaultGainsWarning` says why. The gains are designed for
 dt = 1 ms (:data:`DT`); a scenario, a study and the command line design them for their own
 dt (:func:`designed`).

@@ -117,7 +117,8 @@ def suited_design(model: pin.Model, law: str, dt: float = DT, joint_dynamics: bo
 
     Raises:
         DesignError: the law cannot be designed on this model (the message says why).
-        InvalidInputError: a law without design rules, a model with non-vector-space joints.
+        InvalidInputError: a law without design rules, a model with a joint that is neither
+            vector-space nor continuous (spherical, planar, free).
     """
     key = ("suited-design", model_digest(model), law, float(dt), bool(joint_dynamics))
     found = remembered(key, lambda: _design_or_error(model, law, dt, joint_dynamics))

@@ -89,8 +89,9 @@ def test_continuous_joints_get_the_gains_of_their_revolute_twin():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("law", ["nftsmc", "smc", "tsmc"])
-def test_kinova_with_its_continuous_joints_gets_designed_gains(law):
+def test_kinova_with_its_continuous_joints_gets_designed_gains():
+    """SMC alone (3 s): NFTSMC and TSMC take the same path (benchmarks/any_urdf.py runs all)."""
+    law = "smc"
     model = nf.load_model(nf.example_robot_urdf("kinova"))  # joints 1, 4, 6 continuous
     with warnings.catch_warnings():
         warnings.simplefilter("error", nf.DefaultGainsWarning)
