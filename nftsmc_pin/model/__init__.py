@@ -5,7 +5,7 @@
 * :mod:`.dynamics`: M, C, G from Pinocchio;
 * :mod:`.perturb`: plants that differ from the nominal model (mass scale, payload);
 * :mod:`.robots`: example-robot-data's robots by name;
-* :mod:`.configuration`: unit (cos, sin) pairs of continuous joints;
+* :mod:`.configuration`: unit (cos, sin) pairs of continuous joints, and their angles;
 * :mod:`.cache`: models loaded once per process, keyed by the file's content.
 """
 

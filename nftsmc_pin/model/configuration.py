@@ -16,6 +16,10 @@ configuration the library takes (a controller's ``q`` and ``q_ref``, ``simulate`
 
 The tolerance, 1e-6, takes (cos, sin) computed in float32 (errors about 6e-8) and refuses
 anything a rounding error cannot explain.
+
+:class:`AngleChart` gives models of vector-space and continuous joints nv coordinates x,
+q = q_n ⊕ x (x = θ on a continuous joint): what samples a box of joint positions (the robust
+design's region) samples x and maps it to (cos θ, sin θ).
 """
 
 from __future__ import annotations
