@@ -31,3 +31,20 @@ def test_fields_given_override_the_identification(found):
         nf.Uncertainty.from_identification(found, payload_mass=1.0)
     with pytest.raises(InvalidInputError, match="no 'parameters'"):
         nf.Uncertainty.from_identification({"budget": {}})
+
+
+def test_the_joint_box_is_per_dof_with_continuous_joints_unbounded():
+    """Kinova: nq = 9, nv = 6; its URDF's ranges (kinova.urdf) on the revolute joints 2, 3, 5."""
+    import numpy as np
+
+    kinova = nf.load_model(nf.example_robot_urdf("kinova"))
+    lo, hi = nf.Uncertainty().q_box(kinova)
+    assert lo.shape == hi.shape == (6,)
+    assert np.isneginf(lo[[0, 3, 5]]).all() and np.isposinf(hi[[0, 3, 5]]).all()
+    assert np.allclose(lo[[1, 2, 4]], [0.820304748437, 0.331612557879, 0.523598775598])
+    assert np.allclose(hi[[1, 2, 4]], [5.46288055874, 5.95157274930, 5.75958653158])
+    # a revolute joint without a range (lower = upper = 0 in the file): [-π, π], not [0, 0]
+    pendulum = nf.load_model(nf.example_robot_urdf("double_pendulum_revolute"))
+    assert np.allclose(nf.Uncertainty().q_box(pendulum), [[-np.pi] * 2, [np.pi] * 2])
+    with pytest.raises(BudgetError, match="nv = 6 numbers"):
+        nf.Uncertainty(q_range=([0.0] * 9, [1.0] * 9)).q_box(kinova)
