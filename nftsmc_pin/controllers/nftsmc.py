@@ -50,7 +50,8 @@ _surface = nb.njit(inline="always", **layout.OPTIONS)(surface)
 def joint(e, ed, a_ref, gains, i, out):
     """Joint i's commanded acceleration and s (and 0 guard hits); writes the law's rows.
 
-    ``gains[:, i]`` = k1, k2, gamma, beta, rho + delta, K, j.
+    ``gains[:, i]`` = k1, k2, gamma, beta, rho + delta, K, j, phi (phi > 0: the switching
+    term's sign_j(s) is sat(s/phi), a boundary layer; 0: none).
     """
     k1, k2, gamma, beta, j = gains[0, i], gains[1, i], gains[2, i], gains[3, i], gains[6, i]
     f, g = _surface(e, ed, k1, k2, gamma, beta, j)
@@ -58,7 +59,11 @@ def joint(e, ed, a_ref, gains, i, out):
     abs_e, abs_ed = abs(e), abs(ed)
     a_eq = a_ref - (abs_ed ** (2.0 - beta) * (1.0 + k1 * gamma * abs_e ** (gamma - 1.0))
                     * smooth_sign(ed, j) / (k2 * beta))
-    a_sw = -gains[4, i] * smooth_sign(s, j)
+    phi = gains[7, i]
+    if phi > 0.0:  # the boundary layer: sat(s/phi) in place of sign_j(s)
+        a_sw = -gains[4, i] * min(1.0, max(-1.0, s / phi))
+    else:
+        a_sw = -gains[4, i] * smooth_sign(s, j)
     a_c = -gains[5, i] * s
     out[A_EQ, i] = a_eq
     out[A_SW, i] = a_sw
@@ -128,7 +133,9 @@ class NFTSMC(base.Controller):
             \left(1 + k_1 \gamma |e|^{\gamma-1}\right) \operatorname{sign}_j(\dot e)
           - (\rho + \delta) \operatorname{sign}_j(s) - K s,
 
-    so τ = M a_cmd + C v + G, one RNEA call.
+    so τ = M a_cmd + C v + G, one RNEA call. With a boundary layer φ > 0 (not the paper's:
+    the default gains' design sets it, docs/design.md), sign_j(s) in the switching term is
+    sat(s/φ) = max(−1, min(1, s/φ)): the same term for |s| >= φ, linear inside.
 
     The law is the paper's as written, including where its derivation is not
     self-consistent:
@@ -146,6 +153,8 @@ class NFTSMC(base.Controller):
         gamma, beta: exponents with 1 < beta < 2 and gamma > beta.
         rho, delta: switching gains, >= 0; only ρ + δ enters the law [rad/s^2].
         K: stabilisation gain, >= 0 [1/s^2 per unit of s].
+        phi: the switching term's boundary layer, >= 0 [rad] (0: none, the paper's law);
+            an optional gain: given the others, it is 0 unless given.
         j: order of sign_j, an even integer with 2 <= j <= 2**53 (Python or NumPy
             integer; bools and floats refused), or None for the exact sign.
         torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
@@ -154,18 +163,20 @@ class NFTSMC(base.Controller):
     KERNEL = KERNEL
     #: The gains of a law given some gains but not these (the paper's, Section IV-B).
     FIXED_GAINS: ClassVar[dict] = {"k1": 5.0, "k2": 0.8, "gamma": 1.5, "beta": 1.2, "rho": 0.7,
-                                   "delta": 0.1, "K": 0.2, "j": 2}
+                                   "delta": 0.1, "K": 0.2, "j": 2, "phi": 0.0}
+    #: Gains that may be left out of a full set (their fixed default, not a "partly given").
+    OPTIONAL_GAINS = ("phi",)
     DESIGNED = True
     key = "nftsmc"
     name = "NFTSMC"
     sliding_unit = "rad"
 
     def __init__(self, model: pin.Model, k1=DEFAULT, k2=DEFAULT, gamma=DEFAULT, beta=DEFAULT,
-                 rho=DEFAULT, delta=DEFAULT, K=DEFAULT, j=DEFAULT, *, torque_limit=None,
+                 rho=DEFAULT, delta=DEFAULT, K=DEFAULT, j=DEFAULT, phi=DEFAULT, *, torque_limit=None,
                  joint_dynamics=True):
         super().__init__(model, torque_limit=torque_limit, joint_dynamics=joint_dynamics)
-        k1, k2, gamma, beta, rho, delta, K, j = self._chosen(
-            k1=k1, k2=k2, gamma=gamma, beta=beta, rho=rho, delta=delta, K=K, j=j)
+        k1, k2, gamma, beta, rho, delta, K, j, phi = self._chosen(
+            k1=k1, k2=k2, gamma=gamma, beta=beta, rho=rho, delta=delta, K=K, j=j, phi=phi)
         k1, k2 = self._gain("k1", k1), self._gain("k2", k2)
         gamma, beta = self._gain("gamma", gamma), self._gain("beta", beta)
         rho, delta, K = self._gain("rho", rho), self._gain("delta", delta), self._gain("K", K)
@@ -176,6 +187,8 @@ class NFTSMC(base.Controller):
         self._require("rho", rho, rho >= 0, "rho >= 0")
         self._require("delta", delta, delta >= 0, "delta >= 0")
         self._require("K", K, K >= 0, "K >= 0")
+        phi = self._gain("phi", phi)
+        self._require("phi", phi, phi >= 0, "phi >= 0")
         with np.errstate(divide="ignore", over="ignore"):
             inverse = 1.0 / (k2 * beta)
         self._require("k2", k2, np.isfinite(inverse),
@@ -184,7 +197,10 @@ class NFTSMC(base.Controller):
         order = np.full(self.nv, order_value(self.j))
         self.gains = {"k1": k1, "k2": k2, "gamma": gamma, "beta": beta, "rho": rho,
                       "delta": delta, "K": K, "j": self.j}
-        self._gains = np.ascontiguousarray(np.vstack([k1, k2, gamma, beta, rho + delta, K, order]))
+        if np.any(phi > 0):  # a law without a layer keeps the paper's gain set
+            self.gains["phi"] = phi
+        self._gains = np.ascontiguousarray(
+            np.vstack([k1, k2, gamma, beta, rho + delta, K, order, phi]))
 
     @staticmethod
     def sliding_surface(gains: dict, e, ed) -> tuple:

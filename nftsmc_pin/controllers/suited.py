@@ -89,12 +89,15 @@ def choose(law, given: dict) -> tuple[dict, str]:
     Args:
         law: the controller under construction (its ``model``, ``key``, ``FIXED_GAINS``,
             ``joint_dynamics``).
-        given: every gain argument, :data:`DEFAULT` where not given.
+        given: every gain argument, :data:`DEFAULT` where not given. A law's
+            ``OPTIONAL_GAINS`` (NFTSMC's boundary layer) left out of an otherwise full set
+            take their fixed defaults, and the gains count as given.
     """
     fixed = type(law).FIXED_GAINS
     missing = [name for name, value in given.items() if value is DEFAULT]
-    if not missing:
-        return dict(given), GIVEN
+    optional = getattr(type(law), "OPTIONAL_GAINS", ())
+    if all(name in optional for name in missing) and len(missing) < len(given):
+        return {k: fixed[k] if v is DEFAULT else v for k, v in given.items()}, GIVEN
     if len(missing) < len(given):
         return {k: fixed[k] if v is DEFAULT else v for k, v in given.items()}, PARTLY_GIVEN
     suited = designed(law.model, type(law), DT, law.joint_dynamics, law.name)

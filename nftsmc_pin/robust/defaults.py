@@ -143,6 +143,8 @@ def _design(model, law, dt, joint_dynamics, conditions=None):
                "n_interior": INTERIOR, "fit_limits": True}  # the design's own otherwise
     if law != "nftsmc":
         options["sampling_ratio"] = SAMPLING_SHARE * min(1.0, _lowest_scale(budget))
+    else:  # its exact sign smoothed inside its sampled band (docs/any_urdf.md)
+        options["boundary_layer"] = True
     try:
         found = (_default_fit(model, law, budget, options) if conditions is None
                  else _study_fit(model, law, budget, options))

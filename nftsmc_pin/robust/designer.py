@@ -47,7 +47,8 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
            reference: Reference | None = None, duration: float = 4.0, bandwidth: float = 5.0,
            margin: float = 0.2, sampling_ratio: float = 0.5, j: int | None = None,
            tolerance: float = 0.1, n_states: int = 2000, n_interior: int = 8, seed: int = 0,
-           strict: bool = False, fit_limits: bool = False, fit_choices=None) -> Design:
+           strict: bool = False, fit_limits: bool = False, fit_choices=None,
+           boundary_layer: bool = False) -> Design:
     r"""Gains of ``law`` robust to ``budget``, and what they guarantee.
 
     Args:
@@ -74,6 +75,9 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
             within them (:mod:`.fit`; ``info["fit"]`` says what was changed).
         fit_choices: with ``fit_limits``, the (bandwidth, margin) factors tried, in order
             (None: :data:`.fit.CHOICES`).
+        boundary_layer: NFTSMC with the exact sign only: give its switching term a boundary
+            layer φ at its sampled band (:meth:`_Designing._nftsmc_bounds`), the default
+            gains' choice; the other gains are the layer-free design's.
 
     Returns:
         The :class:`Design`.
@@ -87,11 +91,15 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
                      sampling_ratio, j)
     strict, fit_limits = flag("design", "strict", strict), flag("design", "fit_limits",
                                                                  fit_limits)
+    boundary_layer = flag("design", "boundary_layer", boundary_layer)
+    if boundary_layer and (law != "nftsmc" or j is not None):
+        raise InvalidInputError("design: boundary_layer applies to nftsmc with the exact sign "
+                                f"(j=None) only; got {law} with j = {j!r}")
     if fit_limits:
         options = {"dt": dt, "reference": reference, "duration": duration,
                    "bandwidth": bandwidth, "margin": margin, "sampling_ratio": sampling_ratio,
                    "j": j, "tolerance": tolerance, "n_states": n_states,
-                   "n_interior": n_interior, "seed": seed}
+                   "n_interior": n_interior, "seed": seed, "boundary_layer": boundary_layer}
         found = fit.fit_limits(design, model, law, budget, options,
                                fit.CHOICES if fit_choices is None else fit_choices)
         if strict and found.guarantee.lost:
@@ -101,7 +109,8 @@ def design(model: pin.Model, law: str, budget: Uncertainty, *, dt: float,
     started = time.perf_counter()
     run = _Designing(model, law, budget, dt=dt, reference=reference, duration=duration,
                      bandwidth=bandwidth, margin=margin, sampling_ratio=sampling_ratio, j=j,
-                     tolerance=tolerance, n_states=n_states, n_interior=n_interior, seed=seed)
+                     tolerance=tolerance, n_states=n_states, n_interior=n_interior, seed=seed,
+                     boundary_layer=boundary_layer)
     run.iterate()
     guarantee = run.guarantee()
     info = run.summary_info(time.perf_counter() - started)
@@ -154,7 +163,8 @@ class _Designing:
     """
 
     def __init__(self, model, law, budget, *, dt, reference, duration, bandwidth, margin,
-                 sampling_ratio, j, tolerance, n_states, n_interior, seed):
+                 sampling_ratio, j, tolerance, n_states, n_interior, seed, boundary_layer=False):
+        self.boundary_layer = boundary_layer
         self.model, self.law, self.budget, self.nv = model, law, budget, model.nv
         self.dt, self.duration, self.bandwidth, self.margin = dt, duration, bandwidth, margin
         self.sampling_ratio, self.j, self.tolerance = sampling_ratio, j, tolerance
@@ -362,6 +372,10 @@ class _Designing:
         sampling = g_max * dt * gains["K"] * kappa_hi
         if self.j is None:
             s_ultimate = g_max * dt * kappa_hi * (switching + effective)
+            if self.boundary_layer:
+                gains["phi"] = s_ultimate = _layer(g_max * dt * kappa_hi, switching, gains["K"],
+                                                   s_ultimate)
+                sampling = sampling + g_max * dt * kappa_hi * switching / s_ultimate
         else:
             s_ultimate = _paper_model_band(switching, gains["K"], self.j, effective)
         controller = laws.controller_class(self.law)(self.model, **gains)
@@ -479,6 +493,20 @@ def _coupling_radius(bound: DeltaBound, margin: float) -> float:
     ratio = bound.e_abs / bound.kappa[:, :, None]
     ratio[:, np.arange(ratio.shape[1]), np.arange(ratio.shape[1])] = 0.0
     return float(np.abs(np.linalg.eigvals((1 + margin) * ratio.max(axis=0))).max())
+
+
+def _layer(scale, switching, K, band) -> np.ndarray:
+    r"""NFTSMC's boundary layer φ: the exact sign's sampled band s*, widened where needed.
+
+    With ``scale`` = Ḡ dt κ_max, σ = ρ + δ and s* = Ḡ dt κ_max (σ + Δ_eff), inside
+    |s| <= φ the switching term is linear, −σ s/φ, and over one period
+    s_{k+1} = (1 − a κ (σ/φ + K)) s_k + a κ p with 0 <= a <= Ḡ dt and |p| <= Δ_eff; with
+    Ḡ dt κ_max (σ/φ + K) <= 1 the factor lies in [0, 1] and |s| <= φ stays so (σ > Δ_eff).
+    Outside the layer the term is the exact sign's, whose overshoot is at most s* <= φ. So
+    φ = max(s*, Ḡ dt κ_max σ / (1 − Ḡ dt κ_max K)) keeps s* = φ as the ultimate bound.
+    """
+    room = np.maximum(1.0 - scale * K, 1e-12)
+    return np.maximum(band, (1.0 + 1e-9) * scale * switching / room)  # the condition's < 1
 
 
 def _paper_model_band(switching, K, j, delta_sd) -> np.ndarray:
