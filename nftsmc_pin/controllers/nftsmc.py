@@ -172,8 +172,8 @@ class NFTSMC(base.Controller):
     sliding_unit = "rad"
 
     def __init__(self, model: pin.Model, k1=DEFAULT, k2=DEFAULT, gamma=DEFAULT, beta=DEFAULT,
-                 rho=DEFAULT, delta=DEFAULT, K=DEFAULT, j=DEFAULT, phi=DEFAULT, *, torque_limit=None,
-                 joint_dynamics=True):
+                 rho=DEFAULT, delta=DEFAULT, K=DEFAULT, j=DEFAULT, phi=DEFAULT, *,
+                 torque_limit=None, joint_dynamics=True):
         super().__init__(model, torque_limit=torque_limit, joint_dynamics=joint_dynamics)
         k1, k2, gamma, beta, rho, delta, K, j, phi = self._chosen(
             k1=k1, k2=k2, gamma=gamma, beta=beta, rho=rho, delta=delta, K=K, j=j, phi=phi)
