@@ -148,6 +148,37 @@ def test_nftsmc_terms_add_up_to_the_torque(two_link_model, rng):
                                    atol=1e-12)
 
 
+def test_nftsmc_boundary_layer_is_the_saturated_sign_of_s(two_link_model, rng):
+    """phi > 0: the switching term is -(rho + delta) sat(s/phi): linear inside, the sign out."""
+    exact = {**NFTSMC_GAINS, "j": None}
+    plain = nf.NFTSMC(two_link_model, **exact)
+    layered = nf.NFTSMC(two_link_model, **exact, phi=[0.05, 0.2])
+    assert plain.gains_source == layered.gains_source == "given"
+    assert "phi" not in plain.gains and np.array_equal(layered.gains["phi"], [0.05, 0.2])
+    inside = outside = 0
+    sigma, phi = NFTSMC_GAINS["rho"] + NFTSMC_GAINS["delta"], np.array([0.05, 0.2])
+    for _ in range(40):
+        q_ref = pin.randomConfiguration(two_link_model)
+        q, v = q_ref + 0.05 * rng.standard_normal(2), 0.3 * rng.standard_normal(2)
+        args = (q, v, q_ref, np.zeros(2), rng.standard_normal(2))
+        plain.compute(*args)
+        layered.compute(*args)
+        s = plain.sliding_variable
+        np.testing.assert_array_equal(layered.sliding_variable, s)
+        change = -sigma * np.clip(s / phi, -1, 1) + sigma * np.sign(s)
+        np.testing.assert_allclose(layered.commanded_acceleration - plain.commanded_acceleration,
+                                   change, rtol=1e-12, atol=1e-12)
+        mass = pin.crba(two_link_model, two_link_model.createData(), q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        np.testing.assert_allclose(layered.terms().tau_sw,
+                                   mass @ (-sigma * np.clip(s / phi, -1, 1)), atol=1e-10)
+        inside += int((np.abs(s) < phi).sum())
+        outside += int((np.abs(s) > phi).sum())
+    assert inside and outside  # both sides of the layer were met
+    with pytest.raises(nf.InvalidGainError, match="phi"):
+        nf.NFTSMC(two_link_model, **exact, phi=-0.1)
+
+
 def test_nftsmc_terms_on_a_manifold_model(rng):
     model = nf.load_model(nf.example_robot_urdf("double_pendulum"))
     controller = nf.NFTSMC(model)

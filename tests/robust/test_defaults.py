@@ -34,6 +34,10 @@ def test_a_law_without_gains_gets_the_design_for_its_robot(ur5, law):
     # not the paper's 2-link gains, and the design's peak torque fits the URDF's limits
     assert not np.allclose(np.asarray(controller.gains["K"]), law_class(law).FIXED_GAINS["K"])
     assert fits(suited_design(ur5, law))
+    if law == "nftsmc":  # its exact sign smoothed inside the band its guarantee states
+        found = suited_design(ur5, law)
+        assert np.array_equal(controller.gains["phi"], found.guarantee.s_ultimate)
+        assert found.guarantee.held or not any("sampled-data" in x for x in found.guarantee.lost)
 
 
 def test_default_gains_are_remembered_per_model_content(ur5):
@@ -151,8 +155,9 @@ def test_the_default_run_converges_with_default_gains(ur5):
             warnings.simplefilter("error", nf.DiscretizationWarning)
             run = nf.simulate(ur5, law_class(law)(ur5), reference, q0, v0, 5.0, 1e-3)
         last = run.t >= run.t[-1] - 1.0
-        # NFTSMC's exact sign at 1 kHz keeps a sampled-data band: 1.3e-3 rad measured on UR5
-        assert np.abs(run.e[last]).max() < (2e-3 if law == "nftsmc" else 1e-3), law
+        # NFTSMC's default gains smooth its exact sign inside the sampled band (2026-12-21:
+        # 2.7e-4 rad on the UR5's default run with the exact sign's chatter, 2.7e-6 without)
+        assert np.abs(run.e[last]).max() < (1e-4 if law == "nftsmc" else 1e-3), law
         assert (np.abs(run.tau) <= effort + 1e-9).all(), law
 
 
@@ -251,7 +256,8 @@ def test_joint_dynamics_is_not_a_gain():
 
 # -- every law's default run on real arms: the checks of docs/any_urdf.md ----------------------
 # Slow (a design each). Reduced by default (two arms); ``--full-size`` runs the five arms of
-# the table that pass; ``benchmarks/any_urdf.py`` runs all seven from the command line.
+# the table that pass and the SO-101; ``benchmarks/any_urdf.py`` runs all seven from the
+# command line.
 
 PANDA_LOCKS = ["panda_finger_joint1", "panda_finger_joint2"]
 #: (robot, locked joints, laws that pass every check with their default gains)
@@ -261,6 +267,7 @@ ARMS = [
     ("ur10", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
     ("panda", PANDA_LOCKS, ("nftsmc", "smc", "tsmc", "computed_torque")),
     ("so100", None, ("nftsmc", "smc", "tsmc")),
+    ("so101", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
 ]
 REDUCED = ("paper", "so100")
 

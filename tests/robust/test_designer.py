@@ -289,6 +289,8 @@ def test_budget_errors_against_the_model(arm):
     ({"margin": -0.1}, "margin must be"),
     ({"j": 2, "law": "smc"}, "j applies to nftsmc only"),
     ({"duration": 1.0005}, "whole number"),
+    ({"boundary_layer": True}, "boundary_layer applies to nftsmc with the exact sign"),
+    ({"boundary_layer": True, "law": "nftsmc", "j": 2}, "boundary_layer applies to nftsmc"),
 ])
 def test_bad_design_arguments(arm, arm_budget, kwargs, message):
     args = {"law": "smc", "dt": 1e-3, **kwargs}
@@ -434,3 +436,30 @@ def test_the_speed_bound_from_rest_is_tighter_and_still_covers_the_runs(two_link
     assert np.all(rest.guarantee.peak_torque <= moving.guarantee.peak_torque + 1e-9)
     # and the closed loop stays inside it: no run verify makes leaves the region
     assert rest.verify(4, seed=0).region_exits == 0
+
+
+def test_the_nftsmc_boundary_layer_sits_at_the_sampled_band(two_link_model):
+    """boundary_layer=True: φ = max(s*, Ḡ dt κ σ / (1 − Ḡ dt κ K)), the other gains the same."""
+    options = {"dt": 1e-3, "n_states": 100, "n_interior": 0, "duration": 2.0}
+    budget = Uncertainty(initial_error=0.1, disturbance=0.5)
+    plain = design(two_link_model, "nftsmc", budget, **options)
+    layered = design(two_link_model, "nftsmc", budget, **options, boundary_layer=True)
+    assert "phi" not in plain.gains
+    for name, value in plain.gains.items():  # the layer-free design's, bit for bit
+        assert np.array_equal(np.asarray(layered.gains[name]), np.asarray(value)), name
+    g, exact = layered.guarantee, plain.guarantee
+    sigma = plain.gains["rho"] + plain.gains["delta"]
+    scale = exact.s_ultimate / (sigma + exact.delta_u_sd)  # Ḡ dt κ_max
+    expected = np.maximum(exact.s_ultimate, scale * sigma / (1 - scale * plain.gains["K"]))
+    np.testing.assert_allclose(layered.gains["phi"], expected, rtol=1e-8)
+    np.testing.assert_array_equal(g.s_ultimate, layered.gains["phi"])
+    assert np.all(g.sampling <= 1.0) and g.held == exact.held
+    # the nominal run: no exact-sign chatter left to hold the error off 0
+    reference = layered.reference
+    q_ref, v_ref, _ = reference.sample(two_link_model, np.array([0.0]))
+    errors = []
+    for found in (plain, layered):
+        run = nf.simulate(two_link_model, found.controller(), reference, q_ref[0] + 0.05,
+                          v_ref[0], 2.0, 1e-3)
+        errors.append(np.abs(run.e[run.t >= 1.5]).max())
+    assert errors[1] < 0.2 * errors[0], errors
