@@ -6,7 +6,10 @@ the URDF's effort limits (:mod:`.fit`): a surface twice as fast where it fits, t
 design's own, a smaller margin or a surface half as fast, then the largest share of the
 budget whose guaranteed peak torque fits (slower surfaces only when nothing fits; a study's
 budget keeps the fastest surface that covers :data:`ENOUGH` of it, :data:`STUDY_STAGES`;
-SMC's and TSMC's layers at r = :data:`SAMPLING_SHARE` times the lowest mass scale; when even the
+SMC's and TSMC's layers at r = :data:`SAMPLING_SHARE` times the lowest mass scale; NFTSMC's
+exact sign smoothed inside the band s* its guarantee states, sat(s/φ) with φ at s*
+(``boundary_layer``, docs/design.md: the exact sign's period-2 chatter at 1 kHz leaves the
+error to K s alone inside that band, 1.5e-3 rad on the SO-101); when even the
 nominal plant's design does not fit, its gains are used all the same and a
 :class:`~nftsmc_pin.exceptions.DefaultGainsWarning` says that its guarantee does not hold;
 where the design cannot run at all, the law keeps its fixed defaults and the warning says
