@@ -156,7 +156,7 @@ def test_the_default_run_converges_with_default_gains(ur5):
             run = nf.simulate(ur5, law_class(law)(ur5), reference, q0, v0, 5.0, 1e-3)
         last = run.t >= run.t[-1] - 1.0
         # NFTSMC's default gains smooth its exact sign inside the sampled band (2026-12-21:
-        # 2.7e-4 rad on the UR5's default run with the exact sign's chatter, 2.7e-6 without)
+        # 2.7e-4 rad on the UR5's default run with the exact sign's chatter, 3.5e-6 without)
         assert np.abs(run.e[last]).max() < (1e-4 if law == "nftsmc" else 1e-3), law
         assert (np.abs(run.tau) <= effort + 1e-9).all(), law
 
