@@ -98,6 +98,8 @@ class Controller:
     gains_source = suited.GIVEN
     #: The unit of the law's sliding variable s (for figures).
     sliding_unit = ""
+    #: Whether the torque's RNEA is at another state than the sampled one (:meth:`torque_state`).
+    _hold = False
     #: The compiled kernels (:mod:`.kernels`), bound by :mod:`.registry` when the package
     #: loads (the kernels import the laws' compiled parts, so this module cannot import them).
     _kernels = None
@@ -182,6 +184,8 @@ class Controller:
         return self._torque(q, v, v_ref)
 
     def _torque(self, q, v, v_ref) -> np.ndarray:
+        if self._hold:  # computed torque's mid-period state
+            q, v = self.torque_state(q, v, self._out)
         tau = pin.rnea(self.model, self.data, q, v, self._a_cmd)
         # One cheap check: the sum of τ is finite unless an entry is not (or all add up to
         # beyond 1.8e308, where the diagnosis below lets it pass). No overflow warning either.
@@ -340,6 +344,20 @@ class Controller:
         """
         return self._batch(self._LAW, q, q_ref, v, v_ref, a_ref, self._gains, out, codes,
                            alive, guard_hits)
+
+    def torque_state(self, q, v, out) -> tuple:
+        """The state (q, v) whose RNEA of the rows ``out``'s a_cmd is the torque.
+
+        The sampled state itself; computed torque with a hold period predicts it half a
+        period ahead. ``out`` is :meth:`compute`'s rows or :meth:`control_batch`'s.
+        """
+        return q, v
+
+    def use_period(self, dt: float) -> None:
+        """Learn the control period dt [s] of the run about to start (runs call it).
+
+        Nothing for most laws; computed torque compensates its hold (``hold_period``).
+        """
 
     # -- construction helpers ---------------------------------------------------------------
     def _gain(self, name: str, value) -> np.ndarray:

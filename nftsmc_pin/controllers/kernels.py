@@ -72,16 +72,16 @@ def _law(law, q, q_ref, v, v_ref, a_ref, gains, out, subtract_ref):
         if not (math.isfinite(e) and math.isfinite(ed) and math.isfinite(a_ref[i])
                 and math.isfinite(q[i]) and math.isfinite(v[i])):
             return layout.NONFINITE_INPUT
+        out[layout.E, i] = e
+        out[layout.ED, i] = ed
+        out[layout.Q, i] = q[i]
+        out[layout.V, i] = v[i]  # before the law: computed torque's mid-period form reads it
         a_cmd, s, hit = _joint_law(law, e, ed, a_ref[i], gains, i, out)
         guard_hits += hit
         if not math.isfinite(a_cmd):
             return layout.NONFINITE_OUTPUT
         out[layout.A_CMD, i] = a_cmd
         out[layout.S, i] = s
-        out[layout.E, i] = e
-        out[layout.ED, i] = ed
-        out[layout.Q, i] = q[i]
-        out[layout.V, i] = v[i]
     return guard_hits
 
 

@@ -137,7 +137,7 @@ def control_loop(robot, controller, reference, duration: float, *, rate: float =
         setup = RunSetup(model, controller, reference, q0, v0, duration, 1.0 / rate,
                          progress=progress)
         run = _Loop(setup, robot, order, guard, stop, spin)
-        with claimed(setup.law), no_collections():
+        with claimed(setup.law, setup.dt), no_collections():
             try:
                 run.go(first)
             except KeyboardInterrupt:

@@ -82,7 +82,7 @@ def simulate_batch(plant: pin.Model, controller: Controller, reference, q0, v0,
                      disturbances, frictions, noises, actuator_limit, velocity_bound, plants,
                      joint_dynamics, record_every, allow_outside_limits)
     setups[0].check_memory(runs=len(setups))
-    with claimed(controller):
+    with claimed(controller, setups[0].dt):
         return _Batch(setups, plant, plants, controller, threads or usable_cpus()).run()
 
 
@@ -232,6 +232,7 @@ class _Batch:
         ext = np.zeros((len(self.setups), 1, first.nv)) if ext is None else ext
         threads, pool, bounds, aba_all = self.threads, self.nominal_pool, self.bounds, self.aba_all
         kernel, law, gains = self.controller.batch_kernel()  # the compiled law, called directly
+        torque_state = self.controller.torque_state  # computed torque's mid-period state
         out, codes, hits, bad = self.out, self.codes, self.guard_hits, self.bad
         for k in range(start, stop):
             if noise is not None:
@@ -246,7 +247,8 @@ class _Batch:
             if kernel(law, q_meas, q_ref, v_meas, v_ref, a_ref, gains, out, codes, alive, hits):
                 self._fail(np.flatnonzero(alive & (codes < 0)), k,
                            "the controller overflowed or saw a non-finite state")
-            pin.rneaInParallel(threads, pool, q_meas.T, v_meas.T, a_cmd.T, tau.T)
+            q_rnea, v_rnea = torque_state(q_meas, v_meas, out)
+            pin.rneaInParallel(threads, pool, q_rnea.T, v_rnea.T, a_cmd.T, tau.T)
             self.controller.add_joint_dynamics(v_ref, tau, out[layout.E])  # friction fed forward
             for bound in bounds:  # the controller's, then the actuators'
                 np.minimum(tau, bound, out=tau)

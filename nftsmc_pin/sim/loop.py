@@ -126,7 +126,7 @@ def simulate(
                      actuator_limit=actuator_limit, velocity_bound=velocity_bound,
                      progress=progress, record_every=record_every,
                      joint_dynamics=joint_dynamics, allow_outside_limits=allow_outside_limits)
-    with claimed(setup.law):
+    with claimed(setup.law, setup.dt):
         if setup.engine is not None:
             return setup.plant.run(setup)
         return run_rk4(setup)

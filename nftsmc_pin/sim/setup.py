@@ -315,12 +315,14 @@ _RUNNING_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
-def claimed(controller):
+def claimed(controller, dt: float | None = None):
     """Hold ``controller`` for one run; refuse it if a run in another thread holds it.
 
     A library controller keeps per-call state (its last call's rows, Pinocchio's
     workspace): two runs sharing one would silently compute with each other's. A law of
-    your own is yours to make safe, and is not held.
+    your own is yours to make safe, and is not held. Once held, a library controller
+    learns the run's control period ``dt`` [s] when given
+    (:meth:`~nftsmc_pin.controllers.base.Controller.use_period`: computed torque's hold).
 
     Raises:
         InvalidInputError: the controller is already running, saying what to do instead.
@@ -339,6 +341,8 @@ def claimed(controller):
                 "(copy.copy(controller) makes an independent one)")
         _RUNNING[key] = thread
     try:
+        if dt is not None:
+            controller.use_period(dt)
         yield
     finally:
         with _RUNNING_LOCK:
@@ -642,6 +646,7 @@ class RunSetup:
             "controller": getattr(controller, "name", type(controller).__name__),
             "gains": getattr(controller, "gains", {}),
             "gains_source": getattr(controller, "gains_source", "given"),
+            "hold_period": getattr(controller, "hold_period", None),
             "dt": self.dt, "substeps": self.substeps, "substeps_reason": self.substeps_reason,
             "damping_rate": self.stiffness.rate,
             "plant_step": (None if self.engine is not None else  # the engine's own
