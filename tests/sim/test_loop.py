@@ -335,6 +335,7 @@ def test_recorded_s_and_tau_come_from_the_controller(arm, cls):
     # over a longer run, a fresh controller at each recorded state gives the recorded s, τ
     result = simulate(arm, cls(arm, **gains), reference, Q0, [0.1, -0.2], 0.02, 1e-3)
     fresh = cls(arm, **gains)
+    fresh.use_period(result.settings["dt"])  # computed torque compensates the run's hold
     for k in range(len(result.t)):
         tau = fresh.compute(result.q[k], result.v[k], result.q_ref[k], result.v_ref[k],
                             reference.at(arm, result.t[k])[2])
