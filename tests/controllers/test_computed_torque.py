@@ -67,7 +67,7 @@ def test_off_is_the_plain_law_bit_for_bit(rng, so100):
 
 
 def test_the_default_run_tracks_the_continuous_loop(so100):
-    """On the exact model the sampled loop should follow ë + kd ė + kp e = 0: e0 (1 + 10 t) e^(−10 t).
+    """On the exact model the loop should follow ë + kd ė + kp e = 0: e0 (1 + 10 t) e^(−10 t).
 
     Plain, the held torque leaves the gripper 2.5e-4 rad off that curve within 0.1 s;
     compensated, 2.5e-6 (every joint within 1e-5).
