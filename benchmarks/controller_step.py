@@ -2,7 +2,9 @@
 
 Run: ``python benchmarks/controller_step.py`` (needs the test extra for the UR5).
 Prints, per robot and controller, the median time of ``compute`` and of ``pin.rnea`` on
-the same model, measured in this process, and their ratio. The issue's target is
+the same model, measured in this process, and their ratio. Computed torque is timed twice:
+plain (``hold_period=None``) and at the period's mid-point (``hold_period=1e-3``, what a
+run uses by default: "(hold)"). The issue's target is
 compute <= 5x rnea.
 """
 
@@ -28,9 +30,11 @@ def time_robot(robot: str, model: pin.Model, repeats: int, number: int) -> None:
         nf.NFTSMC(model, **NFTSMC_GAINS),
         nf.SMC(model, **SMC_GAINS),
         nf.TSMC(model, **TSMC_GAINS),
-        nf.ComputedTorque(model),
+        nf.ComputedTorque(model, hold_period=None),  # the plain law
+        nf.ComputedTorque(model, hold_period=1e-3),  # at the period's mid-point, as in runs
     ]
     for controller in controllers:
+        label = controller.name + (" (hold)" if getattr(controller, "hold_period", None) else "")
         compute = controller.compute
         for _ in range(number):  # warm up: the compiled kernel, caches, the CPU's clock
             compute(q, v, q_ref, v_ref, a_ref)
@@ -38,7 +42,7 @@ def time_robot(robot: str, model: pin.Model, repeats: int, number: int) -> None:
         rnea = min(median_time(lambda: pin.rnea(model, data, q, v, a_ref), repeats, number)
                    for _ in range(2))
         step = median_time(lambda c=compute: c(q, v, q_ref, v_ref, a_ref), repeats, number)
-        print(f"{robot:<10} {controller.name:<15} {step * 1e6:12.2f} {rnea * 1e6:10.2f} "
+        print(f"{robot:<10} {label:<22} {step * 1e6:12.2f} {rnea * 1e6:10.2f} "
               f"{step / rnea:6.2f}")
 
 
@@ -47,7 +51,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--number", type=int, default=20000)
     args = parser.parse_args()
-    print(f"{'robot':<10} {'controller':<15} {'compute [us]':>12} {'rnea [us]':>10} {'ratio':>6}")
+    print(f"{'robot':<10} {'controller':<22} {'compute [us]':>12} {'rnea [us]':>10} {'ratio':>6}")
     for robot, path in {"two_link": nf.paper_urdf(), "ur5": nf.example_robot_urdf("ur5")}.items():
         time_robot(robot, nf.load_model(path), args.repeats, args.number)
 

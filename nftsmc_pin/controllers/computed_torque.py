@@ -77,8 +77,10 @@ class ComputedTorque(base.Controller):
 
         \tau = \mathrm{RNEA}(q_m, v_m, \ddot q_{ref} - k_p e_m - k_d \dot e_m),
 
-    the period's average torque to second order in h. The URDF's joint dynamics are still
-    fed forward at the sampled state; the reported e, ė and s are the sampled ones.
+    the torque needed at the period's mid-point: the period's average to second order in
+    h, but for the reference's jerk (q̈_ref is held: its change enters as d³q_ref/dt³ h/2).
+    The URDF's joint dynamics are still fed forward at the sampled state; the reported e,
+    ė and s are the sampled ones.
 
     Args:
         model: nominal model.

@@ -78,6 +78,11 @@ def study(**scenario) -> Study:
                   "disturbance.sine": (0.0, 1.0)})
 
 
+#: The library's computed torque as PDLaw computes it: the plain law, the torque of the
+#: period's start (the library's compensates the zero-order hold by default).
+PLAIN = {"controller": "computed_torque", "gains": {"hold_period": None}}
+
+
 def metric_rows(table, label):
     return [{k: v for k, v in row.items() if k not in ("controller",)}
             for row in table.select(label)]
@@ -85,7 +90,7 @@ def metric_rows(table, label):
 
 @pytest.fixture(scope="module")
 def reference_table():
-    return monte_carlo(study(), ["computed_torque"], n=4, seed=5)
+    return monte_carlo(study(**PLAIN), ["computed_torque"], n=4, seed=5)
 
 
 @pytest.mark.parametrize("engine", ["serial", "processes", "dask"])
@@ -109,7 +114,7 @@ def test_the_law_by_its_import_path_and_by_its_name(laws, reference_table):
 def test_the_study_files_gains_apply_to_its_own_users_law(laws, reference_table):
     gains = {"kp": 60.0, "kd": 12.0}
     own = monte_carlo(study(controller="mylaws:PDLaw", gains=gains), [laws.PDLaw], n=4, seed=5)
-    library = monte_carlo(study(controller="computed_torque", gains=gains),
+    library = monte_carlo(study(controller="computed_torque", gains={**gains, **PLAIN["gains"]}),
                           ["computed_torque"], n=4, seed=5)
     assert metric_rows(own, "PDLaw") == metric_rows(library, "computed_torque")
     assert metric_rows(own, "PDLaw") != metric_rows(reference_table, "computed_torque")
@@ -150,8 +155,8 @@ def test_tuning_a_users_law_on_every_engine(laws):
     assert result.failed_runs == 0
     parallel = tuned("mylaws:PDLaw", "processes")  # workers import it by its module
     assert parallel.gains == result.gains and parallel.cost == result.cost
-    library = tune("computed_torque", study(), {"kp": (20.0, 200.0)}, n_scenarios=1, maxiter=2,
-                   popsize=2)
+    library = tune("computed_torque", study(**PLAIN), {"kp": (20.0, 200.0)}, n_scenarios=1,
+                   maxiter=2, popsize=2)
     assert library.cost == result.cost and library.gains["kp"] == result.gains["kp"]
 
 
