@@ -22,9 +22,10 @@ from .suited import DEFAULT
 KERNEL = 3
 #: ``hold_period``'s default: the control period of the run the law serves.
 RUN_PERIOD = "dt"
-#: The rows of ``out`` where the mid-period law writes the state's predicted change over
-#: half a period, δq = v h/2 + a h²/8 [rad] and δv = a h/2 [rad/s].
-DQ, DV = layout.EXTRA, layout.EXTRA + 1
+#: The rows of ``out`` where the mid-period law writes the state predicted half a period
+#: ahead, q_m = q + δq (on vector-space joints) and v_m = v + a h/2, and the step
+#: δq = v h/2 + a h²/8 [rad] itself (for manifold joints: q_m = q ⊕ δq).
+QM, VM, DQ = layout.EXTRA, layout.EXTRA + 1, layout.EXTRA + 2
 
 
 def surface(e, ed):
@@ -37,8 +38,9 @@ def joint(e, ed, a_ref, gains, i, out):
     """Joint i's commanded acceleration and s (and 0 guard hits).
 
     ``gains[:, i]`` = kp, kd, h (the hold period [s]; 0: the plain law). With h > 0 the
-    law is evaluated half a period ahead (:class:`ComputedTorque`); it reads the velocity
-    from ``out[V, i]`` and writes δq, δv into rows :data:`DQ`, :data:`DV`.
+    law is evaluated half a period ahead (:class:`ComputedTorque`); it reads the state
+    from ``out[Q, i]``, ``out[V, i]`` and writes q_m, v_m and δq into rows :data:`QM`,
+    :data:`VM`, :data:`DQ` (q_m is meaningless where ``out[Q]`` holds the error: manifolds).
     """
     kp, kd = gains[0, i], gains[1, i]
     a = a_ref - kp * e - kd * ed
@@ -48,8 +50,10 @@ def joint(e, ed, a_ref, gains, i, out):
     feedback = a - a_ref  # e and ė move by ė h/2 + (a − a_ref) h²/8 and (a − a_ref) h/2
     e_mid = e + 0.5 * h * ed + 0.125 * h * h * feedback
     ed_mid = ed + 0.5 * h * feedback
-    out[DQ, i] = 0.5 * h * out[layout.V, i] + 0.125 * h * h * a
-    out[DV, i] = 0.5 * h * a
+    dq = 0.5 * h * out[layout.V, i] + 0.125 * h * h * a
+    out[QM, i] = out[layout.Q, i] + dq
+    out[VM, i] = out[layout.V, i] + 0.5 * h * a
+    out[DQ, i] = dq
     return a_ref - kp * e_mid - kd * ed_mid, ed, 0
 
 
@@ -133,15 +137,16 @@ class ComputedTorque(base.Controller):
         self._hold = h is not None
 
     def torque_state(self, q, v, out) -> tuple:
-        """(q_m, v_m), the state predicted half a period ahead from the kernel's δq, δv rows.
+        """(q_m, v_m), the state predicted half a period ahead: the kernel's rows of ``out``.
 
-        (q, v) itself for the plain law. ``out`` is the kernel's rows (one state or a batch).
+        (q, v) itself for the plain law. ``out`` is the kernel's rows (one state or a batch);
+        on manifold joints q_m = q ⊕ δq.
         """
         if not self._hold:
             return q, v
         if self._vector_space:
-            return q + out[DQ], v + out[DV]
-        return pin.integrate(self.model, q, out[DQ]), v + out[DV]
+            return out[QM], out[VM]
+        return pin.integrate(self.model, q, out[DQ]), out[VM]
 
     @staticmethod
     def sliding_surface(gains: dict, e, ed) -> tuple:

@@ -7,7 +7,7 @@ compiled kernel (:mod:`.kernels`) at every call:
 * ``S``: the sliding variable; ``E``, ``ED``: the error e and its rate ė;
 * ``Q``, ``V``: the state the law saw;
 * ``EXTRA`` onwards: the law's own rows (NFTSMC's three parts of a_cmd, TSMC's guard,
-  computed torque's predicted change of the state over half a period).
+  computed torque's state predicted half a period ahead).
 
 The kernel returns a count >= 0 (the joints where TSMC's singularity guard acted) or one
 of the negative codes below. :func:`saturation` is the one compiled helper the laws share
