@@ -39,6 +39,7 @@ def test_the_automatic_step_resolves_the_coulomb_friction(ur5):
                                          substeps=substeps, friction=friction)
     automatic = runs[None].settings
     assert automatic["substeps_reason"] == "automatic"
+    assert automatic["hold_period"] == law.hold_period == 1e-3  # computed torque's hold
     assert 1 < automatic["substeps"] < 64
     assert automatic["mujoco"]["step"] == pytest.approx(1e-3 / automatic["substeps"])
     assert np.abs(runs[None].q - runs[64].q).max() < 1e-7

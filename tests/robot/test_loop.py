@@ -59,6 +59,16 @@ def test_a_normal_run_is_a_result_like_simulates(ur5, tmp_path):
     assert rms[0] <= 2 * rms[1] + 1e-3, rms
 
 
+def test_computed_torque_compensates_the_robots_period(ur5):
+    _, prepared = ur5
+    law = nf.ComputedTorque(prepared.plant)
+    assert law.hold_period is None  # until a run gives it its period
+    result = nf.control_loop(ur5_robot(prepared), law, prepared.reference, 0.02,
+                             safety=RELAXED)
+    assert result.settings["hold_period"] == law.hold_period == 1e-3
+    assert leftovers() == ([], [])
+
+
 def after_start(robot, delay: float, action) -> list:
     """Call ``action()`` ``delay`` seconds after the robot has started (its timer in the list)."""
     timers = []
