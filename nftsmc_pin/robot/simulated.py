@@ -16,7 +16,11 @@ arm on a network:
 * **Shared memory.** State and torque travel through one ``multiprocessing.shared_memory``
   segment, each under a sequence counter (a seqlock: odd while written; a reader retries on
   a change), so neither side ever waits on a lock the other could die holding; a pipe
-  wakes the child when a torque is sent (no spinning on its side). Each writer keeps its
+  wakes the child when a torque is sent (no spinning on its side), another wakes
+  :meth:`~SimulatedRobot.read` when a state is published. The pipes carry bare wake-up bytes,
+  never framed messages, and both ends are non-blocking: a read that Ctrl-C interrupts
+  part-way loses only wake-ups (the state and torque are in the segment), never leaves a
+  message half read for the next read to wait on. Each writer keeps its
   counter locally and writes absolute values, so a write interrupted half-way (Ctrl-C, an
   exception) leaves the counter odd only until the next write, which repairs it. The
   protocol relies on the CPU keeping loads and stores in order, as x86 (TSO) does; on
@@ -241,8 +245,8 @@ class SimulatedRobot:
         reader, self._wake = context.Pipe(duplex=False)  # torque sent: wakes the child
         self._told, teller = context.Pipe(duplex=False)  # state published: wakes read()
         try:
-            for end in (self._wake, teller):
-                os.set_blocking(end.fileno(), False)  # a full pipe never blocks its writer
+            for end in (self._wake, teller, self._told, reader):
+                os.set_blocking(end.fileno(), False)  # never waits: a full pipe, an empty one
             self.process = context.Process(
                 target=serve, name="nftsmc-simulated-robot", daemon=True,
                 args=(self.plant, name, (reader, teller), (self._wake, self._told), self.q0,
@@ -288,10 +292,9 @@ class SimulatedRobot:
                 if state is not None:
                     break
                 remaining = 1e-4
-            with contextlib.suppress(EOFError, OSError):  # a child gone: _check_alive says
+            with contextlib.suppress(OSError):  # a child gone: _check_alive says
                 if told.poll(remaining):
-                    while told.poll(0):
-                        told.recv_bytes()
+                    _drained(told)
         self._last = state
         values, nq = state[1], self.model.nq
         return RobotState(float(values[0]), values[1:1 + nq], values[1 + nq:])
@@ -313,8 +316,7 @@ class SimulatedRobot:
         if self._exchange is None:
             raise RobotError("SimulatedRobot.send: start() the robot first")
         self._exchange.write_torque(-1 if self._last is None else self._last[0], tau)
-        with contextlib.suppress(BlockingIOError, BrokenPipeError):  # a child woken already
-            self._wake.send_bytes(b"\x01")  # or gone: read() says so
+        _nudge(self._wake, b"\x01")  # (a child woken already, or gone: read() says so)
 
     def close(self) -> None:
         """Stop the child (asked, terminated, killed) and unlink the segment; idempotent.
@@ -327,7 +329,7 @@ class SimulatedRobot:
             if exchange is not None:
                 exchange.ints[CLOSE] = 1
                 with contextlib.suppress(OSError, AttributeError):
-                    self._wake.send_bytes(b"\x00")
+                    _nudge(self._wake, b"\x00")
             if process is not None and process.pid is not None:  # (a process not started)
                 _stop(process)
         finally:
@@ -367,6 +369,32 @@ class SimulatedRobot:
             return
 
 
+def _nudge(end, byte: bytes) -> None:
+    """Write one wake-up byte on the pipe ``end``; nothing when it is full or its reader gone.
+
+    One ``os.write`` of one byte: it is written whole or not at all (a signal cannot split it).
+    """
+    with contextlib.suppress(BlockingIOError, BrokenPipeError):
+        os.write(end.fileno(), byte)
+
+
+def _drained(end) -> bool:
+    """Empty the non-blocking pipe ``end`` of its wake-up bytes; False at its end (writer gone).
+
+    Raw reads, no messages: a read interrupted (Ctrl-C) between two of them leaves nothing
+    half read, and an empty pipe never blocks.
+    """
+    while True:
+        try:
+            chunk = os.read(end.fileno(), 65536)
+        except BlockingIOError:  # empty: all read
+            return True
+        if not chunk:
+            return False
+        if len(chunk) < 65536:
+            return True
+
+
 def _stop(process, patience: float = 2.0) -> None:
     """Join ``process``; terminate it, then kill it, when it does not end in time."""
     process.join(patience)
@@ -404,8 +432,7 @@ class RobotSide:
             sleep_until(self.t0 + t + (faults.late_by if late else 0.0), spin=5e-5)
         exchange.publish(k, t, q, v)
         exchange.ints[STATUS] = RUNNING
-        with contextlib.suppress(BlockingIOError, BrokenPipeError):  # read() wakes
-            self.teller.send_bytes(b"\x01")
+        _nudge(self.teller, b"\x01")  # read() wakes
         if self.t0 is None:  # the clock starts at the first torque
             self._wait(None)
             self.t0 = time.perf_counter()
@@ -434,9 +461,8 @@ class RobotSide:
         """Wait on the pipe up to ``timeout`` [s]; raise _Closed when asked or orphaned."""
         reader = self.reader
         try:
-            if reader.poll(timeout):
-                while reader.poll(0):
-                    reader.recv_bytes()
+            if reader.poll(timeout) and not _drained(reader):
+                raise _Closed("the parent is gone")
         except (EOFError, OSError):
             raise _Closed("the parent is gone") from None
         if self.exchange.ints[CLOSE]:
@@ -457,6 +483,8 @@ def serve(plant, name: str, pipes, parent_ends, q0, v0, dt: float, options: dict
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the robot on Ctrl-C
     for end in parent_ends:
         end.close()
+    for end in pipes:  # (a spawned child's copies: made non-blocking as the parent's)
+        os.set_blocking(end.fileno(), False)
     memory = shared_memory.SharedMemory(name=name)
     model = getattr(plant, "model", plant)
     exchange = Exchange(memory.buf, model.nq, model.nv)

@@ -6,6 +6,7 @@ import multiprocessing
 import multiprocessing.process
 import os
 import signal
+import sys
 import time
 
 import numpy as np
@@ -161,4 +162,68 @@ def test_a_failed_start_says_its_error_and_leaves_nothing(prepared, monkeypatch)
     with pytest.raises(OSError, match="Resource temporarily unavailable"):
         robot.start()
     robot.close()  # again: nothing to do, no error
+    assert leftovers() == ([], [])
+
+
+class _CtrlCAtLine:
+    """A trace function raising KeyboardInterrupt at the ``at``-th line run (any frame).
+
+    Python runs a signal's handler between any two lines: this puts the Ctrl-C at a chosen
+    one, deterministically.
+    """
+
+    def __init__(self, at: int):
+        self.at, self.lines = at, 0
+
+    def __call__(self, frame, event, arg):
+        if event == "line":
+            self.lines += 1
+            if self.lines == self.at:
+                raise KeyboardInterrupt
+        return self
+
+
+class _Blocked(Exception):
+    """A read blocked (not an OSError, which the robot's read would take for a child gone)."""
+
+
+def _alarm(signum, frame):
+    raise _Blocked("read() blocked after a Ctrl-C interrupted the read before it")
+
+
+def _read_in_time(robot, trace=None):
+    """``robot.read()`` (traced by ``trace``), failing after 2 s instead of blocking."""
+    signal.setitimer(signal.ITIMER_REAL, 2.0)
+    sys.settrace(trace)
+    try:
+        return robot.read()
+    finally:
+        sys.settrace(None)
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+
+
+def test_a_ctrl_c_at_any_line_of_a_read_leaves_the_next_read_working(prepared):
+    # The Ctrl-C of a run lands inside read() (the loop waits there) and the safe stop then
+    # reads on: no line of the interrupted read may leave the pipes mid-message. Line `at`
+    # of a read is interrupted, for at = 1, 2, ... until reads end before it (10 in a row).
+    model = prepared.plant
+    data = model.createData()
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    at, longest, in_a_row = 1, 0, 0
+    try:
+        with nf.SimulatedRobot(model, 500.0, q0=prepared.q0, v0=prepared.v0) as robot:
+            robot.start()
+            state = robot.read()
+            while in_a_row < 10 and at < 2000:
+                robot.send(pin.computeGeneralizedGravity(model, data, state.q))
+                trace = _CtrlCAtLine(at)
+                try:
+                    _read_in_time(robot, trace)
+                    in_a_row, longest = in_a_row + 1, max(longest, trace.lines)
+                except KeyboardInterrupt:
+                    at, in_a_row = at + 1, 0
+                state = _read_in_time(robot)
+    finally:
+        signal.signal(signal.SIGALRM, previous)
+    assert at > max(longest, 50)  # every line of the longest read was interrupted once
     assert leftovers() == ([], [])
