@@ -121,46 +121,101 @@ def control_loop(robot, controller, reference, duration: float, *, rate: float =
         Exception: the controller's (or a ``progress`` callback's) exception, raised again
             after the safe stop, its ``result`` attribute the log up to then.
     """
+    ctrl_c = None
     try:
+        ctrl_c = CtrlC()
         guard, order, model, stop = _checked(robot, controller, rate, model, limits, safety,
                                              stop)
-    except BaseException:
-        if callable(getattr(robot, "close", None)):  # an adapter is closed whatever fails
+        with ctrl_c.installed():
+            run, failure = _drive(robot, controller, reference, duration, rate, model,
+                                  (order, guard, stop, spin, progress), ctrl_c)
+            if ctrl_c.pressed and run.check is None:  # after the periods, before the log
+                run.interrupted = True
+                run.check, run.reason = "interrupt", (f"safety stop at t = "
+                                                      f"{run.stop_time:.4g} s: interrupted "
+                                                      "(Ctrl-C)")
+            result = run.result()
+    except BaseException:  # an adapter is closed whatever fails (once)
+        if not (ctrl_c and ctrl_c.closed) and callable(getattr(robot, "close", None)):
             _closed(robot)
         raise
-    _warm_up(controller, model)
-    run, failure = None, None
-    try:
-        robot.start()
-        first = robot.read()
-        q0, v0 = _to_model(first.q, order), _to_model(first.v, order)
-        setup = RunSetup(model, controller, reference, q0, v0, duration, 1.0 / rate,
-                         progress=progress)
-        run = _Loop(setup, robot, order, guard, stop, spin)
-        with claimed(setup.law), no_collections():
-            try:
-                run.go(first)
-            except KeyboardInterrupt:
-                run.interrupted = True
-                run.halt("interrupt", "interrupted (Ctrl-C)")
-            except BaseException as exc:  # the controller's, a progress callback's, ours
-                failure = exc
-                if run.check is None:
-                    run.halt("error", f"the run failed: {type(exc).__name__}: {exc}")
-            else:
-                if run.check is None:  # a normal end: zero torque before close()
-                    run.final_zero()
-    finally:
-        interrupted = _closed(robot)
-    result = run.result()
     if failure is not None:
         with contextlib.suppress(AttributeError, TypeError):
             failure.result = result
         raise failure
-    if run.interrupted or interrupted:
+    if run.interrupted or ctrl_c.pressed:
         reason = (result.settings["stop"] or {}).get("reason", "interrupted (Ctrl-C)")
         raise RobotInterrupted(reason, result=result)
     return result
+
+
+def _drive(robot, controller, reference, duration, rate, model, parts, ctrl_c):
+    """Start the robot, run the loop, stop it, close it: (the run, an exception to raise).
+
+    A Ctrl-C (``ctrl_c`` armed) stops the start-up at once: KeyboardInterrupt, the robot
+    closed. From the robot's first state on, one is noted until the loop's periods begin
+    (then acted on: a stop with an empty log), and again once they end (see :class:`CtrlC`).
+    """
+    order, guard, stop, spin, progress = parts
+    run = None
+    try:
+        _warm_up(controller, model)
+        robot.start()
+        first = robot.read()
+        ctrl_c.armed = False  # from the first state on, the run keeps a log
+        q0, v0 = _to_model(first.q, order), _to_model(first.v, order)
+        setup = RunSetup(model, controller, reference, q0, v0, duration, 1.0 / rate,
+                         progress=progress)
+        run = _Loop(setup, robot, order, guard, stop, spin, ctrl_c)
+        with claimed(setup.law), no_collections():
+            failure = run.drive(first)
+    finally:
+        ctrl_c.armed, ctrl_c.closed = False, True  # a Ctrl-C in close(): noted
+        if _closed(robot) and run is not None:
+            run.interrupted = True
+    return run, failure
+
+
+class CtrlC:
+    """SIGINT while a run drives a robot: KeyboardInterrupt while :attr:`armed`, else noted.
+
+    Installed for a :func:`control_loop` on the main thread when SIGINT has Python's
+    default handler (a handler of your own is left in place, and acts as it does). Armed
+    during the start-up (a robot that does not start can be interrupted), the loop's
+    periods and a stop's braking (a second Ctrl-C then goes straight to zero torque);
+    elsewhere (between the first state and the first period, zero torque, ``close()``,
+    the log's making) a Ctrl-C is only noted (:attr:`pressed`), so that no Ctrl-C lands
+    where it would skip the safe stop or lose the log: the loop acts on it when it can.
+    """
+
+    def __init__(self):
+        self.armed, self.pressed = True, False
+        self.closed = False  # whether the loop has closed the robot (or is closing it)
+
+    def __call__(self, signum, frame) -> None:
+        """The handler: noted; KeyboardInterrupt if armed."""
+        self.pressed = True
+        if self.armed:
+            raise KeyboardInterrupt
+
+    def arm(self) -> None:
+        """Armed; a Ctrl-C noted meanwhile acts now (KeyboardInterrupt)."""
+        self.armed = True
+        if self.pressed:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def installed(self):
+        """The handler set for the block, the one found put back after it."""
+        if (threading.current_thread() is not threading.main_thread()
+                or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+            yield self
+            return
+        previous = signal.signal(signal.SIGINT, self)
+        try:
+            yield self
+        finally:
+            signal.signal(signal.SIGINT, previous)
 
 
 def _checked(robot, controller, rate, model, limits, safety, stop):
@@ -248,9 +303,11 @@ def _to_model(values, order) -> np.ndarray:
 class _Loop:
     """One run on a robot: its log, its timing, its stop."""
 
-    def __init__(self, setup: RunSetup, robot, order, guard: Guard, stop, spin: float):
+    def __init__(self, setup: RunSetup, robot, order, guard: Guard, stop, spin: float,
+                 ctrl_c: CtrlC | None = None):
         self.setup, self.robot, self.order, self.guard = setup, robot, order, guard
         self.stop_command, self.spin = stop, spin
+        self.ctrl_c = CtrlC() if ctrl_c is None else ctrl_c  # (not installed: never pressed)
         n = setup.steps
         self.recording = setup.recording()
         for array in (self.recording.log, self.recording.q_ref, self.recording.v_ref):
@@ -272,6 +329,30 @@ class _Loop:
         self.replaced = 0  # non-finite torques replaced (finite at warn or off)
 
     # -- the loop ---------------------------------------------------------------------------
+    def drive(self, first):
+        """:meth:`go`, then the stop or zero torque: the exception to raise again, or None.
+
+        Ctrl-C is armed for the periods only (a Ctrl-C noted before them acts at once).
+        """
+        ctrl_c = self.ctrl_c
+        try:
+            ctrl_c.arm()
+            self.go(first)
+            ctrl_c.armed = False
+        except KeyboardInterrupt:
+            ctrl_c.armed = False
+            self.interrupted = True
+            self.halt("interrupt", "interrupted (Ctrl-C)")
+        except BaseException as exc:  # the controller's, a progress callback's, ours
+            ctrl_c.armed = False
+            if self.check is None:
+                self.halt("error", f"the run failed: {type(exc).__name__}: {exc}")
+            return exc
+        else:
+            if self.check is None:  # a normal end: zero torque before close()
+                self.final_zero()
+        return None
+
     def go(self, first) -> None:
         """Run until the duration is done or a check stops the run."""
         setup, dt, guard = self.setup, self.setup.dt, self.guard
@@ -441,13 +522,15 @@ class _Loop:
         """
         self.check = check
         self.reason = f"safety stop at t = {self.stop_time:.4g} s: {reason}"
+        self.ctrl_c.armed = True  # a Ctrl-C ends the braking; noted from its end on
         try:
             finite = np.isfinite(self.q).all() and np.isfinite(self.v).all()
             if takes_torques and finite:
                 self._brake(reads=check != "stale")
         except (Exception, KeyboardInterrupt):
-            pass  # a robot gone, or a second Ctrl-C: straight to zero torque
+            pass  # a robot gone, or a (second) Ctrl-C: straight to zero torque
         finally:
+            self.ctrl_c.armed = False
             self.final_zero()
 
     def final_zero(self) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 import time
 import warnings
@@ -13,6 +14,7 @@ import pinocchio as pin
 import pytest
 
 import nftsmc_pin as nf
+from nftsmc_pin.robot import loop
 
 from ._robots import (
     RELAXED,
@@ -346,3 +348,58 @@ def test_an_adapter_is_closed_when_the_checks_before_the_run_refuse(ur5):
     with pytest.raises(nf.InvalidInputError, match="limits"):
         nf.control_loop(robot, prepared.controller, None, 0.1, limits="max")
     assert robot.closed == 1 and robot.origin is None
+
+
+#: The loop's steps: the calls made by these functions (those they make are not counted).
+_STEPS = {getattr(loop, name, None) for name in ("control_loop", "_drive")} | {
+    getattr(loop._Loop, name, None) for name in ("drive", "halt")}
+_STEP_CODES = {function.__code__ for function in _STEPS if function is not None}
+
+
+class _CtrlCAtCall:
+    """A trace function: the SIGINT handler run as the loop's ``at``-th step starts.
+
+    Python runs a signal's handler when a function starts (among other points): this puts
+    a Ctrl-C at each step of the loop (its checks, warm-up, start, first read, set-up,
+    periods, stop, close, log), deterministically.
+    """
+
+    def __init__(self, at: int):
+        self.at, self.calls = at, 0
+
+    def __call__(self, frame, event, arg):
+        if event == "call" and frame.f_back is not None and (
+                frame.f_back.f_code in _STEP_CODES):
+            self.calls += 1
+            if self.calls == self.at:
+                handler = signal.getsignal(signal.SIGINT)  # what Python runs on SIGINT
+                handler(signal.SIGINT, frame)
+        return None
+
+
+def test_a_ctrl_c_at_any_step_of_the_loop_stops_safely(ur5):
+    # Before the robot's first state: a plain KeyboardInterrupt, the robot closed. From it
+    # on: RobotInterrupted with the log, after zero torque (the last sent) and close().
+    _, prepared = ur5
+    stop, at = nf.SafeStop(duration=0.002), 0
+    while True:
+        at += 1
+        robot, trace = WallClock(prepared.plant, prepared.q0), _CtrlCAtCall(at)
+        sys.settrace(trace)
+        try:
+            _hold(prepared, robot, 0.005, stop=stop)
+            outcome = "returned"
+        except nf.RobotInterrupted as caught:
+            outcome = "interrupted" if caught.result is not None else "no log"
+        except KeyboardInterrupt:
+            outcome = "plain" if robot.reads == 0 else "plain after the first state"
+        finally:
+            sys.settrace(None)
+        if trace.calls < at:  # the run ended before its at-th call: every step was tried
+            assert outcome == "returned" and robot.closed == 1
+            break
+        expected = "plain" if robot.reads == 0 else "interrupted"
+        assert (outcome, robot.closed) == (expected, 1), f"Ctrl-C at call {at}"
+        if robot.sent:
+            np.testing.assert_array_equal(robot.sent[-1], np.zeros(6), f"call {at}")
+    assert at > 5
