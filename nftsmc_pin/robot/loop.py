@@ -160,6 +160,7 @@ def _drive(robot, controller, reference, duration, rate, model, parts, ctrl_c):
     run = None
     try:
         _warm_up(controller, model)
+        ctrl_c.arm()  # (a Ctrl-C whose KeyboardInterrupt a callback swallowed acts here)
         robot.start()
         first = robot.read()
         ctrl_c.armed = False  # from the first state on, the run keeps a log
@@ -186,6 +187,9 @@ class CtrlC:
     elsewhere (between the first state and the first period, zero torque, ``close()``,
     the log's making) a Ctrl-C is only noted (:attr:`pressed`), so that no Ctrl-C lands
     where it would skip the safe stop or lose the log: the loop acts on it when it can.
+    A KeyboardInterrupt that code in between swallows (a C library's callback, which only
+    prints "Exception ignored": numba compiling is one) is not lost either: the loop looks
+    at :attr:`pressed` before the robot starts and at every period.
     """
 
     def __init__(self):
@@ -360,7 +364,10 @@ class _Loop:
         self.t_first = float(t_first)
         state, arrived, t_prev, stale, in_a_row = first, time.perf_counter(), None, 0, 0
         end = setup.duration + LATE_END  # after the first torque, whatever the checks' levels
+        ctrl_c = self.ctrl_c
         while self.rows < setup.steps:
+            if ctrl_c.pressed:  # its KeyboardInterrupt lost (a callback that ignores errors)
+                raise KeyboardInterrupt
             if t_prev is not None:
                 state, arrived = self._next(t_prev + dt * (1 + stale))
                 if state is None:
