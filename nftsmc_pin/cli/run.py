@@ -10,6 +10,10 @@ started; an adapter of your own is closed); 3 the run crashed: the controller or
 run raised an exception (after the safe stop; its traceback is not printed, its type and
 message are); 130 Ctrl-C (after the safe stop). Once the robot has given its first state,
 the log is written whatever the end.
+
+Ctrl-C (SIGINT) always stops a run safely, even in a process started with SIGINT ignored
+(a shell's background job, ``command &`` in a script, is): ``run`` gives it Python's
+default handler back, so that ``kill -INT`` stops the robot too.
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import signal
 import sys
+import threading
 
 from ..checks import jsonable
 from ..controllers.registry import law_label
@@ -122,6 +128,7 @@ def scenario_of(args: argparse.Namespace, urdf: str) -> Scenario:
 
 def run(args: argparse.Namespace) -> int:
     """Drive the robot; write the log and summary; the exit code of how it ended."""
+    _heed_ctrl_c()
     simulated = args.robot.startswith("sim:")
     urdf = urdf_path(args.robot[4:] if simulated else _user_urdf(args))
     scenario = scenario_of(args, urdf)
@@ -153,6 +160,17 @@ def run(args: argparse.Namespace) -> int:
         crash, code = exc, EXIT_CRASHED
     _report(args, out, result, scenario, label, code, crash)
     return code
+
+
+def _heed_ctrl_c() -> None:
+    """SIGINT's default handler (KeyboardInterrupt) where this process was started ignoring it.
+
+    A shell starts a background job with SIGINT ignored, and Python then leaves it so: a
+    robot run there would not stop on ``kill -INT``.
+    """
+    if (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) == signal.SIG_IGN):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _report(args, out, result, scenario, label, code, crash) -> None:

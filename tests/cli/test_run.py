@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import nftsmc_pin as nf
 from nftsmc_pin.cli import main
@@ -64,22 +65,44 @@ def test_a_users_adapter_and_bad_options(tmp_path, capsys):
 
 
 def test_ctrl_c_stops_safely_and_exits_130(tmp_path):
+    # Started with SIGINT ignored, as a shell starts a background job (the test suite may
+    # itself be one): the run heeds Ctrl-C all the same. In its own process group, all of
+    # which is killed if it hangs (the simulated robot's process with it), saying its output.
     env = {**os.environ, "PYTHONPATH": str(CHECKOUT)}
     out = tmp_path / "run"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "nftsmc_pin.cli", "run", "--robot", "sim:ur5", "--duration",
-         "60", "--out", str(out), *FAST],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    give_up = time.monotonic() + 60
-    while _robot_period(process.pid) < 100:  # the loop under way: the robot's clock runs
-        assert time.monotonic() < give_up and process.poll() is None
-        time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
-    assert process.returncode == 130, err
-    assert "nftsmc-pin run: interrupted (Ctrl-C): stopped safely at t = " in err
-    assert len(nf.Result.load(out / "result.npz").t) > 0
-    assert not _has_child(process.pid)
+    command = [sys.executable, "-m", "nftsmc_pin.cli", "run", "--robot", "sim:ur5",
+               "--duration", "60", "--out", str(out), *FAST]
+    process = subprocess.Popen(["/bin/sh", "-c", 'trap "" INT; exec "$@"', "sh", *command],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env=env, start_new_session=True)
+    try:
+        give_up = time.monotonic() + 60
+        while _robot_period(process.pid) < 100:  # the loop under way: the robot's clock runs
+            assert time.monotonic() < give_up and process.poll() is None
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=30)
+    except (subprocess.TimeoutExpired, AssertionError):
+        _kill_group(process.pid)
+        printed, err = process.communicate()
+        pytest.fail(f"the run did not end after Ctrl-C (exit {process.returncode}); it "
+                    f"printed:\n{printed}\n{err}")
+    try:
+        assert process.returncode == 130, err
+        assert "nftsmc-pin run: interrupted (Ctrl-C): stopped safely at t = " in err
+        assert len(nf.Result.load(out / "result.npz").t) > 0
+        assert not _has_child(process.pid)
+    finally:
+        _kill_group(process.pid)  # (nothing is left: this is for a failing test)
+
+
+def _kill_group(pgid: int) -> None:
+    """Kill process group ``pgid`` (a run and its children); unlink the run's segment."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(pgid, signal.SIGKILL)
+    for path in glob.glob(f"/dev/shm/{PREFIX}{pgid}_*"):  # (its resource tracker killed too)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
 
 
 def _robot_period(pid: int) -> int:
