@@ -36,6 +36,11 @@ of the adapter (any, not only :class:`~nftsmc_pin.exceptions.RobotError`) is a s
 "the robot stopped answering"; one of the controller stops safely and is raised again with
 the log as its ``result`` attribute. A normal end sends zero torque before ``close()``.
 Zero torque and ``close()`` run with SIGINT held back (a second Ctrl-C then waits for them).
+Ctrl-C acts at once during the start-up (before the robot's first state: KeyboardInterrupt,
+the robot closed, no log), the periods and a stop's braking; anywhere else (between the
+first state and the first period, zero torque, ``close()``, the log's making) it is noted
+and acted on when it can (:class:`_CtrlC`), so that it never skips the stop, ``close()``
+or the log; one whose KeyboardInterrupt a C library's callback swallowed is not lost either.
 
 An adapter with ``compensates_gravity = True`` (UR's direct torque, Franka's torque
 interface) adds G(q) itself: the loop sends τ − G(q) (τ the law's, clipped), and the safe
@@ -123,7 +128,7 @@ def control_loop(robot, controller, reference, duration: float, *, rate: float =
     """
     ctrl_c = None
     try:
-        ctrl_c = CtrlC()
+        ctrl_c = _CtrlC()
         guard, order, model, stop = _checked(robot, controller, rate, model, limits, safety,
                                              stop)
         with ctrl_c.installed():
@@ -154,7 +159,7 @@ def _drive(robot, controller, reference, duration, rate, model, parts, ctrl_c):
 
     A Ctrl-C (``ctrl_c`` armed) stops the start-up at once: KeyboardInterrupt, the robot
     closed. From the robot's first state on, one is noted until the loop's periods begin
-    (then acted on: a stop with an empty log), and again once they end (see :class:`CtrlC`).
+    (then acted on: a stop with an empty log), and again once they end (see :class:`_CtrlC`).
     """
     order, guard, stop, spin, progress = parts
     run = None
@@ -177,7 +182,7 @@ def _drive(robot, controller, reference, duration, rate, model, parts, ctrl_c):
     return run, failure
 
 
-class CtrlC:
+class _CtrlC:
     """SIGINT while a run drives a robot: KeyboardInterrupt while :attr:`armed`, else noted.
 
     Installed for a :func:`control_loop` on the main thread when SIGINT has Python's
@@ -308,10 +313,10 @@ class _Loop:
     """One run on a robot: its log, its timing, its stop."""
 
     def __init__(self, setup: RunSetup, robot, order, guard: Guard, stop, spin: float,
-                 ctrl_c: CtrlC | None = None):
+                 ctrl_c: _CtrlC | None = None):
         self.setup, self.robot, self.order, self.guard = setup, robot, order, guard
         self.stop_command, self.spin = stop, spin
-        self.ctrl_c = CtrlC() if ctrl_c is None else ctrl_c  # (not installed: never pressed)
+        self.ctrl_c = _CtrlC() if ctrl_c is None else ctrl_c  # (not installed: never pressed)
         n = setup.steps
         self.recording = setup.recording()
         for array in (self.recording.log, self.recording.q_ref, self.recording.v_ref):
