@@ -9,7 +9,7 @@ work failed, 2 invalid input, 130 Ctrl-C), and one of its own: 0 the run ended n
 started; an adapter of your own is closed); 3 the run crashed: the controller or the
 run raised an exception (after the safe stop; its traceback is not printed, its type and
 message are); 130 Ctrl-C (after the safe stop). Once the robot has given its first state,
-the log is written whatever the end.
+the log is written whatever the end (a Ctrl-C while it is written waits for it: exit 130).
 
 Ctrl-C (SIGINT) always stops a run safely, even in a process started with SIGINT ignored
 (a shell's background job, ``command &`` in a script, is): ``run`` gives it Python's
@@ -29,7 +29,7 @@ from ..checks import jsonable
 from ..controllers.registry import law_label
 from ..exceptions import InvalidInputError, RobotInterrupted
 from ..robot.clock import request_realtime
-from ..robot.loop import control_loop
+from ..robot.loop import control_loop, sigint_blocked
 from ..robot.protocol import load_robot
 from ..robot.safety import Safety
 from ..robot.simulated import Faults, SimulatedRobot
@@ -158,7 +158,12 @@ def run(args: argparse.Namespace) -> int:
         if result is None:
             raise  # before the run: nftsmc-pin's usual line and code
         crash, code = exc, EXIT_CRASHED
-    _report(args, out, result, scenario, label, code, crash)
+    try:
+        with sigint_blocked():  # a Ctrl-C meanwhile acts once the log is written
+            _report(args, out, result, scenario, label, code, crash)
+    except KeyboardInterrupt:
+        if code != EXIT_INTERRUPTED:
+            raise  # nftsmc-pin's "interrupted (Ctrl-C)", exit 130
     return code
 
 

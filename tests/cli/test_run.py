@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import glob
+import importlib
 import json
 import os
 import signal
@@ -103,6 +104,24 @@ def _kill_group(pgid: int) -> None:
     for path in glob.glob(f"/dev/shm/{PREFIX}{pgid}_*"):  # (its resource tracker killed too)
         with contextlib.suppress(FileNotFoundError):
             os.unlink(path)
+
+
+def test_a_ctrl_c_while_the_log_is_written_waits_for_it_and_exits_130(tmp_path, monkeypatch,
+                                                                     capsys):
+    command = importlib.import_module("nftsmc_pin.cli.run")
+    write = command._write
+
+    def pressed_then_written(*args):
+        signal.getsignal(signal.SIGINT)(signal.SIGINT, None)  # the user presses Ctrl-C now
+        return write(*args)
+
+    monkeypatch.setattr(command, "_write", pressed_then_written)
+    out = tmp_path / "run"
+    assert main(["run", "--robot", "sim:ur5", "--duration", "0.1", "--out", str(out),
+                 *FAST]) == 130
+    assert "nftsmc-pin run: interrupted (Ctrl-C)" in capsys.readouterr().err
+    assert all((out / name).is_file() for name in ("result.npz", "result.csv", "summary.json"))
+    assert leftovers() == ([], [])
 
 
 def _robot_period(pid: int) -> int:
