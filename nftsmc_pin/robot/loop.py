@@ -36,6 +36,11 @@ of the adapter (any, not only :class:`~nftsmc_pin.exceptions.RobotError`) is a s
 "the robot stopped answering"; one of the controller stops safely and is raised again with
 the log as its ``result`` attribute. A normal end sends zero torque before ``close()``.
 Zero torque and ``close()`` run with SIGINT held back (a second Ctrl-C then waits for them).
+Ctrl-C acts at once during the start-up (before the robot's first state: KeyboardInterrupt,
+the robot closed, no log), the periods and a stop's braking; anywhere else (between the
+first state and the first period, zero torque, ``close()``, the log's making) it is noted
+and acted on when it can (:class:`_CtrlC`), so that it never skips the stop, ``close()``
+or the log; one whose KeyboardInterrupt a C library's callback swallowed is not lost either.
 
 An adapter with ``compensates_gravity = True`` (UR's direct torque, Franka's torque
 interface) adds G(q) itself: the loop sends τ − G(q) (τ the law's, clipped), and the safe
@@ -121,46 +126,105 @@ def control_loop(robot, controller, reference, duration: float, *, rate: float =
         Exception: the controller's (or a ``progress`` callback's) exception, raised again
             after the safe stop, its ``result`` attribute the log up to then.
     """
+    ctrl_c = None
     try:
+        ctrl_c = _CtrlC()
         guard, order, model, stop = _checked(robot, controller, rate, model, limits, safety,
                                              stop)
-    except BaseException:
-        if callable(getattr(robot, "close", None)):  # an adapter is closed whatever fails
+        with ctrl_c.installed():
+            run, failure = _drive(robot, controller, reference, duration, rate, model,
+                                  (order, guard, stop, spin, progress), ctrl_c)
+            if ctrl_c.pressed and run.check is None:  # after the periods, before the log
+                run.interrupted = True
+                run.check, run.reason = "interrupt", (f"safety stop at t = "
+                                                      f"{run.stop_time:.4g} s: interrupted "
+                                                      "(Ctrl-C)")
+            result = run.result()
+    except BaseException:  # an adapter is closed whatever fails (once)
+        if not (ctrl_c and ctrl_c.closed) and callable(getattr(robot, "close", None)):
             _closed(robot)
         raise
-    _warm_up(controller, model)
-    run, failure = None, None
-    try:
-        robot.start()
-        first = robot.read()
-        q0, v0 = _to_model(first.q, order), _to_model(first.v, order)
-        setup = RunSetup(model, controller, reference, q0, v0, duration, 1.0 / rate,
-                         progress=progress)
-        run = _Loop(setup, robot, order, guard, stop, spin)
-        with claimed(setup.law, setup.dt), no_collections():
-            try:
-                run.go(first)
-            except KeyboardInterrupt:
-                run.interrupted = True
-                run.halt("interrupt", "interrupted (Ctrl-C)")
-            except BaseException as exc:  # the controller's, a progress callback's, ours
-                failure = exc
-                if run.check is None:
-                    run.halt("error", f"the run failed: {type(exc).__name__}: {exc}")
-            else:
-                if run.check is None:  # a normal end: zero torque before close()
-                    run.final_zero()
-    finally:
-        interrupted = _closed(robot)
-    result = run.result()
     if failure is not None:
         with contextlib.suppress(AttributeError, TypeError):
             failure.result = result
         raise failure
-    if run.interrupted or interrupted:
+    if run.interrupted or ctrl_c.pressed:
         reason = (result.settings["stop"] or {}).get("reason", "interrupted (Ctrl-C)")
         raise RobotInterrupted(reason, result=result)
     return result
+
+
+def _drive(robot, controller, reference, duration, rate, model, parts, ctrl_c):
+    """Start the robot, run the loop, stop it, close it: (the run, an exception to raise).
+
+    A Ctrl-C (``ctrl_c`` armed) stops the start-up at once: KeyboardInterrupt, the robot
+    closed. From the robot's first state on, one is noted until the loop's periods begin
+    (then acted on: a stop with an empty log), and again once they end (see :class:`_CtrlC`).
+    """
+    order, guard, stop, spin, progress = parts
+    run = None
+    try:
+        _warm_up(controller, model)
+        ctrl_c.arm()  # (a Ctrl-C whose KeyboardInterrupt a callback swallowed acts here)
+        robot.start()
+        first = robot.read()
+        ctrl_c.armed = False  # from the first state on, the run keeps a log
+        q0, v0 = _to_model(first.q, order), _to_model(first.v, order)
+        setup = RunSetup(model, controller, reference, q0, v0, duration, 1.0 / rate,
+                         progress=progress)
+        run = _Loop(setup, robot, order, guard, stop, spin, ctrl_c)
+        with claimed(setup.law, setup.dt), no_collections():
+            failure = run.drive(first)
+    finally:
+        ctrl_c.armed, ctrl_c.closed = False, True  # a Ctrl-C in close(): noted
+        if _closed(robot) and run is not None:
+            run.interrupted = True
+    return run, failure
+
+
+class _CtrlC:
+    """SIGINT while a run drives a robot: KeyboardInterrupt while :attr:`armed`, else noted.
+
+    Installed for a :func:`control_loop` on the main thread when SIGINT has Python's
+    default handler (a handler of your own is left in place, and acts as it does). Armed
+    during the start-up (a robot that does not start can be interrupted), the loop's
+    periods and a stop's braking (a second Ctrl-C then goes straight to zero torque);
+    elsewhere (between the first state and the first period, zero torque, ``close()``,
+    the log's making) a Ctrl-C is only noted (:attr:`pressed`), so that no Ctrl-C lands
+    where it would skip the safe stop or lose the log: the loop acts on it when it can.
+    A KeyboardInterrupt that code in between swallows (a C library's callback, which only
+    prints "Exception ignored": numba compiling is one) is not lost either: the loop looks
+    at :attr:`pressed` before the robot starts and at every period.
+    """
+
+    def __init__(self):
+        self.armed, self.pressed = True, False
+        self.closed = False  # whether the loop has closed the robot (or is closing it)
+
+    def __call__(self, signum, frame) -> None:
+        """The handler: noted; KeyboardInterrupt if armed."""
+        self.pressed = True
+        if self.armed:
+            raise KeyboardInterrupt
+
+    def arm(self) -> None:
+        """Armed; a Ctrl-C noted meanwhile acts now (KeyboardInterrupt)."""
+        self.armed = True
+        if self.pressed:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def installed(self):
+        """The handler set for the block, the one found put back after it."""
+        if (threading.current_thread() is not threading.main_thread()
+                or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+            yield self
+            return
+        previous = signal.signal(signal.SIGINT, self)
+        try:
+            yield self
+        finally:
+            signal.signal(signal.SIGINT, previous)
 
 
 def _checked(robot, controller, rate, model, limits, safety, stop):
@@ -248,9 +312,11 @@ def _to_model(values, order) -> np.ndarray:
 class _Loop:
     """One run on a robot: its log, its timing, its stop."""
 
-    def __init__(self, setup: RunSetup, robot, order, guard: Guard, stop, spin: float):
+    def __init__(self, setup: RunSetup, robot, order, guard: Guard, stop, spin: float,
+                 ctrl_c: _CtrlC | None = None):
         self.setup, self.robot, self.order, self.guard = setup, robot, order, guard
         self.stop_command, self.spin = stop, spin
+        self.ctrl_c = _CtrlC() if ctrl_c is None else ctrl_c  # (not installed: never pressed)
         n = setup.steps
         self.recording = setup.recording()
         for array in (self.recording.log, self.recording.q_ref, self.recording.v_ref):
@@ -272,6 +338,30 @@ class _Loop:
         self.replaced = 0  # non-finite torques replaced (finite at warn or off)
 
     # -- the loop ---------------------------------------------------------------------------
+    def drive(self, first):
+        """:meth:`go`, then the stop or zero torque: the exception to raise again, or None.
+
+        Ctrl-C is armed for the periods only (a Ctrl-C noted before them acts at once).
+        """
+        ctrl_c = self.ctrl_c
+        try:
+            ctrl_c.arm()
+            self.go(first)
+            ctrl_c.armed = False
+        except KeyboardInterrupt:
+            ctrl_c.armed = False
+            self.interrupted = True
+            self.halt("interrupt", "interrupted (Ctrl-C)")
+        except BaseException as exc:  # the controller's, a progress callback's, ours
+            ctrl_c.armed = False
+            if self.check is None:
+                self.halt("error", f"the run failed: {type(exc).__name__}: {exc}")
+            return exc
+        else:
+            if self.check is None:  # a normal end: zero torque before close()
+                self.final_zero()
+        return None
+
     def go(self, first) -> None:
         """Run until the duration is done or a check stops the run."""
         setup, dt, guard = self.setup, self.setup.dt, self.guard
@@ -279,7 +369,10 @@ class _Loop:
         self.t_first = float(t_first)
         state, arrived, t_prev, stale, in_a_row = first, time.perf_counter(), None, 0, 0
         end = setup.duration + LATE_END  # after the first torque, whatever the checks' levels
+        ctrl_c = self.ctrl_c
         while self.rows < setup.steps:
+            if ctrl_c.pressed:  # its KeyboardInterrupt lost (a callback that ignores errors)
+                raise KeyboardInterrupt
             if t_prev is not None:
                 state, arrived = self._next(t_prev + dt * (1 + stale))
                 if state is None:
@@ -441,13 +534,15 @@ class _Loop:
         """
         self.check = check
         self.reason = f"safety stop at t = {self.stop_time:.4g} s: {reason}"
+        self.ctrl_c.armed = True  # a Ctrl-C ends the braking; noted from its end on
         try:
             finite = np.isfinite(self.q).all() and np.isfinite(self.v).all()
             if takes_torques and finite:
                 self._brake(reads=check != "stale")
         except (Exception, KeyboardInterrupt):
-            pass  # a robot gone, or a second Ctrl-C: straight to zero torque
+            pass  # a robot gone, or a (second) Ctrl-C: straight to zero torque
         finally:
+            self.ctrl_c.armed = False
             self.final_zero()
 
     def final_zero(self) -> None:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import sys
 import threading
 import time
 import warnings
@@ -13,6 +15,7 @@ import pinocchio as pin
 import pytest
 
 import nftsmc_pin as nf
+from nftsmc_pin.robot import loop
 
 from ._robots import (
     RELAXED,
@@ -356,3 +359,84 @@ def test_an_adapter_is_closed_when_the_checks_before_the_run_refuse(ur5):
     with pytest.raises(nf.InvalidInputError, match="limits"):
         nf.control_loop(robot, prepared.controller, None, 0.1, limits="max")
     assert robot.closed == 1 and robot.origin is None
+
+
+#: The loop's steps: the calls made by these functions (those they make are not counted).
+_STEPS = {getattr(loop, name, None) for name in ("control_loop", "_drive")} | {
+    getattr(loop._Loop, name, None) for name in ("drive", "halt")}
+_STEP_CODES = {function.__code__ for function in _STEPS if function is not None}
+
+
+class _CtrlCAtCall:
+    """A trace function: the SIGINT handler run as the loop's ``at``-th step starts.
+
+    Python runs a signal's handler when a function starts (among other points): this puts
+    a Ctrl-C at each step of the loop (its checks, warm-up, start, first read, set-up,
+    periods, stop, close, log), deterministically.
+    """
+
+    def __init__(self, at: int):
+        self.at, self.calls = at, 0
+
+    def __call__(self, frame, event, arg):
+        if event == "call" and frame.f_back is not None and (
+                frame.f_back.f_code in _STEP_CODES):
+            self.calls += 1
+            if self.calls == self.at:
+                handler = signal.getsignal(signal.SIGINT)  # what Python runs on SIGINT
+                handler(signal.SIGINT, frame)
+        return None
+
+
+def test_a_ctrl_c_at_any_step_of_the_loop_stops_safely(ur5):
+    # Before the robot's first state: a plain KeyboardInterrupt, the robot closed. From it
+    # on: RobotInterrupted with the log, after zero torque (the last sent) and close().
+    _, prepared = ur5
+    stop, at = nf.SafeStop(duration=0.002), 0
+    while True:
+        at += 1
+        robot, trace = WallClock(prepared.plant, prepared.q0), _CtrlCAtCall(at)
+        sys.settrace(trace)
+        try:
+            _hold(prepared, robot, 0.005, stop=stop)
+            outcome = "returned"
+        except nf.RobotInterrupted as caught:
+            outcome = "interrupted" if caught.result is not None else "no log"
+        except KeyboardInterrupt:
+            outcome = "plain" if robot.reads == 0 else "plain after the first state"
+        finally:
+            sys.settrace(None)
+        if trace.calls < at:  # the run ended before its at-th call: every step was tried
+            assert outcome == "returned" and robot.closed == 1
+            break
+        expected = "plain" if robot.reads == 0 else "interrupted"
+        assert (outcome, robot.closed) == (expected, 1), f"Ctrl-C at call {at}"
+        if robot.sent:
+            np.testing.assert_array_equal(robot.sent[-1], np.zeros(6), f"call {at}")
+    assert at > 5
+
+
+class _SwallowsCtrlC:
+    """A law of its own: gravity compensation; at call ``at`` a Ctrl-C lands where its
+    KeyboardInterrupt is swallowed (as in a C library's callback, which only prints it)."""
+
+    name = "swallows-ctrl-c"
+
+    def __init__(self, model, at: int):
+        self.model, self.data, self.at, self.calls = model, model.createData(), at, 0
+
+    def compute(self, q, v, q_ref, v_ref, a_ref):
+        self.calls += 1
+        if self.calls == self.at:
+            with contextlib.suppress(KeyboardInterrupt):
+                signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
+        return nf.gravity(self.model, self.data, q)
+
+
+def test_a_ctrl_c_whose_keyboard_interrupt_is_swallowed_still_stops_the_run(ur5):
+    _, prepared = ur5
+    robot = WallClock(prepared.plant, prepared.q0)
+    with pytest.raises(nf.RobotInterrupted) as caught:  # (before: the whole 1 s run)
+        _hold(prepared, robot, 1.0, law=_SwallowsCtrlC(prepared.plant, 20))
+    assert len(caught.value.result.t) == 20 and robot.closed == 1
+    np.testing.assert_array_equal(robot.sent[-1], np.zeros(6))
