@@ -11,8 +11,13 @@ invariant region, the peak torque against the effort limits, the largest |Δu| m
 closed loop against Δ̄ (the bound's conservatism is Δ̄ ÷ that), and divergences.
 
 Δu is measured exactly at each control instant: with the logged state (q_k, v_k) and
-torque τ_k, Δu_k = ABA_plant(q_k, v_k, τ_k + τ_ext(t_k) + τ_f(v_k)) − ABA_nominal(q_k, v_k, τ_k),
-since a_cmd = M̂⁻¹(τ − n̂) is the nominal model's forward dynamics of τ.
+torque τ_k, Δu_k = ABA_plant(q_k, v_k, τ'_k + τ_ext(t_k) + τ_f(v_k)) − ABA_nominal(q_k, v_k,
+τ'_k), τ' = τ − τ_feed the torque less the URDF's joint dynamics the law fed forward
+(``joint_dynamics``, at the surface's velocity v_r), τ_f the run's own friction: a_cmd =
+M̂⁻¹(τ' − n̂) is the nominal model's forward dynamics of τ'. The plant's URDF joint dynamics
+are left out with the feed: what the feed leaves of them, −b (v − v_r) − F_c (tanh(v/v_s) −
+tanh(v_r/v_s)), opposes every joint's motion off its surface (it damps s) and is not part of
+the Δu the switching must dominate. On a robot without URDF damping or friction τ' = τ.
 """
 
 from __future__ import annotations
@@ -235,17 +240,20 @@ def _row(spec, result, design, plant, disturbance, friction) -> dict:
     s_abs, e_abs = np.abs(result.s), np.abs(result.e)
     worst_s = np.array([s_abs[t >= g.reaching_time[i], i].max(initial=0.0) for i in range(nv)])
     worst_e = np.array([e_abs[t >= g.e_time[i], i].max(initial=0.0) for i in range(nv)])
-    # Δu at each instant, exactly: plant forward dynamics minus the nominal one of τ.
+    # Δu at each instant, exactly: plant forward dynamics minus the nominal one, both of the
+    # torque less the URDF joint dynamics the law fed forward; the plant's own URDF joint
+    # dynamics out too: what the feed leaves of them opposes the motion off the surface
     ext = disturbance.torque(t, nv)
     v = result.v
-    # the friction the simulator applied: the run's, plus the URDF's <dynamics> of the plant
-    viscous, coulomb, smoothing = plant_friction_rows(plant, friction)
-    tau_f = -viscous * v - coulomb * np.tanh(v / smoothing)
+    viscous, coulomb, smoothing = plant_friction_rows(plant, friction, joint_dynamics=False)
+    tau_f = -viscous * v - coulomb * np.tanh(v / smoothing)  # the run's own friction
     q_t, v_t = np.ascontiguousarray(result.q.T), np.ascontiguousarray(v.T)
+    feed = np.zeros_like(result.tau)
+    design.controller().add_joint_dynamics(result.v_ref, feed, result.e)
     delta = (pin.abaInParallel(1, pin.ModelPool(plant, 1), q_t, v_t,
-                               np.ascontiguousarray((result.tau + ext + tau_f).T))
+                               np.ascontiguousarray((result.tau - feed + ext + tau_f).T))
              - pin.abaInParallel(1, pin.ModelPool(model, 1), q_t, v_t,
-                                 np.ascontiguousarray(result.tau.T))).T
+                                 np.ascontiguousarray((result.tau - feed).T))).T
     quality = metrics(result)
     x = _angles(design, result)
     region = ((x < g.q_low - 1e-9) | (x > g.q_high + 1e-9)

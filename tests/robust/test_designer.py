@@ -343,17 +343,17 @@ def test_a_continuous_joint_designs_as_the_revolute_joint_at_the_same_angles(pen
 def test_verify_on_continuous_joints_checks_the_region_in_angles(pendulums):
     """Runs across θ = π stay in the region: in wrapped angles they would leave it by 2π.
 
-    Without the URDF's damping (0.05 N m s/rad), which verify's Δu counts but this budget
-    does not: the rigid pendulum's guarantee then holds.
+    With the URDF's damping (0.05 N m s/rad), which the law feeds forward at the surface's
+    velocity: what the feed leaves of it damps s and is not counted in Δu (counted, Δu was
+    2.8 to 3.3 times the bound on this pendulum).
     """
-    rigid = pendulums[0].copy()
-    rigid.damping[:] = 0.0
     budget = Uncertainty(mass_scale=(0.9, 1.1), initial_error=0.05)
     reference = nf.SinusoidReference(offset=[3.0, 0.0], amplitude=0.3, frequency=0.5)
-    found = design(rigid, "smc", budget, dt=1e-3, duration=2.0, reference=reference,
+    found = design(pendulums[0], "smc", budget, dt=1e-3, duration=2.0, reference=reference,
                    n_states=200, n_interior=2)
     report = found.verify(n=2, engine="serial")
     assert report.runs == 2 and report.diverged == 0 and report.region_exits == 0
+    assert np.all(report.max_delta_u <= found.guarantee.delta_u), report.failures
     assert report.passed, report.failures
 
 
