@@ -259,7 +259,7 @@ def default_reference(model: pin.Model, amplitude=0.3, frequency=0.2, *, phase=0
                                   phase=phase)
     if share is None:
         return reference
-    q_n = _neutral_per_dof(model, neutral)
+    q_n = _neutral_per_dof(model, neutral, low, high)
     room = margin * (high - low) + error + amp  # the band's half-width and margin, per dof
     return _held_by_effort(model, reference, share, (low + room - q_n, high - room - q_n),
                            lambda off, am: SinusoidReference(offset=off, amplitude=sign * am,
@@ -393,12 +393,19 @@ def _moved_for_effort(model, load, best, share, offsets, amplitudes) -> str:
             f"{best[after]:.3g} of a limit ('{names[after]}'){held}")
 
 
-def _neutral_per_dof(model: pin.Model, neutral: np.ndarray) -> np.ndarray:
-    """Per dof: the neutral position of its one-dof joint (nq = nv = 1), else NaN."""
+def _neutral_per_dof(model: pin.Model, neutral: np.ndarray, low: np.ndarray,
+                     high: np.ndarray) -> np.ndarray:
+    """Per dof: the neutral position of a one-dof joint with a range to stay in, else NaN.
+
+    NaN marks the dofs whose centre the effort search leaves where it is: a joint of several
+    coordinates, or one without a position range (continuous, infinite or beyond 1e10,
+    lower >= upper: :func:`~nftsmc_pin.sim.limits.limited_range`), which keeps c = q_n.
+    """
     values = np.full(model.nv, np.nan)
     for joint in model.joints[1:]:
-        if joint.nq == joint.nv == 1:
-            values[joint.idx_v] = neutral[joint.idx_q]
+        i = joint.idx_v
+        if joint.nq == joint.nv == 1 and limited_range(low[i], high[i]):
+            values[i] = neutral[joint.idx_q]
     return values
 
 

@@ -433,7 +433,7 @@ class Scenario:
         nominal = self.nominal_model() if nominal is None else nominal
         engine_plant = self.engine_plant(self.plant_model(nominal))
         plant = getattr(engine_plant, "model", engine_plant)  # Pinocchio's view of it
-        reference = self.make_reference(plant)
+        reference = self.make_reference(nominal)  # the nominal robot's: every run's the same
         q_ref0, v_ref0, _ = reference.at(plant, 0.0)
         error = per_joint("scenario", "initial_error", self.initial_error, plant.nv)
         try:

@@ -113,3 +113,14 @@ def test_effort_share_must_be_positive(tmp_path):
     for bad in (0.0, -1.0, "half", math.nan):
         with pytest.raises(InvalidInputError, match="default_reference: effort_share"):
             default_reference(model, effort_share=bad)
+
+
+def test_a_joint_without_a_range_keeps_its_neutral_centre(tmp_path):
+    """Limits of ±1e11 are no range (continuous-like): the search does not move its centre
+    (at 9e10 rad float64 could not hold a 0.3 rad sinusoid), and the warning says so."""
+    path = tmp_path / "unbounded.urdf"
+    path.write_text(PENDULUM.format(effort=6.0).replace('lower="-2" upper="2"',
+                                                       'lower="-1e11" upper="1e11"'))
+    with pytest.warns(ReferenceWarning, match="nothing moved .* cannot hold it under 0.5"):
+        fitted = default_reference(nf.load_model(path))
+    assert fitted.offset[0] == 0.0 and fitted.amplitude[0] == 0.3

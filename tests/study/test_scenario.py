@@ -1,11 +1,16 @@
-"""Scenario files name their robot as the command line does: a file, or a robot's name."""
+"""Scenario files name their robot as the command line does: a file, or a robot's name; every
+run of a study follows the nominal robot's reference."""
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import replace
+
+import numpy as np
 import pytest
 
 import nftsmc_pin as nf
-from nftsmc_pin.exceptions import URDFNotFoundError
+from nftsmc_pin.exceptions import ReferenceWarning, URDFNotFoundError
 from nftsmc_pin.study.scenario import Scenario
 
 
@@ -45,3 +50,19 @@ def test_torque_limit_urdf_is_a_scenario_gain(tmp_path):
     with pytest.raises(nf.InvalidGainError, match=r"torque_limit must be None, 'urdf' or "
                        r"positive numbers; got 'max'"):
         scenario.make_controller(scenario.nominal_model())
+
+
+def test_every_run_of_a_study_follows_the_nominal_robots_reference():
+    """The default reference moves for effort (talos_left_arm's does), fitted on the nominal
+    robot: a heavier plant of the study's sample follows the same one (the batched engine
+    runs a chunk on one reference)."""
+    scenario = Scenario(urdf=str(nf.example_robot_urdf("talos_left_arm")),
+                        lock_joints=["gripper_left_joint"],
+                        controller="computed_torque")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ReferenceWarning)
+        light = scenario.prepare().reference
+        heavy = replace(scenario, plant={"mass_scale": 1.05}).prepare().reference
+    assert np.any(light.offset != 0.0)  # moved for effort
+    np.testing.assert_array_equal(light.offset, heavy.offset)
+    np.testing.assert_array_equal(light.amplitude, heavy.amplitude)
