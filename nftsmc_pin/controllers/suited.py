@@ -91,16 +91,21 @@ def choose(law, given: dict) -> tuple[dict, str]:
             ``joint_dynamics``).
         given: every gain argument, :data:`DEFAULT` where not given. A law's
             ``OPTIONAL_GAINS`` (NFTSMC's boundary layer) left out of an otherwise full set
-            take their fixed defaults, and the gains count as given.
+            take their fixed defaults, and the gains count as given; given alone, the
+            others are designed for the robot (``"designed for this robot, phi given"``).
     """
     fixed = type(law).FIXED_GAINS
     missing = [name for name, value in given.items() if value is DEFAULT]
     optional = getattr(type(law), "OPTIONAL_GAINS", ())
-    if all(name in optional for name in missing) and len(missing) < len(given):
+    chosen = [name for name in given if name not in missing]
+    if all(name in optional for name in missing) and chosen:
         return {k: fixed[k] if v is DEFAULT else v for k, v in given.items()}, GIVEN
-    if len(missing) < len(given):
+    if chosen and not all(name in optional for name in chosen):
         return {k: fixed[k] if v is DEFAULT else v for k, v in given.items()}, PARTLY_GIVEN
     suited = designed(law.model, type(law), DT, law.joint_dynamics, law.name)
     if suited is None:
-        return dict(fixed), FIXED
-    return {name: suited.get(name, fixed[name]) for name in given}, DESIGNED
+        return ({k: fixed[k] if v is DEFAULT else v for k, v in given.items()},
+                FIXED if not chosen else PARTLY_GIVEN)
+    gains = {name: suited.get(name, fixed[name]) if given[name] is DEFAULT else given[name]
+             for name in given}
+    return gains, DESIGNED if not chosen else f"{DESIGNED}, {', '.join(chosen)} given"

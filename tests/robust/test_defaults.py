@@ -57,6 +57,17 @@ def test_given_gains_win_and_partial_gains_take_the_fixed_defaults(ur5):
     assert np.allclose(nf.ComputedTorque(ur5).gains["kp"], 100.0)
 
 
+def test_a_boundary_layer_given_alone_keeps_the_designed_gains(ur5):
+    """NFTSMC's optional phi is no surface gain: given alone, the others are the robot's."""
+    designed, layered = nf.NFTSMC(ur5), nf.NFTSMC(ur5, phi=0.01)
+    assert layered.gains_source == f"{suited.DESIGNED}, phi given"
+    assert np.allclose(layered.gains["phi"], 0.01)
+    for name, value in designed.gains.items():
+        if name != "phi":
+            assert np.array_equal(value, layered.gains[name]), name  # not the paper's 2-link
+    assert nf.NFTSMC(ur5, phi=0.01, K=1.0).gains_source == suited.PARTLY_GIVEN
+
+
 def test_the_paper_gains_are_one_name_away():
     model = nf.load_model(nf.paper_urdf())
     ctrl = nf.NFTSMC(model, **paper.NFTSMC_GAINS)
