@@ -303,9 +303,9 @@ def test_joint_dynamics_is_not_a_gain():
 
 
 # -- every law's default run on real arms: the checks of docs/any_urdf.md ----------------------
-# Slow (a design each). Reduced by default (two arms); ``--full-size`` runs the five arms of
-# the table that pass and the SO-101; ``benchmarks/any_urdf.py`` runs all seven from the
-# command line.
+# Slow (a design each). Reduced by default (two arms); ``--full-size`` runs five arms of the
+# table, the SO-101 and Kinova (continuous joints); ``benchmarks/any_urdf.py --all`` runs every
+# named arm from the command line.
 
 PANDA_LOCKS = ["panda_finger_joint1", "panda_finger_joint2"]
 #: (robot, locked joints, laws that pass every check with their default gains)
@@ -314,8 +314,9 @@ ARMS = [
     ("ur3", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
     ("ur10", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
     ("panda", PANDA_LOCKS, ("nftsmc", "smc", "tsmc", "computed_torque")),
-    ("so100", None, ("nftsmc", "smc", "tsmc")),
+    ("so100", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
     ("so101", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
+    ("kinova", None, ("nftsmc", "smc", "tsmc", "computed_torque")),
 ]
 REDUCED = ("paper", "so100")
 
