@@ -223,6 +223,52 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     return bound, parameters
 
 
+def tube_torque(model: pin.Model, chart: AngleChart, reference: tuple, e_region, ed_region,
+                a_law, *, n_states: int = 2000, seed: int = 0) -> np.ndarray:
+    r"""Peak \|τ_i\| the law may ask while the error stays in its region [N m], sampled.
+
+    The surface argument confines the error, not the joint positions: the states are those
+    of the tube around the reference, q = q_ref(t) ⊕ e, v = v_ref(t) + ė with
+    \|e_k\| <= E_k and \|ė_k\| <= Ė_k (``e_region``, ``ed_region``), and the law's torque
+    τ = M̂ (a_ref + u) + n̂ + τ_feed, \|u_k\| <= U_k (``a_law``: a_cmd − a_ref), is bounded
+    at each by
+
+    .. math::
+
+        |\tau_i| \le |(\hat M a_{ref}(t) + \hat n)_i| + \sum_k |\hat M_{ik}|\, U_k
+                     + b_i |v_i| + F_{c,i}
+
+    (the URDF's joint dynamics the laws feed forward, :func:`peak_rest`). Its largest value
+    over ``n_states`` states: an instant t of the reference drawn uniformly, then e and ė
+    uniform in the region for half the states and at its corners for the other half. Tighter
+    than the box of positions the Δ bound samples (every joint at the far end of its range
+    at once), which no state of the run reaches.
+
+    Args:
+        model: the nominal model.
+        chart: the model's joint coordinates (angles of continuous joints).
+        reference: (q_ref in the chart's coordinates, v_ref, a_ref), each (T, nv), the
+            reference along the run.
+        e_region: the region's bound on \|e\| per joint [rad].
+        ed_region: the region's bound on \|ė\| per joint [rad/s].
+        a_law: the bound U on \|a_cmd − a_ref\| per joint [rad/s²].
+        n_states: the states drawn.
+        seed: the draw's seed.
+    """
+    q_ref, v_ref, a_ref = (np.asarray(x, dtype=float) for x in reference)
+    rng = np.random.default_rng(seed)
+    nv, half = model.nv, n_states // 2
+    at = rng.integers(0, len(q_ref), n_states)
+    e, ed = (2 * rng.random((n_states, nv)) - 1 for _ in range(2))
+    e[:half], ed[:half] = np.where(e[:half] < 0, -1.0, 1.0), np.where(ed[:half] < 0, -1.0, 1.0)
+    q = chart.configurations(q_ref[at] + e * e_region)
+    v = v_ref[at] + ed * ed_region
+    masses, effects = _masses_and_effects(model, model.createData(), q, v)
+    own = np.abs(np.einsum("sik,sk->si", masses, a_ref[at]) + effects)
+    tau = own + np.abs(masses) @ np.asarray(a_law, dtype=float) + peak_rest(model, 0.0 * v, v)
+    return tau.max(axis=0)
+
+
 def peak_rest(model: pin.Model, n_hat: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The bound on |τ_i − (M̂ a_cmd)_i|: |n̂_i| plus the URDF's friction the laws feed forward.
 

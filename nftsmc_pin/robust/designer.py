@@ -24,7 +24,7 @@ from ..model.configuration import AngleChart
 from ..model.dynamics import joint_of_dof
 from ..sim.reference import Reference, SinusoidReference
 from . import fit, laws
-from .bound import DeltaBound, compute_bound, local_ascent
+from .bound import DeltaBound, compute_bound, local_ascent, tube_torque
 from .budget import Uncertainty
 from .guarantee import Design, Guarantee
 
@@ -179,6 +179,7 @@ class _Designing:
         q_ref, v_ref, a_ref = self.reference.sample(model, t)
         self.chart = AngleChart(model)
         self.q_ref = self.chart.angles(q_ref)  # q_ref itself on vector-space models
+        self.v_ref, self.a_ref = v_ref, a_ref
         self.ref_v = np.abs(v_ref).max(axis=0)
         self.ref_a = np.abs(a_ref).max(axis=0)
         self.ref_jerk = np.abs(np.diff(a_ref, axis=0)).max(axis=0) / dt
@@ -214,7 +215,8 @@ class _Designing:
                 self.ascended = True
                 switching, delta, effective = self._fixed_point(a_fixed, e_region, ed_region)
             kappa_lo, kappa_hi = self.bound.kappa_range
-            self.a_total = self.ref_a + (a_fixed + switching)
+            self.a_law = a_fixed + switching
+            self.a_total = self.ref_a + self.a_law
             if law == "nftsmc":
                 found = self._nftsmc_bounds(switching, effective, ed_region, kappa_hi)
             else:
@@ -420,7 +422,9 @@ class _Designing:
         e_time = found["reaching_time"] + laws.settle_time(
             law, self.gains, found["s_ultimate"], found["e_region"], found["e_ultimate"],
             self.nv)
-        self.peak = self.bound.torque(self.a_total)
+        self.peak = tube_torque(self.model, self.chart, (self.q_ref, self.v_ref, self.a_ref),
+                                found["e_region"], found["ed_region"], self.a_law,
+                                n_states=max(self.n_states, 2000), seed=self.seed + 2)
         effort = np.array(self.model.effortLimit, dtype=float)
         self.effort = np.where(effort > 0, effort, np.inf)
         q_lo, q_hi, v_bound = self.region
