@@ -147,8 +147,10 @@ def _design(model, law, dt, joint_dynamics, conditions=None):
                "n_interior": INTERIOR, "fit_limits": True}  # the design's own otherwise
     if law != "nftsmc":
         options["sampling_ratio"] = SAMPLING_SHARE * min(1.0, _lowest_scale(budget))
-    else:  # its exact sign smoothed inside its sampled band (docs/any_urdf.md)
-        options["boundary_layer"] = True
+    else:  # the default run's: its exact sign smoothed inside its sampled band; a study's
+        # sampled payloads and disturbances are constant torques, which the exact sign's
+        # chatter averages away and the layer would leave a steady error for (any_urdf.md)
+        options["boundary_layer"] = conditions is None
     try:
         found = (_default_fit(model, law, budget, options) if conditions is None
                  else _study_fit(model, law, budget, options))
