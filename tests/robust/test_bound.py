@@ -7,25 +7,14 @@ import numpy as np
 import nftsmc_pin as nf
 from nftsmc_pin.model.configuration import AngleChart
 from nftsmc_pin.robust.bound import tube_torque
-
-#: A pendulum about y, horizontal at q = 0: m = 1 kg, l = 0.5 m, I_yy = 0.01 kg m²; the
-#: URDF's damping 0.1 N m s/rad and Coulomb friction 0.05 N m, which the laws feed forward.
-PENDULUM = """<robot name="pendulum">
-  <link name="base"/>
-  <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
-    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/>
-    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="5"/>
-    <dynamics damping="0.1" friction="0.05"/></joint>
-</robot>"""
-MGL, INERTIA = 9.81 * 0.5, 0.01 + 0.25  # [N m], [kg m²] about the axis
+from tests._pendulum import INERTIA, MGL, PENDULUM
 
 
 def test_the_tube_peak_is_the_pendulums_sup_over_its_tube(tmp_path):
     """|I a_ref(t) − m g l cos(q_ref(t) + e)| + I U + b |v_ref(t) + ė| + F_c, its sup on a
     dense grid of (t, e, ė): the sampled peak reaches it from below (within 1 %)."""
     path = tmp_path / "pendulum.urdf"
-    path.write_text(PENDULUM)
+    path.write_text(PENDULUM.format(effort=10))
     model = nf.load_model(path)
     t = np.linspace(0.0, 5.0, 501)
     reference = nf.SinusoidReference(offset=0.4, amplitude=0.3, frequency=0.2)

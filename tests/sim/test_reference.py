@@ -15,17 +15,7 @@ import pytest
 import nftsmc_pin as nf
 from nftsmc_pin.exceptions import InvalidInputError, ReferenceWarning
 from nftsmc_pin.sim.reference import SinusoidReference, default_reference, reference_load
-
-#: A pendulum about y, horizontal at q = 0: m = 1 kg, l = 0.5 m, I_yy = 0.01 kg m².
-PENDULUM = """<robot name="pendulum">
-  <link name="base"/>
-  <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
-    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/>
-    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="{effort}" velocity="5"/>
-    <dynamics damping="0.1" friction="0.05"/></joint>
-</robot>"""
-MGL, INERTIA = 9.81 * 0.5, 0.01 + 0.25  # [N m], [kg m²] about the axis
+from tests._pendulum import INERTIA, MGL, PENDULUM
 
 
 def pendulum(tmp_path, effort):
