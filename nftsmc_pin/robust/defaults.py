@@ -71,6 +71,9 @@ CHOICES = ((2.0, 1.0), (1.0, 1.0), (1.0, 0.5), (0.5, 1.0), (0.5, 0.5))
 #: For a study's budget, the share below which slower surfaces are tried too (the larger
 #: share wins); the default run's gains keep the faster surface unless nothing fits with it.
 ENOUGH = 0.25
+#: For the default run's gains, the share the faster surfaces must cover to be kept; below
+#: it, slower surfaces are tried and the larger share wins.
+DEFAULT_ENOUGH = 0.1
 #: A study's surfaces, tried stage after stage while the share covered is below
 #: :data:`ENOUGH`: the design's 5 rad/s (the margin halved before the budget shrinks), then
 #: 2.5 rad/s, then :data:`.fit.CHOICES` down to 1.25 rad/s. A boundary layer's steady error
@@ -165,11 +168,18 @@ def _design(model, law, dt, joint_dynamics, conditions=None):
 
 
 def _default_fit(model, law, budget, options):
-    """The default run's fit: :data:`CHOICES`, then slower surfaces only if nothing fits."""
+    """The default run's fit: :data:`CHOICES`, then slower surfaces if it covers too little.
+
+    The faster surface is kept if it fits covering at least :data:`DEFAULT_ENOUGH` of the
+    budget; else the slower surfaces are tried and the design that fits with the larger
+    share wins (a surface that fits only the nominal plant has no switching gain to speak
+    of: on the UR10 TSMC's 2.5 rad/s at share 0 ended 1.8e-3 rad off, 1.25 rad/s covering all
+    of the budget 1.6e-7).
+    """
     found = design(model, law, budget, **options, fit_choices=CHOICES)
-    if not fits(found):
+    if not fits(found) or _share(found) < DEFAULT_ENOUGH:
         slower = design(model, law, budget, **options)
-        if fits(slower):
+        if fits(slower) and (not fits(found) or _share(slower) > _share(found)):
             found = slower
     return found
 
