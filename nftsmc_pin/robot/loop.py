@@ -202,16 +202,25 @@ class _CtrlC:
         self.closed = False  # whether the loop has closed the robot (or is closing it)
 
     def __call__(self, signum, frame) -> None:
-        """The handler: noted; KeyboardInterrupt if armed."""
+        """The handler: noted; KeyboardInterrupt if armed (once: it disarms)."""
         self.pressed = True
         if self.armed:
-            raise KeyboardInterrupt
+            self.fire()
+
+    def fire(self) -> None:
+        """KeyboardInterrupt, disarmed first: one per arming.
+
+        A second Ctrl-C cannot then land in the block that handles the first: it is only
+        noted (:attr:`pressed`).
+        """
+        self.armed = False
+        raise KeyboardInterrupt
 
     def arm(self) -> None:
-        """Armed; a Ctrl-C noted meanwhile acts now (KeyboardInterrupt)."""
+        """Armed; a Ctrl-C noted meanwhile acts now (KeyboardInterrupt, disarmed)."""
         self.armed = True
         if self.pressed:
-            raise KeyboardInterrupt
+            self.fire()
 
     @contextlib.contextmanager
     def installed(self):
@@ -343,17 +352,12 @@ class _Loop:
 
         Ctrl-C is armed for the periods only (a Ctrl-C noted before them acts at once).
         """
-        ctrl_c = self.ctrl_c
-        try:
-            ctrl_c.arm()
-            self.go(first)
-            ctrl_c.armed = False
-        except KeyboardInterrupt:
-            ctrl_c.armed = False
+        try:  # (disarmed inside: a Ctrl-C that lands as it disarms is caught below)
+            self._armed_go(first)
+        except KeyboardInterrupt:  # (disarmed: a second Ctrl-C here is only noted)
             self.interrupted = True
             self.halt("interrupt", "interrupted (Ctrl-C)")
         except BaseException as exc:  # the controller's, a progress callback's, ours
-            ctrl_c.armed = False
             if self.check is None:
                 self.halt("error", f"the run failed: {type(exc).__name__}: {exc}")
             return exc
@@ -361,6 +365,14 @@ class _Loop:
             if self.check is None:  # a normal end: zero torque before close()
                 self.final_zero()
         return None
+
+    def _armed_go(self, first) -> None:
+        """:meth:`go` with Ctrl-C armed (disarmed however it ends)."""
+        self.ctrl_c.arm()
+        try:
+            self.go(first)
+        finally:
+            self.ctrl_c.armed = False
 
     def go(self, first) -> None:
         """Run until the duration is done or a check stops the run."""
@@ -372,7 +384,7 @@ class _Loop:
         ctrl_c = self.ctrl_c
         while self.rows < setup.steps:
             if ctrl_c.pressed:  # its KeyboardInterrupt lost (a callback that ignores errors)
-                raise KeyboardInterrupt
+                ctrl_c.fire()
             if t_prev is not None:
                 state, arrived = self._next(t_prev + dt * (1 + stale))
                 if state is None:
@@ -534,16 +546,24 @@ class _Loop:
         """
         self.check = check
         self.reason = f"safety stop at t = {self.stop_time:.4g} s: {reason}"
-        self.ctrl_c.armed = True  # a Ctrl-C ends the braking; noted from its end on
+        # a robot gone, or a (second) Ctrl-C: straight to zero torque (disarmed inside the
+        # block: a Ctrl-C that lands as it disarms is caught here too)
+        with contextlib.suppress(Exception, KeyboardInterrupt):
+            self._armed_brake(check, takes_torques)
+        self.final_zero()
+
+    def _armed_brake(self, check: str, takes_torques: bool) -> None:
+        """:meth:`_brake` if the robot takes torques and q, v are finite, Ctrl-C armed.
+
+        A Ctrl-C ends the braking; from its end on, one is only noted.
+        """
+        self.ctrl_c.armed = True
         try:
             finite = np.isfinite(self.q).all() and np.isfinite(self.v).all()
             if takes_torques and finite:
                 self._brake(reads=check != "stale")
-        except (Exception, KeyboardInterrupt):
-            pass  # a robot gone, or a (second) Ctrl-C: straight to zero torque
         finally:
             self.ctrl_c.armed = False
-            self.final_zero()
 
     def final_zero(self) -> None:
         """Zero torque (the adapter's), SIGINT held back; sent again once if it failed.

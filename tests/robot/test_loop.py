@@ -416,6 +416,58 @@ def test_a_ctrl_c_at_any_step_of_the_loop_stops_safely(ur5):
     assert at > 5
 
 
+#: The code of the loop's steps whose every line a Ctrl-C is put at.
+_LINE_CODES = {function.__code__ for function in (
+    loop.control_loop, loop._drive, loop._Loop.drive, loop._Loop._armed_go, loop._Loop.go,
+    loop._Loop.halt, loop._Loop._armed_brake)}
+
+
+class _CtrlCAtLine:
+    """A trace function: the SIGINT handler run at the loop's ``at``-th line event (and at
+    the ``presses − 1`` lines after it): a double Ctrl-C, its second press at the very next
+    line, deterministically (Python runs a signal's handler between bytecodes)."""
+
+    def __init__(self, at: int, presses: int):
+        self.at, self.presses, self.lines = at, presses, 0
+
+    def __call__(self, frame, event, arg):
+        if event == "call":
+            return self if frame.f_code in _LINE_CODES else None
+        if event == "line":
+            self.lines += 1
+            if self.at <= self.lines < self.at + self.presses:
+                signal.getsignal(signal.SIGINT)(signal.SIGINT, frame)
+        return self
+
+
+@pytest.mark.parametrize("presses", [1, 2])
+@pytest.mark.parametrize("first", [False, True], ids=["one", "after-the-laws"])
+def test_a_ctrl_c_or_two_at_any_line_of_the_loop_ends_on_zero_torque(ur5, presses, first):
+    # Once a torque has been sent: zero torque the last one sent, the robot closed once;
+    # ``first``: after a Ctrl-C at the law's first call (so that the lines' one is a
+    # second Ctrl-C, in the stop's braking, zero torque, close, the log).
+    _, prepared = ur5
+    stop, at = nf.SafeStop(duration=0.001), 0
+    while True:
+        at += 1
+        robot, trace = WallClock(prepared.plant, prepared.q0), _CtrlCAtLine(at, presses)
+        law = CtrlCAfter(prepared.plant, 1) if first else None
+        sys.settrace(trace)
+        try:
+            _hold(prepared, robot, 0.002, law=law, stop=stop)
+        except KeyboardInterrupt:  # (RobotInterrupted is one)
+            pass
+        finally:
+            sys.settrace(None)
+        if trace.lines < at:  # every line was tried
+            break
+        if robot.sent:
+            assert robot.closed == 1, f"Ctrl-C at line event {at}"
+            np.testing.assert_array_equal(robot.sent[-1], np.zeros(6),
+                                          f"Ctrl-C at line event {at}")
+    assert at > 20
+
+
 class _SwallowsCtrlC:
     """A law of its own: gravity compensation; at call ``at`` a Ctrl-C lands where its
     KeyboardInterrupt is swallowed (as in a C library's callback, which only prints it)."""
