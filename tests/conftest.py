@@ -1,10 +1,12 @@
-"""Shared fixtures: the paper's arm, three example-robot-data robots, a full disk, a FIFO."""
+"""Shared fixtures: the paper's arm, three example-robot-data robots, a full disk, a FIFO,
+SIGINT's default handler."""
 
 from __future__ import annotations
 
 import errno
 import io
 import os
+import signal
 import threading
 from pathlib import Path
 
@@ -20,6 +22,27 @@ ROBOTS = {
     "panda": lambda: nf.example_robot_urdf("panda"),
     "double_pendulum": lambda: nf.example_robot_urdf("double_pendulum"),
 }
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _ctrl_c_raises():
+    """SIGINT's default handler (KeyboardInterrupt) for the session, if SIGINT was ignored.
+
+    A shell starts a background job (``pytest ... &`` in a script) with SIGINT ignored;
+    the robot loop's Ctrl-C handling then stays out of the way (it takes over SIGINT only
+    from Python's default handler), so the tests that press Ctrl-C would test nothing and
+    fail, or pass only after a test that had set the handler (an in-process CLI run). The
+    handler found is put back at the end.
+    """
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) != signal.SIG_IGN):
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @pytest.fixture(scope="session")

@@ -152,6 +152,12 @@ def test_a_nan_from_the_controller_stops_safely(ur5):
     assert leftovers() == ([], [])
 
 
+def test_the_ctrl_c_tests_run_with_sigint_raising():
+    # (tests/conftest.py's fixture: with SIGINT ignored, as in a shell's background job,
+    # the Ctrl-C tests below would pass or fail by test order)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_ctrl_c_stops_safely_and_keeps_the_log(ur5):
     _, prepared = ur5
     robot = ur5_robot(prepared)
