@@ -36,8 +36,9 @@ of the adapter (any, not only :class:`~nftsmc_pin.exceptions.RobotError`) is a s
 "the robot stopped answering"; one of the controller stops safely and is raised again with
 the log as its ``result`` attribute. A normal end sends zero torque before ``close()``.
 Zero torque and ``close()`` run with SIGINT held back (a second Ctrl-C then waits for them).
-Ctrl-C acts at once during the start-up (before the robot's first state: KeyboardInterrupt,
-the robot closed, no log), the periods and a stop's braking; anywhere else (between the
+Ctrl-C acts at once during the start-up (before the loop has the robot's first state:
+KeyboardInterrupt, the robot closed, no log), the periods and a stop's braking (once each:
+a KeyboardInterrupt per arming); anywhere else (between the
 first state and the first period, zero torque, ``close()``, the log's making) it is noted
 and acted on when it can (:class:`_CtrlC`), so that it never skips the stop, ``close()``
 or the log; one whose KeyboardInterrupt a C library's callback swallowed is not lost either.
@@ -126,12 +127,13 @@ def control_loop(robot, controller, reference, duration: float, *, rate: float =
         Exception: the controller's (or a ``progress`` callback's) exception, raised again
             after the safe stop, its ``result`` attribute the log up to then.
     """
-    ctrl_c = None
-    try:
-        ctrl_c = _CtrlC()
-        guard, order, model, stop = _checked(robot, controller, rate, model, limits, safety,
-                                             stop)
-        with ctrl_c.installed():
+    ctrl_c = _CtrlC()
+    # the handler's block outermost: no line of this function runs once it is put back (a
+    # Ctrl-C there would replace the log's RobotInterrupted with a plain KeyboardInterrupt)
+    with ctrl_c.installed():
+        try:
+            guard, order, model, stop = _checked(robot, controller, rate, model, limits,
+                                                 safety, stop)
             run, failure = _drive(robot, controller, reference, duration, rate, model,
                                   (order, guard, stop, spin, progress), ctrl_c)
             if ctrl_c.pressed and run.check is None:  # after the periods, before the log
@@ -140,10 +142,15 @@ def control_loop(robot, controller, reference, duration: float, *, rate: float =
                                                       f"{run.stop_time:.4g} s: interrupted "
                                                       "(Ctrl-C)")
             result = run.result()
-    except BaseException:  # an adapter is closed whatever fails (once)
-        if not (ctrl_c and ctrl_c.closed) and callable(getattr(robot, "close", None)):
-            _closed(robot)
-        raise
+        except BaseException:  # an adapter is closed whatever fails (once)
+            if not ctrl_c.closed and callable(getattr(robot, "close", None)):
+                _closed(robot)
+            raise
+        return _outcome(run, failure, result, ctrl_c)  # (a Ctrl-C from here: only noted)
+
+
+def _outcome(run, failure, result, ctrl_c):
+    """The run's log; raised with the controller's exception, or RobotInterrupted."""
     if failure is not None:
         with contextlib.suppress(AttributeError, TypeError):
             failure.result = result

@@ -389,14 +389,16 @@ class _CtrlCAtCall:
                 frame.f_back.f_code in _STEP_CODES):
             self.calls += 1
             if self.calls == self.at:
+                self.callee = frame.f_back.f_code.co_name, frame.f_code.co_name
                 handler = signal.getsignal(signal.SIGINT)  # what Python runs on SIGINT
                 handler(signal.SIGINT, frame)
         return None
 
 
 def test_a_ctrl_c_at_any_step_of_the_loop_stops_safely(ur5):
-    # Before the robot's first state: a plain KeyboardInterrupt, the robot closed. From it
-    # on: RobotInterrupted with the log, after zero torque (the last sent) and close().
+    # Before the robot's first state: a plain KeyboardInterrupt, the robot closed (if
+    # touched). From it on: RobotInterrupted with the log, after zero torque (the last
+    # sent) and close(); as the handler is put back at the end, the log is returned.
     _, prepared = ur5
     stop, at = nf.SafeStop(duration=0.002), 0
     while True:
@@ -416,7 +418,12 @@ def test_a_ctrl_c_at_any_step_of_the_loop_stops_safely(ur5):
             assert outcome == "returned" and robot.closed == 1
             break
         expected = "plain" if robot.reads == 0 else "interrupted"
-        assert (outcome, robot.closed) == (expected, 1), f"Ctrl-C at call {at}"
+        if trace.callee == ("control_loop", "__exit__"):  # the handler put back: run over
+            expected = "returned"
+        # (as the handler is made and installed: the robot untouched, not closed)
+        untouched = robot.origin is None and trace.callee[1] in ("__init__", "helper", "__enter__")
+        closed = 0 if untouched else 1
+        assert (outcome, robot.closed) == (expected, closed), f"Ctrl-C at call {at}"
         if robot.sent:
             np.testing.assert_array_equal(robot.sent[-1], np.zeros(6), f"call {at}")
     assert at > 5
@@ -424,8 +431,8 @@ def test_a_ctrl_c_at_any_step_of_the_loop_stops_safely(ur5):
 
 #: The code of the loop's steps whose every line a Ctrl-C is put at.
 _LINE_CODES = {function.__code__ for function in (
-    loop.control_loop, loop._drive, loop._Loop.drive, loop._Loop._armed_go, loop._Loop.go,
-    loop._Loop.halt, loop._Loop._armed_brake)}
+    loop.control_loop, loop._drive, loop._outcome, loop._Loop.drive, loop._Loop._armed_go,
+    loop._Loop.go, loop._Loop.halt, loop._Loop._armed_brake)}
 
 
 class _CtrlCAtLine:
@@ -449,7 +456,8 @@ class _CtrlCAtLine:
 @pytest.mark.parametrize("presses", [1, 2])
 @pytest.mark.parametrize("first", [False, True], ids=["one", "after-the-laws"])
 def test_a_ctrl_c_or_two_at_any_line_of_the_loop_ends_on_zero_torque(ur5, presses, first):
-    # Once a torque has been sent: zero torque the last one sent, the robot closed once;
+    # Once a torque has been sent: zero torque the last one sent, the robot closed once,
+    # the log kept (RobotInterrupted with it, or the result if the Ctrl-C came too late);
     # ``first``: after a Ctrl-C at the law's first call (so that the lines' one is a
     # second Ctrl-C, in the stop's braking, zero torque, close, the log).
     _, prepared = ur5
@@ -460,15 +468,17 @@ def test_a_ctrl_c_or_two_at_any_line_of_the_loop_ends_on_zero_torque(ur5, presse
         law = CtrlCAfter(prepared.plant, 1) if first else None
         sys.settrace(trace)
         try:
-            _hold(prepared, robot, 0.002, law=law, stop=stop)
-        except KeyboardInterrupt:  # (RobotInterrupted is one)
-            pass
+            log = _hold(prepared, robot, 0.002, law=law, stop=stop)
+        except nf.RobotInterrupted as caught:
+            log = caught.result
+        except KeyboardInterrupt:
+            log = None
         finally:
             sys.settrace(None)
         if trace.lines < at:  # every line was tried
             break
         if robot.sent:
-            assert robot.closed == 1, f"Ctrl-C at line event {at}"
+            assert (robot.closed, log is not None) == (1, True), f"Ctrl-C at line event {at}"
             np.testing.assert_array_equal(robot.sent[-1], np.zeros(6),
                                           f"Ctrl-C at line event {at}")
     assert at > 20
