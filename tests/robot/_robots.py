@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import _thread
+import contextlib
 import glob
 import multiprocessing
 import os
+import signal
 import time
 
 import numpy as np
@@ -91,16 +93,25 @@ class Recorder:
 
 
 class CtrlCAfter:
-    """A law of its own: gravity compensation; at call ``after`` the user presses Ctrl-C."""
+    """A law of its own: gravity compensation; at call ``after`` the user presses Ctrl-C.
+
+    ``swallow``: the Ctrl-C lands where its KeyboardInterrupt is swallowed (as in a C
+    library's callback, which only prints it): SIGINT's handler run in the call, its
+    KeyboardInterrupt ignored.
+    """
 
     name = "ctrl-c-after"
 
-    def __init__(self, model, after: int):
+    def __init__(self, model, after: int, swallow: bool = False):
         self.model, self.data, self.after, self.calls = model, model.createData(), after, 0
+        self.swallow = swallow
 
     def compute(self, q, v, q_ref, v_ref, a_ref):
         self.calls += 1
-        if self.calls == self.after:
+        if self.calls == self.after and self.swallow:
+            with contextlib.suppress(KeyboardInterrupt):
+                signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
+        elif self.calls == self.after:
             _thread.interrupt_main()  # SIGINT's effect: KeyboardInterrupt in the main thread
         return nf.gravity(self.model, self.data, q)
 

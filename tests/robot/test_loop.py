@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import sys
@@ -484,27 +483,10 @@ def test_a_ctrl_c_or_two_at_any_line_of_the_loop_ends_on_zero_torque(ur5, presse
     assert at > 20
 
 
-class _SwallowsCtrlC:
-    """A law of its own: gravity compensation; at call ``at`` a Ctrl-C lands where its
-    KeyboardInterrupt is swallowed (as in a C library's callback, which only prints it)."""
-
-    name = "swallows-ctrl-c"
-
-    def __init__(self, model, at: int):
-        self.model, self.data, self.at, self.calls = model, model.createData(), at, 0
-
-    def compute(self, q, v, q_ref, v_ref, a_ref):
-        self.calls += 1
-        if self.calls == self.at:
-            with contextlib.suppress(KeyboardInterrupt):
-                signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
-        return nf.gravity(self.model, self.data, q)
-
-
 def test_a_ctrl_c_whose_keyboard_interrupt_is_swallowed_still_stops_the_run(ur5):
     _, prepared = ur5
     robot = WallClock(prepared.plant, prepared.q0)
     with pytest.raises(nf.RobotInterrupted) as caught:  # (before: the whole 1 s run)
-        _hold(prepared, robot, 1.0, law=_SwallowsCtrlC(prepared.plant, 20))
+        _hold(prepared, robot, 1.0, law=CtrlCAfter(prepared.plant, 20, swallow=True))
     assert len(caught.value.result.t) == 20 and robot.closed == 1
     np.testing.assert_array_equal(robot.sent[-1], np.zeros(6))
