@@ -95,7 +95,8 @@ class ComputedTorque(base.Controller):
             control period of the run the law serves (every run of the library sets it:
             ``simulate``, the batched engine, the MuJoCo plant, ``control_loop``; it keeps
             the last run's afterwards, and :meth:`compute` outside any run evaluates the
-            plain law); a finite number > 0 for that h whatever the run's; ``None`` for the
+            plain law); a finite number > 0 for that h whatever the run's; ``None`` (or
+            ``"none"``, as a TOML file and ``--gain hold_period=none`` give it) for the
             plain law. :attr:`hold_period` is the h in use (None: plain), and a run's
             ``Result.settings["hold_period"]`` records it.
         joint_dynamics: see :class:`~nftsmc_pin.controllers.base.Controller`.
@@ -168,7 +169,9 @@ class ComputedTorque(base.Controller):
 
 
 def _hold_choice(value):
-    """``hold_period`` checked: ``"dt"``, None, or a finite number > 0 [s]."""
+    """``hold_period`` checked: ``"dt"``, None (or ``"none"``), or a finite number > 0 [s]."""
+    if isinstance(value, str) and value.lower() == "none":  # (TOML has no null)
+        return None
     if value is None or (isinstance(value, str) and value == RUN_PERIOD):
         return value
     try:
@@ -176,4 +179,5 @@ def _hold_choice(value):
     except InvalidInputError:
         raise InvalidInputError(
             f"ComputedTorque: hold_period must be {RUN_PERIOD!r} (the run's control period), "
-            f"None (the plain law) or a finite number > 0 [s]; got {repr(value)[:80]}") from None
+            f"None or 'none' (the plain law) or a finite number > 0 [s]; got "
+            f"{repr(value)[:80]}") from None

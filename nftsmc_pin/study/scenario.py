@@ -219,8 +219,9 @@ def _wanted(section: str, key: str, value) -> str | None:
     if section == "gains" and key in _INTEGER_GAINS:
         return (None if value is None or _integral(value)
                 else "an integer (or none: the exact sign)")
-    if section == "gains" and (value is None or (key == "torque_limit" and isinstance(value, str))):
-        return None  # torque_limit = none or "urdf": the controller checks its own gains
+    if section == "gains" and (value is None or (key in ("torque_limit", "hold_period")
+                                                 and isinstance(value, str))):
+        return None  # torque_limit = "urdf", hold_period = "dt" or "none": the law checks them
     return None if _is_numbers(value) else "a number or a list of numbers"
 
 

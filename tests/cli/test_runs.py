@@ -81,6 +81,8 @@ def test_paper_default_run(capsys, tmp_path, full_size):
     (["paper", "--gain", "NFTSMC:K"], "--gain takes LAW:NAME=VALUE"),
     (["paper", "--gain", "NFTSMC:beta=3", "--duration", "0.01"], "beta must satisfy 1 < beta < 2"),
     (["simulate"], "simulate needs --urdf or a --scenario"),
+    (["simulate", "--urdf", "urdf/two_link.urdf", "--controller", "computed_torque", "--gain",
+      "hold_period=off"], "hold_period must be 'dt' (the run's control period), None or 'none'"),
     (["simulate", "--urdf", "missing.urdf"], "URDF file not found"),
     (["simulate", "--scenario", "missing.toml"], "scenario file not found"),
     (["simulate", "--urdf", "urdf/two_link.urdf", "--plant", "pay=1"],
@@ -93,6 +95,16 @@ def test_paper_default_run(capsys, tmp_path, full_size):
 def test_cli_errors_exit_2_with_a_message(capsys, tmp_path, args, message):
     assert main([*args, "--out", str(tmp_path)]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_gain_hold_period_none_is_the_plain_computed_torque(capsys, tmp_path):
+    for value, expected in (("none", None), ("dt", 1e-3)):
+        summary, _ = run_json(capsys, ["simulate", "--urdf", "urdf/two_link.urdf",
+                                       "--controller", "computed_torque", "--gain",
+                                       f"hold_period={value}", "--duration", "0.01", "--json",
+                                       "--quiet", "--no-figures", "--overwrite", "--out",
+                                       str(tmp_path)])
+        assert summary["settings"]["hold_period"] == expected, value
 
 
 @pytest.mark.parametrize("args", [["paper", "--dt", "-1"], ["paper", "--substeps", "0"],

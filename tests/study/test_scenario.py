@@ -45,3 +45,21 @@ def test_torque_limit_urdf_is_a_scenario_gain(tmp_path):
     with pytest.raises(nf.InvalidGainError, match=r"torque_limit must be None, 'urdf' or "
                        r"positive numbers; got 'max'"):
         scenario.make_controller(scenario.nominal_model())
+
+
+def test_hold_period_dt_or_none_is_a_scenario_gain(tmp_path):
+    # TOML has no null: "none" (any case) is computed torque's plain law, "dt" the default
+    path = tmp_path / "scenario.toml"
+    for text, expected in (('"none"', None), ('"None"', None), ('"dt"', 1e-3), ("2e-3", 2e-3)):
+        path.write_text(f'urdf = "{nf.paper_urdf()}"\ncontroller = "computed_torque"\n'
+                        f"[gains]\nhold_period = {text}\n")
+        scenario = Scenario.from_toml(path)
+        law = scenario.make_controller(scenario.nominal_model())
+        law.use_period(scenario.dt)  # (what a run does)
+        assert law.hold_period == expected, text
+    path.write_text(f'urdf = "{nf.paper_urdf()}"\ncontroller = "computed_torque"\n'
+                    '[gains]\nhold_period = "off"\n')
+    scenario = Scenario.from_toml(path)
+    with pytest.raises(nf.InvalidInputError, match=r"hold_period must be 'dt' \(the run's "
+                       r"control period\), None or 'none' \(the plain law\) .*got 'off'"):
+        scenario.make_controller(scenario.nominal_model())
