@@ -93,11 +93,12 @@ class ComputedTorque(base.Controller):
         torque_limit: see :class:`~nftsmc_pin.controllers.base.Controller`.
         hold_period: the period h [s] the torque is held for: ``"dt"`` (the default), the
             control period of the run the law serves (every run of the library sets it:
-            ``simulate``, the batched engine, the MuJoCo plant, ``control_loop``; it keeps
-            the last run's afterwards, and :meth:`compute` outside any run evaluates the
-            plain law); a finite number > 0 for that h whatever the run's; ``None`` (or
-            ``"none"``, as a TOML file and ``--gain hold_period=none`` give it) for the
-            plain law. :attr:`hold_period` is the h in use (None: plain), and a run's
+            ``simulate``, the batched engine, the MuJoCo plant, ``control_loop``): before the
+            law's first run, :meth:`compute` evaluates the plain law; after a run, it keeps
+            that run's h (a used law and a fresh one then differ outside a run); a finite
+            number > 0 for that h whatever the run's; ``None`` (or ``"none"``, as a TOML
+            file and ``--gain hold_period=none`` give it) for the plain law.
+            :attr:`hold_period` is the h in use (None: plain), and a run's
             ``Result.settings["hold_period"]`` records it.
         joint_dynamics: see :class:`~nftsmc_pin.controllers.base.Controller`.
     """

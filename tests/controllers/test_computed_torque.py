@@ -98,6 +98,17 @@ def test_serial_and_batched_runs_give_the_same_torques(so100):
         assert batch[b].settings["hold_period"] == serial.settings["hold_period"] == H
 
 
+def test_dt_keeps_the_last_runs_period_after_it(rng, so100):
+    model = so100.controller.model
+    args = _state(model, rng)
+    law, fresh = nf.ComputedTorque(model), nf.ComputedTorque(model)
+    nf.simulate(so100.plant, law, so100.reference, so100.q0, so100.v0, 4 * H, H)
+    assert law.hold_period == H and fresh.hold_period is None
+    np.testing.assert_array_equal(law.compute(*args),
+                                  nf.ComputedTorque(model, hold_period=H).compute(*args))
+    assert not np.array_equal(law.compute(*args), fresh.compute(*args))
+    nf.simulate(so100.plant, law, so100.reference, so100.q0, so100.v0, 8 * H, 2 * H)
+    assert law.hold_period == 2 * H
 @pytest.mark.parametrize("bad", [0.0, -1e-3, float("nan"), float("inf"), "1ms", True, [1e-3]])
 def test_bad_hold_periods_are_refused(so100, bad):
     with pytest.raises(nf.InvalidInputError, match=r"ComputedTorque: hold_period must be 'dt'"):
