@@ -184,20 +184,13 @@ class Controller:
         return self._torque(q, v, v_ref)
 
     def _torque(self, q, v, v_ref) -> np.ndarray:
-        if self._hold:  # computed torque's mid-period state
-            q, v = self.torque_state(q, v, self._out)
-        tau = pin.rnea(self.model, self.data, q, v, self._a_cmd)
+        # computed torque's mid-period state with a hold, else the sampled one
+        at = self.torque_state(q, v, self._out) if self._hold else (q, v)
+        tau = pin.rnea(self.model, self.data, at[0], at[1], self._a_cmd)
         # One cheap check: the sum of τ is finite unless an entry is not (or all add up to
         # beyond 1.8e308, where the diagnosis below lets it pass). No overflow warning either.
-        if not math.isfinite(tau.dot(self._ones)):
-            bad = ~np.isfinite(tau)
-            if bad.any():
-                raise NumericalError(
-                    f"{self.name}: the torque M a_cmd + C v + G overflowed float64 (RNEA) at "
-                    f"q = {np.asarray(q).tolist()}, v = {np.asarray(v).tolist()}, with the "
-                    f"commanded acceleration a_cmd = {self._a_cmd.tolist()}: tau = "
-                    f"{tau.tolist()}; a_cmd or v is too large for this model"
-                )
+        if not math.isfinite(tau.dot(self._ones)) and not np.isfinite(tau).all():
+            raise NumericalError(self._overflowed(tau, q, v, at))
         if self._friction is not None:
             self.joint_dynamics_feed = self._feed(v_ref, self._out[layout.E])
             tau += self.joint_dynamics_feed
@@ -205,6 +198,18 @@ class Controller:
             np.minimum(tau, self._torque_limit, out=tau)
             np.maximum(tau, self._torque_floor, out=tau)
         return tau
+
+    def _overflowed(self, tau, q, v, at) -> str:
+        """The message of a torque that overflowed float64, naming the state RNEA took."""
+        def listed(x):
+            return np.asarray(x).tolist()
+        state = f"q = {listed(q)}, v = {listed(v)}"
+        if self._hold:  # (computed torque's: the state half a period ahead)
+            state = (f"the mid-period state q_m = {listed(at[0])}, v_m = {listed(at[1])} "
+                     f"(of the sampled {state}, hold period {self.hold_period:g} s)")
+        return (f"{self.name}: the torque M a_cmd + C v + G overflowed float64 (RNEA) at "
+                f"{state}, with the commanded acceleration a_cmd = {self._a_cmd.tolist()}: "
+                f"tau = {tau.tolist()}; a_cmd or v is too large for this model")
 
     def add_joint_dynamics(self, v_ref: np.ndarray, tau: np.ndarray, e: np.ndarray) -> None:
         """Add the URDF's joint dynamics the law feeds forward (``joint_dynamics``) to ``tau``.

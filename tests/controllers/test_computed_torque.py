@@ -109,6 +109,20 @@ def test_dt_keeps_the_last_runs_period_after_it(rng, so100):
     assert not np.array_equal(law.compute(*args), fresh.compute(*args))
     nf.simulate(so100.plant, law, so100.reference, so100.q0, so100.v0, 8 * H, 2 * H)
     assert law.hold_period == 2 * H
+
+
+def test_an_overflow_names_the_mid_period_state_and_the_sampled_one(two_link_model):
+    law = nf.ComputedTorque(two_link_model, hold_period=1e-3)
+    q, v, zero = np.array([0.5, 0.25]), np.array([1e160, 0.0]), np.zeros(2)
+    with pytest.raises(nf.NumericalError) as caught:  # (C v ~ v^2 overflows)
+        law.compute(q, v, zero, zero, zero)
+    message = str(caught.value)
+    assert "overflowed float64 (RNEA) at the mid-period state q_m = [" in message
+    assert "(of the sampled q = [0.5, 0.25], v = [1e+160, 0.0], hold period 0.001 s)" in message
+    with pytest.raises(nf.NumericalError, match=r"at q = \[0.5, 0.25\], v = \[1e\+160, 0.0\], "):
+        nf.ComputedTorque(two_link_model, hold_period=None).compute(q, v, zero, zero, zero)
+
+
 @pytest.mark.parametrize("bad", [0.0, -1e-3, float("nan"), float("inf"), "1ms", True, [1e-3]])
 def test_bad_hold_periods_are_refused(so100, bad):
     with pytest.raises(nf.InvalidInputError, match=r"ComputedTorque: hold_period must be 'dt'"):
