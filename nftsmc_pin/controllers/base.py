@@ -314,7 +314,12 @@ class Controller:
 
     @property
     def commanded_acceleration(self) -> np.ndarray:
-        """a_cmd of the last call, whose RNEA torque :meth:`compute` returned (a copy)."""
+        """a_cmd of the last call, whose RNEA torque :meth:`compute` returned (a copy).
+
+        With a hold (computed torque's ``hold_period``) it is the mid-period a_cmd =
+        q̈_ref − k_p e_m − k_d ė_m, and the torque RNEA(q_m, v_m, a_cmd) is taken at the
+        mid-period state (q_m, v_m), not at the sampled (q, v) [rad/s²].
+        """
         return self._a_cmd.copy()
 
     def reset(self) -> None:

@@ -36,7 +36,8 @@ def _mid_period_torque(model, q, v, q_ref, v_ref, a_ref, h):
     q_ref_mid = pin.integrate(model, q_ref, v_ref * h / 2 + a_ref * h * h / 8)
     e_mid = pin.difference(model, q_ref_mid, q_mid)
     ed_mid = (v + a * h / 2) - (v_ref + a_ref * h / 2)
-    return pin.rnea(model, data, q_mid, v + a * h / 2, a_ref - KP * e_mid - KD * ed_mid)
+    a_mid = a_ref - KP * e_mid - KD * ed_mid  # the mid-period a_cmd
+    return pin.rnea(model, data, q_mid, v + a * h / 2, a_mid), a_mid
 
 
 @pytest.mark.parametrize("robot", ["so100", "double_pendulum"])  # vector space, manifold
@@ -45,8 +46,9 @@ def test_the_law_is_the_mid_period_torque(rng, robot):
     args = _state(model, rng)
     law = nf.ComputedTorque(model, kp=KP, kd=KD, hold_period=H, joint_dynamics=False)
     assert law.hold_period == H
-    np.testing.assert_allclose(law.compute(*args), _mid_period_torque(model, *args, H),
-                               rtol=1e-9, atol=1e-12)
+    tau, a_mid = _mid_period_torque(model, *args, H)
+    np.testing.assert_allclose(law.compute(*args), tau, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(law.commanded_acceleration, a_mid, rtol=1e-9, atol=1e-12)
     np.testing.assert_array_equal(law.error, pin.difference(model, args[2], args[0]))
 
 
