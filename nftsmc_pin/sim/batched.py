@@ -225,34 +225,24 @@ class _Batch:
         first, work, alive, log = self.first, self.work, self.alive, self.log
         shared_refs, held_refs = refs
         q, v = work[integrator.Q], work[integrator.V]
-        s_rows, a_cmd, tau, acc = self.out[layout.S], self.out[layout.A_CMD], self.tau, self.acc
+        s_rows, tau, acc = self.out[layout.S], self.tau, self.acc
         substeps, every, velocity_bound = first.substeps, first.every, first.velocity_bound
         h = first.dt / substeps
         stride = 1 if ext is not None else 0
         ext = np.zeros((len(self.setups), 1, first.nv)) if ext is None else ext
-        threads, pool, bounds, aba_all = self.threads, self.nominal_pool, self.bounds, self.aba_all
-        kernel, law, gains = self.controller.batch_kernel()  # the compiled law, called directly
-        torque_state = self.controller.torque_state  # computed torque's mid-period state
-        out, codes, hits, bad = self.out, self.codes, self.guard_hits, self.bad
+        aba_all, bad = self.aba_all, self.bad
+        compiled = self.controller.batch_kernel()  # the compiled law, called directly
         for k in range(start, stop):
             if noise is not None:
-                q_meas, v_meas = q + noise[0][:, k - start], v + noise[1][:, k - start]
+                measured = q + noise[0][:, k - start], v + noise[1][:, k - start]
             else:
-                q_meas, v_meas = q, v
+                measured = q, v
             if shared_refs is None:
-                q_ref, v_ref, a_ref = held_refs
+                references = held_refs
             else:
                 i = k - start
-                q_ref, v_ref, a_ref = (x[i:i + 1] for x in shared_refs)
-            if kernel(law, q_meas, q_ref, v_meas, v_ref, a_ref, gains, out, codes, alive, hits):
-                self._fail(np.flatnonzero(alive & (codes < 0)), k,
-                           "the controller overflowed or saw a non-finite state")
-            q_rnea, v_rnea = torque_state(q_meas, v_meas, out)
-            pin.rneaInParallel(threads, pool, q_rnea.T, v_rnea.T, a_cmd.T, tau.T)
-            self.controller.add_joint_dynamics(v_ref, tau, out[layout.E])  # friction fed forward
-            for bound in bounds:  # the controller's, then the actuators'
-                np.minimum(tau, bound, out=tau)
-                np.maximum(tau, -bound, out=tau)
+                references = tuple(x[i:i + 1] for x in shared_refs)
+            self._torques(k, measured, references, compiled)
             log_row = k // every if k % every == 0 else -1
             for sub in range(substeps):
                 row = 3 * ((k - start) * substeps + sub) * stride
@@ -273,6 +263,28 @@ class _Batch:
                     self._fail(np.flatnonzero(rk4 & (bad >= 0)), k + 1,
                                "state not finite or beyond the velocity bound "
                                f"({velocity_bound:g} rad/s)", joints=bad)
+
+    def _torques(self, k: int, measured, references, compiled) -> None:
+        """Period k's torques of every live run [N m], into ``self.tau``.
+
+        The compiled law at the measured (q, v) and the references (q_ref, v_ref, a_ref),
+        RNEA of its a_cmd at its state (computed torque's mid-period one), the joint
+        dynamics fed forward, clipped to the controller's then the actuators' bounds.
+        """
+        (q_meas, v_meas), (q_ref, v_ref, a_ref) = measured, references
+        kernel, law, gains = compiled
+        out, tau, alive, codes = self.out, self.tau, self.alive, self.codes
+        if kernel(law, q_meas, q_ref, v_meas, v_ref, a_ref, gains, out, codes, alive,
+                  self.guard_hits):
+            self._fail(np.flatnonzero(alive & (codes < 0)), k,
+                       "the controller overflowed or saw a non-finite state")
+        q_rnea, v_rnea = self.controller.torque_state(q_meas, v_meas, out)
+        pin.rneaInParallel(self.threads, self.nominal_pool, q_rnea.T, v_rnea.T,
+                           out[layout.A_CMD].T, tau.T)
+        self.controller.add_joint_dynamics(v_ref, tau, out[layout.E])  # friction fed forward
+        for bound in self.bounds:  # the controller's, then the actuators'
+            np.minimum(tau, bound, out=tau)
+            np.maximum(tau, -bound, out=tau)
 
     def _implicit_steps(self, k: int) -> None:
         """Each live run's implicit-friction step, as the serial loop's (TAUS = τ + τ_ext)."""
