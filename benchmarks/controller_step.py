@@ -4,8 +4,7 @@ Run: ``python benchmarks/controller_step.py`` (needs the test extra for the UR5)
 Prints, per robot and controller, the median time of ``compute`` and of ``pin.rnea`` on
 the same model, measured in this process, and their ratio. Computed torque is timed twice:
 plain (``hold_period=None``) and at the period's mid-point (``hold_period=1e-3``, what a
-run uses by default: "(hold)"). The issue's target is
-compute <= 5x rnea.
+run uses by default: "(hold)"). The target is compute <= 5x rnea.
 """
 
 from __future__ import annotations
