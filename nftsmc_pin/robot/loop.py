@@ -36,8 +36,9 @@ of the adapter (any, not only :class:`~nftsmc_pin.exceptions.RobotError`) is a s
 "the robot stopped answering"; one of the controller stops safely and is raised again with
 the log as its ``result`` attribute. A normal end sends zero torque before ``close()``.
 Zero torque and ``close()`` run with SIGINT held back (a second Ctrl-C then waits for them).
-Ctrl-C acts at once during the start-up (before the robot's first state: KeyboardInterrupt,
-the robot closed, no log), the periods and a stop's braking; anywhere else (between the
+Ctrl-C acts at once during the start-up (before the loop has the robot's first state:
+KeyboardInterrupt, the robot closed, no log), the periods and a stop's braking (once each:
+a KeyboardInterrupt per arming); anywhere else (between the
 first state and the first period, zero torque, ``close()``, the log's making) it is noted
 and acted on when it can (:class:`_CtrlC`), so that it never skips the stop, ``close()``
 or the log; one whose KeyboardInterrupt a C library's callback swallowed is not lost either.
@@ -126,12 +127,13 @@ def control_loop(robot, controller, reference, duration: float, *, rate: float =
         Exception: the controller's (or a ``progress`` callback's) exception, raised again
             after the safe stop, its ``result`` attribute the log up to then.
     """
-    ctrl_c = None
-    try:
-        ctrl_c = _CtrlC()
-        guard, order, model, stop = _checked(robot, controller, rate, model, limits, safety,
-                                             stop)
-        with ctrl_c.installed():
+    ctrl_c = _CtrlC()
+    # the handler's block outermost: no line of this function runs once it is put back (a
+    # Ctrl-C there would replace the log's RobotInterrupted with a plain KeyboardInterrupt)
+    with ctrl_c.installed():
+        try:
+            guard, order, model, stop = _checked(robot, controller, rate, model, limits,
+                                                 safety, stop)
             run, failure = _drive(robot, controller, reference, duration, rate, model,
                                   (order, guard, stop, spin, progress), ctrl_c)
             if ctrl_c.pressed and run.check is None:  # after the periods, before the log
@@ -140,10 +142,15 @@ def control_loop(robot, controller, reference, duration: float, *, rate: float =
                                                       f"{run.stop_time:.4g} s: interrupted "
                                                       "(Ctrl-C)")
             result = run.result()
-    except BaseException:  # an adapter is closed whatever fails (once)
-        if not (ctrl_c and ctrl_c.closed) and callable(getattr(robot, "close", None)):
-            _closed(robot)
-        raise
+        except BaseException:  # an adapter is closed whatever fails (once)
+            if not ctrl_c.closed and callable(getattr(robot, "close", None)):
+                _closed(robot)
+            raise
+        return _outcome(run, failure, result, ctrl_c)  # (a Ctrl-C from here: only noted)
+
+
+def _outcome(run, failure, result, ctrl_c):
+    """The run's log; raised with the controller's exception, or RobotInterrupted."""
     if failure is not None:
         with contextlib.suppress(AttributeError, TypeError):
             failure.result = result
@@ -202,16 +209,25 @@ class _CtrlC:
         self.closed = False  # whether the loop has closed the robot (or is closing it)
 
     def __call__(self, signum, frame) -> None:
-        """The handler: noted; KeyboardInterrupt if armed."""
+        """The handler: noted; KeyboardInterrupt if armed (once: it disarms)."""
         self.pressed = True
         if self.armed:
-            raise KeyboardInterrupt
+            self.fire()
+
+    def fire(self) -> None:
+        """KeyboardInterrupt, disarmed first: one per arming.
+
+        A second Ctrl-C cannot then land in the block that handles the first: it is only
+        noted (:attr:`pressed`).
+        """
+        self.armed = False
+        raise KeyboardInterrupt
 
     def arm(self) -> None:
-        """Armed; a Ctrl-C noted meanwhile acts now (KeyboardInterrupt)."""
+        """Armed; a Ctrl-C noted meanwhile acts now (KeyboardInterrupt, disarmed)."""
         self.armed = True
         if self.pressed:
-            raise KeyboardInterrupt
+            self.fire()
 
     @contextlib.contextmanager
     def installed(self):
@@ -343,17 +359,12 @@ class _Loop:
 
         Ctrl-C is armed for the periods only (a Ctrl-C noted before them acts at once).
         """
-        ctrl_c = self.ctrl_c
-        try:
-            ctrl_c.arm()
-            self.go(first)
-            ctrl_c.armed = False
-        except KeyboardInterrupt:
-            ctrl_c.armed = False
+        try:  # (disarmed inside: a Ctrl-C that lands as it disarms is caught below)
+            self._armed_go(first)
+        except KeyboardInterrupt:  # (disarmed: a second Ctrl-C here is only noted)
             self.interrupted = True
             self.halt("interrupt", "interrupted (Ctrl-C)")
         except BaseException as exc:  # the controller's, a progress callback's, ours
-            ctrl_c.armed = False
             if self.check is None:
                 self.halt("error", f"the run failed: {type(exc).__name__}: {exc}")
             return exc
@@ -361,6 +372,14 @@ class _Loop:
             if self.check is None:  # a normal end: zero torque before close()
                 self.final_zero()
         return None
+
+    def _armed_go(self, first) -> None:
+        """:meth:`go` with Ctrl-C armed (disarmed however it ends)."""
+        self.ctrl_c.arm()
+        try:
+            self.go(first)
+        finally:
+            self.ctrl_c.armed = False
 
     def go(self, first) -> None:
         """Run until the duration is done or a check stops the run."""
@@ -372,7 +391,7 @@ class _Loop:
         ctrl_c = self.ctrl_c
         while self.rows < setup.steps:
             if ctrl_c.pressed:  # its KeyboardInterrupt lost (a callback that ignores errors)
-                raise KeyboardInterrupt
+                ctrl_c.fire()
             if t_prev is not None:
                 state, arrived = self._next(t_prev + dt * (1 + stale))
                 if state is None:
@@ -534,16 +553,24 @@ class _Loop:
         """
         self.check = check
         self.reason = f"safety stop at t = {self.stop_time:.4g} s: {reason}"
-        self.ctrl_c.armed = True  # a Ctrl-C ends the braking; noted from its end on
+        # a robot gone, or a (second) Ctrl-C: straight to zero torque (disarmed inside the
+        # block: a Ctrl-C that lands as it disarms is caught here too)
+        with contextlib.suppress(Exception, KeyboardInterrupt):
+            self._armed_brake(check, takes_torques)
+        self.final_zero()
+
+    def _armed_brake(self, check: str, takes_torques: bool) -> None:
+        """:meth:`_brake` if the robot takes torques and q, v are finite, Ctrl-C armed.
+
+        A Ctrl-C ends the braking; from its end on, one is only noted.
+        """
+        self.ctrl_c.armed = True
         try:
             finite = np.isfinite(self.q).all() and np.isfinite(self.v).all()
             if takes_torques and finite:
                 self._brake(reads=check != "stale")
-        except (Exception, KeyboardInterrupt):
-            pass  # a robot gone, or a (second) Ctrl-C: straight to zero torque
         finally:
             self.ctrl_c.armed = False
-            self.final_zero()
 
     def final_zero(self) -> None:
         """Zero torque (the adapter's), SIGINT held back; sent again once if it failed.

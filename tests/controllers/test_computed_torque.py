@@ -36,7 +36,8 @@ def _mid_period_torque(model, q, v, q_ref, v_ref, a_ref, h):
     q_ref_mid = pin.integrate(model, q_ref, v_ref * h / 2 + a_ref * h * h / 8)
     e_mid = pin.difference(model, q_ref_mid, q_mid)
     ed_mid = (v + a * h / 2) - (v_ref + a_ref * h / 2)
-    return pin.rnea(model, data, q_mid, v + a * h / 2, a_ref - KP * e_mid - KD * ed_mid)
+    a_mid = a_ref - KP * e_mid - KD * ed_mid  # the mid-period a_cmd
+    return pin.rnea(model, data, q_mid, v + a * h / 2, a_mid), a_mid
 
 
 @pytest.mark.parametrize("robot", ["so100", "double_pendulum"])  # vector space, manifold
@@ -45,8 +46,9 @@ def test_the_law_is_the_mid_period_torque(rng, robot):
     args = _state(model, rng)
     law = nf.ComputedTorque(model, kp=KP, kd=KD, hold_period=H, joint_dynamics=False)
     assert law.hold_period == H
-    np.testing.assert_allclose(law.compute(*args), _mid_period_torque(model, *args, H),
-                               rtol=1e-9, atol=1e-12)
+    tau, a_mid = _mid_period_torque(model, *args, H)
+    np.testing.assert_allclose(law.compute(*args), tau, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(law.commanded_acceleration, a_mid, rtol=1e-9, atol=1e-12)
     np.testing.assert_array_equal(law.error, pin.difference(model, args[2], args[0]))
 
 
@@ -96,6 +98,31 @@ def test_serial_and_batched_runs_give_the_same_torques(so100):
                              run.v0, 0.03, H)
         np.testing.assert_array_equal(batch[b].tau, serial.tau)
         assert batch[b].settings["hold_period"] == serial.settings["hold_period"] == H
+
+
+def test_dt_keeps_the_last_runs_period_after_it(rng, so100):
+    model = so100.controller.model
+    args = _state(model, rng)
+    law, fresh = nf.ComputedTorque(model), nf.ComputedTorque(model)
+    nf.simulate(so100.plant, law, so100.reference, so100.q0, so100.v0, 4 * H, H)
+    assert law.hold_period == H and fresh.hold_period is None
+    np.testing.assert_array_equal(law.compute(*args),
+                                  nf.ComputedTorque(model, hold_period=H).compute(*args))
+    assert not np.array_equal(law.compute(*args), fresh.compute(*args))
+    nf.simulate(so100.plant, law, so100.reference, so100.q0, so100.v0, 8 * H, 2 * H)
+    assert law.hold_period == 2 * H
+
+
+def test_an_overflow_names_the_mid_period_state_and_the_sampled_one(two_link_model):
+    law = nf.ComputedTorque(two_link_model, hold_period=1e-3)
+    q, v, zero = np.array([0.5, 0.25]), np.array([1e160, 0.0]), np.zeros(2)
+    with pytest.raises(nf.NumericalError) as caught:  # (C v ~ v^2 overflows)
+        law.compute(q, v, zero, zero, zero)
+    message = str(caught.value)
+    assert "overflowed float64 (RNEA) at the mid-period state q_m = [" in message
+    assert "(of the sampled q = [0.5, 0.25], v = [1e+160, 0.0], hold period 0.001 s)" in message
+    with pytest.raises(nf.NumericalError, match=r"at q = \[0.5, 0.25\], v = \[1e\+160, 0.0\], "):
+        nf.ComputedTorque(two_link_model, hold_period=None).compute(q, v, zero, zero, zero)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-3, float("nan"), float("inf"), "1ms", True, [1e-3]])

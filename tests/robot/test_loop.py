@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import sys
@@ -150,6 +149,12 @@ def test_a_nan_from_the_controller_stops_safely(ur5):
     assert stop["check"] == "finite" and "torque is not finite" in stop["reason"]
     assert len(result.t) == 50 and np.isfinite(result.tau).all()
     assert leftovers() == ([], [])
+
+
+def test_the_ctrl_c_tests_run_with_sigint_raising():
+    # (tests/conftest.py's fixture: with SIGINT ignored, as in a shell's background job,
+    # the Ctrl-C tests below would pass or fail by test order)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_ctrl_c_stops_safely_and_keeps_the_log(ur5):
@@ -383,14 +388,16 @@ class _CtrlCAtCall:
                 frame.f_back.f_code in _STEP_CODES):
             self.calls += 1
             if self.calls == self.at:
+                self.callee = frame.f_back.f_code.co_name, frame.f_code.co_name
                 handler = signal.getsignal(signal.SIGINT)  # what Python runs on SIGINT
                 handler(signal.SIGINT, frame)
         return None
 
 
 def test_a_ctrl_c_at_any_step_of_the_loop_stops_safely(ur5):
-    # Before the robot's first state: a plain KeyboardInterrupt, the robot closed. From it
-    # on: RobotInterrupted with the log, after zero torque (the last sent) and close().
+    # Before the robot's first state: a plain KeyboardInterrupt, the robot closed (if
+    # touched). From it on: RobotInterrupted with the log, after zero torque (the last
+    # sent) and close(); as the handler is put back at the end, the log is returned.
     _, prepared = ur5
     stop, at = nf.SafeStop(duration=0.002), 0
     while True:
@@ -410,33 +417,76 @@ def test_a_ctrl_c_at_any_step_of_the_loop_stops_safely(ur5):
             assert outcome == "returned" and robot.closed == 1
             break
         expected = "plain" if robot.reads == 0 else "interrupted"
-        assert (outcome, robot.closed) == (expected, 1), f"Ctrl-C at call {at}"
+        if trace.callee == ("control_loop", "__exit__"):  # the handler put back: run over
+            expected = "returned"
+        # (as the handler is made and installed: the robot untouched, not closed)
+        untouched = robot.origin is None and trace.callee[1] in ("__init__", "helper", "__enter__")
+        closed = 0 if untouched else 1
+        assert (outcome, robot.closed) == (expected, closed), f"Ctrl-C at call {at}"
         if robot.sent:
             np.testing.assert_array_equal(robot.sent[-1], np.zeros(6), f"call {at}")
     assert at > 5
 
 
-class _SwallowsCtrlC:
-    """A law of its own: gravity compensation; at call ``at`` a Ctrl-C lands where its
-    KeyboardInterrupt is swallowed (as in a C library's callback, which only prints it)."""
+#: The code of the loop's steps whose every line a Ctrl-C is put at.
+_LINE_CODES = {function.__code__ for function in (
+    loop.control_loop, loop._drive, loop._outcome, loop._Loop.drive, loop._Loop._armed_go,
+    loop._Loop.go, loop._Loop.halt, loop._Loop._armed_brake)}
 
-    name = "swallows-ctrl-c"
 
-    def __init__(self, model, at: int):
-        self.model, self.data, self.at, self.calls = model, model.createData(), at, 0
+class _CtrlCAtLine:
+    """A trace function: the SIGINT handler run at the loop's ``at``-th line event (and at
+    the ``presses − 1`` lines after it): a double Ctrl-C, its second press at the very next
+    line, deterministically (Python runs a signal's handler between bytecodes)."""
 
-    def compute(self, q, v, q_ref, v_ref, a_ref):
-        self.calls += 1
-        if self.calls == self.at:
-            with contextlib.suppress(KeyboardInterrupt):
-                signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
-        return nf.gravity(self.model, self.data, q)
+    def __init__(self, at: int, presses: int):
+        self.at, self.presses, self.lines = at, presses, 0
+
+    def __call__(self, frame, event, arg):
+        if event == "call":
+            return self if frame.f_code in _LINE_CODES else None
+        if event == "line":
+            self.lines += 1
+            if self.at <= self.lines < self.at + self.presses:
+                signal.getsignal(signal.SIGINT)(signal.SIGINT, frame)
+        return self
+
+
+@pytest.mark.parametrize("presses", [1, 2])
+@pytest.mark.parametrize("first", [False, True], ids=["one", "after-the-laws"])
+def test_a_ctrl_c_or_two_at_any_line_of_the_loop_ends_on_zero_torque(ur5, presses, first):
+    # Once a torque has been sent: zero torque the last one sent, the robot closed once,
+    # the log kept (RobotInterrupted with it, or the result if the Ctrl-C came too late);
+    # ``first``: after a Ctrl-C at the law's first call (so that the lines' one is a
+    # second Ctrl-C, in the stop's braking, zero torque, close, the log).
+    _, prepared = ur5
+    stop, at = nf.SafeStop(duration=0.001), 0
+    while True:
+        at += 1
+        robot, trace = WallClock(prepared.plant, prepared.q0), _CtrlCAtLine(at, presses)
+        law = CtrlCAfter(prepared.plant, 1) if first else None
+        sys.settrace(trace)
+        try:
+            log = _hold(prepared, robot, 0.002, law=law, stop=stop)
+        except nf.RobotInterrupted as caught:
+            log = caught.result
+        except KeyboardInterrupt:
+            log = None
+        finally:
+            sys.settrace(None)
+        if trace.lines < at:  # every line was tried
+            break
+        if robot.sent:
+            assert (robot.closed, log is not None) == (1, True), f"Ctrl-C at line event {at}"
+            np.testing.assert_array_equal(robot.sent[-1], np.zeros(6),
+                                          f"Ctrl-C at line event {at}")
+    assert at > 20
 
 
 def test_a_ctrl_c_whose_keyboard_interrupt_is_swallowed_still_stops_the_run(ur5):
     _, prepared = ur5
     robot = WallClock(prepared.plant, prepared.q0)
     with pytest.raises(nf.RobotInterrupted) as caught:  # (before: the whole 1 s run)
-        _hold(prepared, robot, 1.0, law=_SwallowsCtrlC(prepared.plant, 20))
+        _hold(prepared, robot, 1.0, law=CtrlCAfter(prepared.plant, 20, swallow=True))
     assert len(caught.value.result.t) == 20 and robot.closed == 1
     np.testing.assert_array_equal(robot.sent[-1], np.zeros(6))
