@@ -73,7 +73,7 @@ CHOICES = ((2.0, 1.0), (1.0, 1.0), (1.0, 0.5), (0.5, 1.0), (0.5, 0.5))
 ENOUGH = 0.25
 #: For the default run's gains, the share the faster surfaces must cover to be kept; below
 #: it, slower surfaces are tried and the larger share wins.
-DEFAULT_ENOUGH = 0.1
+DEFAULT_ENOUGH = 0.05
 #: A study's surfaces, tried stage after stage while the share covered is below
 #: :data:`ENOUGH`: the design's 5 rad/s (the margin halved before the budget shrinks), then
 #: 2.5 rad/s, then :data:`.fit.CHOICES` down to 1.25 rad/s. A boundary layer's steady error

@@ -14,7 +14,7 @@ import nftsmc_pin as nf
 from nftsmc_pin import paper
 from nftsmc_pin.controllers import suited
 from nftsmc_pin.controllers.registry import law_class
-from nftsmc_pin.robust import Uncertainty, design
+from nftsmc_pin.robust import Uncertainty, defaults, design
 from nftsmc_pin.robust.defaults import default_budget, suited_design
 from nftsmc_pin.robust.fit import fits, peak_ratio
 from nftsmc_pin.sim.reference import default_reference
@@ -364,3 +364,29 @@ def test_the_study_design_key_tells_two_recordings_of_one_length_and_ends_apart(
     waypoints = nf.WaypointReference([0, 1, 2], [[0, 0], [0.5, 0.1], [0, 0]])
     moved = nf.WaypointReference([0, 1, 2], [[0, 0], [0.5, 0.1 + 1e-12], [0, 0]])
     assert content_key(waypoints) != content_key(moved)
+
+
+def test_the_default_fit_keeps_a_faster_surface_only_if_it_covers_enough(monkeypatch):
+    """Fits of the nominal plant alone (share 0) lose to a slower surface covering more."""
+    from types import SimpleNamespace
+
+    def made(share, fits=True):
+        return SimpleNamespace(info={"fit": {"share": share}}, guarantee=SimpleNamespace(
+            peak_torque=np.array([1.0 if fits else 3.0]), effort_limit=np.array([2.0])))
+
+    def fit(fast, slow):
+        tried = []
+
+        def design(model, law, budget, **options):
+            tried.append("fast" if "fit_choices" in options else "slow")
+            return fast if tried[-1] == "fast" else slow
+
+        monkeypatch.setattr(defaults, "design", design)
+        found = defaults._default_fit(None, "smc", None, {})
+        return ("fast" if found is fast else "slow"), tried
+
+    assert fit(made(0.06), made(1.0)) == ("fast", ["fast"])  # enough: no slower design
+    assert fit(made(0.0), made(1.0)) == ("slow", ["fast", "slow"])
+    assert fit(made(0.01), made(0.005)) == ("fast", ["fast", "slow"])  # the larger share
+    assert fit(made(0.5, fits=False), made(0.2)) == ("slow", ["fast", "slow"])
+    assert fit(made(0.5, fits=False), made(0.2, fits=False))[0] == "fast"
