@@ -99,8 +99,6 @@ class DeltaBound:
         e_abs: (N, nv, nv) |E_ik| = |M⁻¹M̂ − I|_ik of each sample [-].
         kappa: (N, nv) κ_i = (M⁻¹M̂)_ii = 1 + E_ii, signed: the plant's gain on joint i's
             own commanded acceleration [-].
-        tau_m: (S, nv, nv) |M̂_ik| at each sampled state [kg m^2].
-        tau_n: (S, nv) |n̂_i| at each sampled state [N m].
         n_plants, n_states: how many plants and states were sampled.
         ascent_gain: per joint, the bound after the local ascent over the sampled bound
             (1.0: the ascent found nothing worse than the samples), at the A it was run with.
@@ -113,8 +111,6 @@ class DeltaBound:
     c: np.ndarray
     e_abs: np.ndarray
     kappa: np.ndarray
-    tau_m: np.ndarray
-    tau_n: np.ndarray
     n_plants: int
     n_states: int
     ascent_gain: np.ndarray | None = None
@@ -154,10 +150,6 @@ class DeltaBound:
     def e_sup(self) -> np.ndarray:
         """Ē_ik = the largest |E_ik| over the samples; the design needs ρ((1+m) Ē) < 1."""
         return self.e_abs.max(axis=0)
-
-    def torque(self, a_bound: np.ndarray) -> np.ndarray:
-        """Peak |τ_i| = max over states of Σ_k |M̂_ik| A_k + |n̂_i| the law may ask [N m]."""
-        return (self.tau_n + self.tau_m @ np.asarray(a_bound, dtype=float)).max(axis=0)
 
 
 def sample_states(q_lo, q_hi, v_bound, n: int, rng: np.random.Generator):
@@ -202,7 +194,6 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
     configurations = AngleChart(model).configurations(q)  # q itself on vector-space models
     nominal_mass, nominal_n = _remembered_states(model, digest, None, lambda: model,
                                                  configurations, v)
-    tau_m, tau_n = np.abs(nominal_mass), peak_rest(model, nominal_n, v)
     d = budget.per_joint("disturbance", nv)
     b, f = budget.friction_high(nv)
     outside = d + b * np.abs(v) + f  # (S, nv): the bound on |τ_ext + τ_f|
@@ -217,9 +208,8 @@ def compute_bound(model: pin.Model, budget: Uncertainty, q_lo, q_hi, v_bound, *,
         c[p], e[p] = _lumped(masses, effects, nominal_mass, nominal_n, outside)
     e = e.reshape(-1, nv, nv)
     bound = DeltaBound(c=c.reshape(-1, nv), e_abs=np.abs(e), kappa=1 + np.einsum("nii->ni", e),
-                       tau_m=tau_m,
-                       tau_n=tau_n, n_plants=len(parameters), n_states=n_states,
-                       states=(q, v), parameters=parameters)
+                       n_plants=len(parameters), n_states=n_states, states=(q, v),
+                       parameters=parameters)
     return bound, parameters
 
 
@@ -238,7 +228,7 @@ def tube_torque(model: pin.Model, chart: AngleChart, reference: tuple, e_region,
         |\tau_i| \le |(\hat M a_{ref}(t) + \hat n)_i| + \sum_k |\hat M_{ik}|\, U_k
                      + b_i |v_i| + F_{c,i}
 
-    (the URDF's joint dynamics the laws feed forward, :func:`peak_rest`). Its largest value
+    (the URDF's joint dynamics the laws feed forward, :func:`fed_friction`). Its largest value
     over ``n_states`` states: an instant t of the reference drawn uniformly, then e and ė
     uniform in the region for half the states and at its corners for the other half. Tighter
     than the box of positions the Δ bound samples (every joint at the far end of its range
@@ -265,21 +255,18 @@ def tube_torque(model: pin.Model, chart: AngleChart, reference: tuple, e_region,
     v = v_ref[at] + ed * ed_region
     masses, effects = _masses_and_effects(model, model.createData(), q, v)
     own = np.abs(np.einsum("sik,sk->si", masses, a_ref[at]) + effects)
-    tau = own + np.abs(masses) @ np.asarray(a_law, dtype=float) + peak_rest(model, 0.0 * v, v)
+    tau = own + np.abs(masses) @ np.asarray(a_law, dtype=float) + fed_friction(model, v)
     return tau.max(axis=0)
 
 
-def peak_rest(model: pin.Model, n_hat: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The bound on |τ_i − (M̂ a_cmd)_i|: |n̂_i| plus the URDF's friction the laws feed forward.
+def fed_friction(model: pin.Model, v: np.ndarray) -> np.ndarray | float:
+    """The bound b |v| + F_c on the URDF's friction the laws feed forward [N m] (0: none).
 
-    The laws add b v_ref + F_c tanh(v_ref / v_s) (``joint_dynamics=True``); with v_ref in
-    the region's speed box, b |v| + F_c bounds it at a state of speed v [N m].
+    The laws add b v_r + F_c tanh(v_r / v_s) (``joint_dynamics=True``), v_r the surface's
+    velocity; at a state of speed v, b |v| + F_c bounds it.
     """
-    rest = np.abs(n_hat)
     friction = urdf_joint_dynamics(model)
-    if friction is not None:
-        rest = rest + friction[0] * np.abs(v) + friction[1]
-    return rest
+    return 0.0 if friction is None else friction[0] * np.abs(v) + friction[1]
 
 
 def local_ascent(model: pin.Model, budget: Uncertainty, bound: DeltaBound, a_bound, q_lo, q_hi,
@@ -321,27 +308,25 @@ def local_ascent(model: pin.Model, budget: Uncertainty, bound: DeltaBound, a_bou
         q_try = np.clip(q + (step[:, None] * span_q) * noise[:, it, 0], q_lo, q_hi)
         v_try = np.clip(v + (step[:, None] * 2 * v_bound) * noise[:, it, 1], -v_bound,
                         v_bound)
-        c, e, mass, rest = _trials(model, fixed, searched, chart.configurations(q_try), v_try)
+        c, e = _trials(model, fixed, searched, chart.configurations(q_try), v_try)
         value = c[rows, joints] + np.einsum("nk,k->n", np.abs(e[rows, joints]), a_bound)
-        found.append((c, e, mass, rest))
+        found.append((c, e))
         better = value > best
         best = np.where(better, value, best)
         q, v = np.where(better[:, None], q_try, q), np.where(better[:, None], v_try, v)
         step = np.where(better, step, 0.8 * step)
     # search after search, as they were drawn: (iteration, chain) -> (chain, iteration)
-    c, e, mass, rest = (np.swapaxes(np.array([f[i] for f in found]), 0, 1).reshape(
-        (-1, *found[0][i].shape[1:])) for i in range(4))
+    c, e = (np.swapaxes(np.array([f[i] for f in found]), 0, 1).reshape(
+        (-1, *found[0][i].shape[1:])) for i in range(2))
     bound.c = np.vstack([bound.c, c])
     bound.e_abs = np.concatenate([bound.e_abs, np.abs(e)])
     bound.kappa = np.vstack([bound.kappa, 1 + np.einsum("nii->ni", e)])
-    bound.tau_m = np.concatenate([bound.tau_m, np.abs(mass)])
-    bound.tau_n = np.vstack([bound.tau_n, rest])
     bound.ascent_gain = bound.value(a_bound) / np.maximum(before, 1e-300)
     return bound
 
 
 def _trials(model, fixed, plants, q, v):
-    """c, E, M̂ and the peak rest (:func:`peak_rest`) at one trial state per search.
+    """The lumped terms c and E (:func:`_lumped`) at one trial state per search.
 
     ``fixed``: the nominal model's data, the budget's disturbance, viscous and Coulomb
     friction bounds per joint; ``plants``: each search's (plant, data); ``q``, ``v``: (n, nq)
@@ -360,7 +345,7 @@ def _trials(model, fixed, plants, q, v):
         effects[k] = effect(plant, plant_data, qk, vk)
     nominal_mass, masses = _symmetric(nominal_mass), _symmetric(masses)
     c, e = _lumped(masses, effects, nominal_mass, nominal_n, d + b * np.abs(v) + f)
-    return c, e, nominal_mass, peak_rest(model, nominal_n, v)
+    return c, e
 
 
 def _lumped(masses, effects, nominal_mass, nominal_n, outside):

@@ -158,7 +158,7 @@ def test_a_bound_on_the_same_region_again_is_the_same_and_the_ascent_leaves_it(a
     assert len(first.c) > len(again.c) == 64 * again.n_plants
     bound._SAMPLED.clear()  # computed anew
     expected, _ = compute_bound(arm, arm_budget, *box, n_states=64, n_interior=2)
-    for name in ("c", "e_abs", "kappa", "tau_m", "tau_n"):
+    for name in ("c", "e_abs", "kappa"):
         np.testing.assert_array_equal(getattr(again, name), getattr(expected, name))
     assert not np.array_equal(other.c, again.c[:len(other.c)])
 
