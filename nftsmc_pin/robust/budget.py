@@ -268,14 +268,16 @@ class Uncertainty:
         return "; ".join(parts) if parts else "the nominal plant only"
 
     # -- plants ----------------------------------------------------------------------------
+    @property
+    def mass_scale_pairs(self) -> list:
+        """The mass-scale ranges as (low, high) pairs, one per body or one for every body."""
+        return self.mass_scale if isinstance(self.mass_scale, list) else [self.mass_scale]
+
     def _parameter_box(self, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
         """(low, high) of the parameter vector: mass scale(s), then payload."""
-        if isinstance(self.mass_scale, list):
-            lo = [r[0] for r in self.mass_scale]
-            hi = [r[1] for r in self.mass_scale]
-        else:
-            lo, hi = [self.mass_scale[0]], [self.mass_scale[1]]
-        return np.array([*lo, self.payload[0]]), np.array([*hi, self.payload[1]])
+        pairs = self.mass_scale_pairs
+        return (np.array([*(r[0] for r in pairs), self.payload[0]]),
+                np.array([*(r[1] for r in pairs), self.payload[1]]))
 
     def plant(self, model: pin.Model, parameters) -> pin.Model:
         """The plant of one parameter vector (mass scale(s), payload) as a model copy."""

@@ -202,8 +202,7 @@ def _study_fit(model, law, budget, options):
 
 def _lowest_scale(budget: Uncertainty) -> float:
     """The lowest mass-scale factor of the budget (per body or for all)."""
-    pairs = budget.mass_scale if isinstance(budget.mass_scale, list) else [budget.mass_scale]
-    return float(min(low for low, _ in pairs))
+    return float(min(low for low, _ in budget.mass_scale_pairs))
 
 
 def _share(found) -> float:
